@@ -1,0 +1,45 @@
+"""Exceptions of the HIL bench.
+
+    HilError                 every error the bench raises on purpose
+     +-- ConfigError         bad option or input file; the CLI exits with code 2
+     +-- FmuError            an FMI call failed; carries the FMU's own logged message
+     |    +-- PlantStopped   the FMU ended the run itself (Discard, terminateSimulation)
+     |    +-- PlantDiverged  an output became NaN or Inf
+     +-- BusError            the CAN bus could not be opened or used
+     +-- EcuError            the ECU process did not come up or died
+     +-- RealtimeAbort       too many overruns under the abort policy
+"""
+
+from __future__ import annotations
+
+
+class HilError(Exception):
+    """Base class of the bench's errors."""
+
+
+class ConfigError(HilError):
+    """A bad option, file or value given by the user."""
+
+
+class FmuError(HilError):
+    """An FMI call failed; the message includes what the FMU logged."""
+
+
+class PlantStopped(FmuError):
+    """The FMU asked to end the simulation (FMI 2 Discard/terminated, FMI 3 terminateSimulation)."""
+
+
+class PlantDiverged(FmuError):
+    """An FMU output became NaN or Inf."""
+
+
+class BusError(HilError):
+    """The CAN bus could not be opened or used."""
+
+
+class EcuError(HilError):
+    """The ECU process did not start, did not answer or died."""
+
+
+class RealtimeAbort(HilError):
+    """The run was aborted by the overrun policy."""

@@ -1,0 +1,318 @@
+"""A small typed adapter over fmpy for FMI 2.0 and 3.0 co-simulation FMUs.
+
+It owns extraction, value-reference look-up by name, start values, initialisation, stepping,
+the FMU's own log messages and clean-up. FMI failures become :class:`~hil.errors.FmuError`
+carrying what the FMU logged. Readers and writers are prepared once, so that a real-time
+tick does no name look-up and allocates no ctypes arrays.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import shutil
+import zipfile
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+from fmpy.fmi1 import FMICallException
+
+from hil.errors import ConfigError, FmuError, PlantDiverged, PlantStopped
+
+_STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
+
+
+@dataclass(frozen=True)
+class VariableInfo:
+    """What the model description says of one variable."""
+
+    name: str
+    value_reference: int
+    type: str
+    causality: str
+    variability: str
+    unit: str | None
+    start: str | None
+    description: str | None
+
+
+def _describe_fmu_problem(path: Path) -> str | None:
+    """Return a one-line reason why ``path`` is not a loadable FMU, or None."""
+    if not path.exists():
+        return f"FMU '{path}' does not exist; give the path of a .fmu file"
+    if not zipfile.is_zipfile(path):
+        return (f"'{path}' is not an FMU (not a zip archive); "
+                "give a .fmu file exported by an FMI tool")
+    return None
+
+
+class FmuPlant:
+    """An FMI 2.0 or 3.0 co-simulation FMU stepped at fixed communication points.
+
+    Use as a context manager; ``initialize`` must be called before stepping.
+    """
+
+    def __init__(self, path: str | Path, instance_name: str = "plant", log_calls: bool = False):
+        path = Path(path)
+        problem = _describe_fmu_problem(path)
+        if problem:
+            raise ConfigError(problem)
+        try:
+            self.model_description = fmpy.read_model_description(str(path), validate=False)
+        except Exception as exc:  # fmpy raises bare exceptions for broken archives
+            raise ConfigError(f"cannot read the model description of '{path}': {exc}") from exc
+        md = self.model_description
+        if md.fmiVersion not in ("2.0",) and not md.fmiVersion.startswith("3."):
+            raise ConfigError(
+                f"'{path}' is an FMI {md.fmiVersion} FMU; the bench runs FMI 2.0 and 3.0 FMUs"
+            )
+        if md.coSimulation is None:
+            raise ConfigError(
+                f"'{path}' has no co-simulation interface; export it as FMI co-simulation"
+            )
+        self.path = path
+        self.fmi_version = 2 if md.fmiVersion == "2.0" else 3
+        self.variables: dict[str, VariableInfo] = {
+            v.name: VariableInfo(
+                v.name, v.valueReference, v.type, v.causality, v.variability,
+                getattr(v, "unit", None) or (v.declaredType.unit if v.declaredType else None),
+                v.start, v.description,
+            )
+            for v in md.modelVariables
+        }
+        self.messages: deque[str] = deque(maxlen=64)
+        self._unzip_dir = fmpy.extract(str(path))
+        self._initialized = False
+        self._terminated = False
+        try:
+            self._instantiate(instance_name, log_calls)
+        except FMICallException as exc:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            raise self._error(exc) from exc
+        except Exception as exc:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            raise ConfigError(
+                f"cannot load '{path}': {exc}; does it hold a binary for this platform "
+                f"({fmpy.platform})?"
+            ) from exc
+
+    # -- life cycle ------------------------------------------------------------------------
+    def _instantiate(self, instance_name: str, log_calls: bool) -> None:
+        md = self.model_description
+        platform_dir = Path(self._unzip_dir, "binaries", fmpy.platform_tuple if self.fmi_version
+                            == 3 else fmpy.platform)
+        if not platform_dir.is_dir():
+            raise ConfigError(
+                f"'{self.path}' has no binary for this platform ({platform_dir.name}); "
+                "rebuild or re-export the FMU for it"
+            )
+        kwargs = dict(
+            guid=md.guid if self.fmi_version == 2 else md.instantiationToken,
+            unzipDirectory=self._unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        if log_calls:
+            kwargs["fmiCallLogger"] = lambda msg: self.messages.append(msg)
+        if self.fmi_version == 2:
+            from fmpy import fmi2
+
+            self._fmu = fmi2.FMU2Slave(**kwargs)
+
+            def logger(env, name, status, category, message):  # noqa: ARG001
+                self._record_log(status, category, message)
+
+            callbacks = fmi2.fmi2CallbackFunctions()
+            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(logger)
+            callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
+            callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
+            self._callbacks = callbacks
+            self._fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        else:
+            from fmpy import fmi3
+
+            self._fmu = fmi3.FMU3Slave(**kwargs)
+
+            def log_message(env, status, category, message):  # noqa: ARG001
+                self._record_log(status, category, message)
+
+            self._fmu.instantiate(loggingOn=True, logMessage=log_message)
+
+    def _record_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        cat = category.decode(errors="replace") if category else ""
+        text = message.decode(errors="replace") if message else ""
+        self.messages.append(f"[{label}] {cat}: {text}".strip())
+
+    def _error(self, exc: FMICallException, cls: type[FmuError] = FmuError) -> FmuError:
+        label = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
+        logged = "; ".join(m for m in self.messages if not m.startswith("[OK]"))
+        detail = f" (FMU said: {logged})" if logged else ""
+        return cls(f"{exc.function} returned {label}{detail}")
+
+    def initialize(self, start_time: float = 0.0, start_values: Mapping[str, object] | None = None,
+                   stop_time: float | None = None) -> None:
+        """Set start values (parameters and inputs), then run the FMU's initialisation."""
+        try:
+            if self.fmi_version == 2:
+                self._fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+            self._set_many(start_values or {})
+            if self.fmi_version == 2:
+                self._fmu.enterInitializationMode()
+            else:
+                self._fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+            self._fmu.exitInitializationMode()
+        except FMICallException as exc:
+            raise self._error(exc) from exc
+        self._initialized = True
+
+    def terminate(self) -> None:
+        """End the simulation; safe to call twice and after a failure."""
+        if self._initialized and not self._terminated:
+            with contextlib.suppress(FMICallException):
+                self._fmu.terminate()
+        self._terminated = True
+
+    def close(self) -> None:
+        """Terminate, free the instance and delete the extracted files."""
+        if getattr(self, "_fmu", None) is not None:
+            self.terminate()
+            with contextlib.suppress(Exception):
+                self._fmu.freeInstance()
+            self._fmu = None
+        shutil.rmtree(self._unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> FmuPlant:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # -- variables -------------------------------------------------------------------------
+    def variable(self, name: str) -> VariableInfo:
+        """Look a variable up by name; a clear error lists close names when it is missing."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            import difflib
+
+            close = difflib.get_close_matches(name, self.variables, n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise ConfigError(
+                f"the FMU '{self.path.name}' has no variable '{name}'{hint}"
+            ) from None
+
+    def names(self, causality: str) -> list[str]:
+        """Names of the variables of one causality (input, output, parameter, ...)."""
+        return [v.name for v in self.variables.values() if v.causality == causality]
+
+    def _set_many(self, values: Mapping[str, object]) -> None:
+        for name, value in values.items():
+            info = self.variable(name)
+            vr = [info.value_reference]
+            if info.type in ("Real", "Float64", "Float32"):
+                fn = self._fmu.setReal if self.fmi_version == 2 else self._fmu.setFloat64
+                fn(vr, [float(value)])
+            elif info.type in ("Integer", "Int32", "Enumeration", "Int64", "UInt32"):
+                fn = self._fmu.setInteger if self.fmi_version == 2 else self._fmu.setInt32
+                fn(vr, [int(value)])
+            elif info.type == "Boolean":
+                self._fmu.setBoolean(vr, [bool(value)])
+            elif info.type == "String":
+                self._fmu.setString(vr, [str(value)])
+            else:
+                raise ConfigError(
+                    f"variable '{name}' has type {info.type}, which the bench cannot set"
+                )
+
+    def _real_array_fn(self, getter: bool) -> Callable:
+        if self.fmi_version == 2:
+            return self._fmu.fmi2GetReal if getter else self._fmu.fmi2SetReal
+        return self._fmu.fmi3GetFloat64 if getter else self._fmu.fmi3SetFloat64
+
+    def real_writer(self, names: Sequence[str]) -> Callable[[Sequence[float]], None]:
+        """Return ``write(values)`` setting the named real variables in one FMI call."""
+        n = len(names)
+        vrs = (ctypes.c_uint32 * n)(*[self.variable(x).value_reference for x in names])
+        vals = (ctypes.c_double * n)()
+        fn = self._real_array_fn(getter=False)
+        comp = self._fmu.component
+        v3 = self.fmi_version == 3
+
+        def write(values: Sequence[float]) -> None:
+            for i, v in enumerate(values):
+                vals[i] = v
+            try:
+                if v3:
+                    fn(comp, vrs, n, vals, n)
+                else:
+                    fn(comp, vrs, n, vals)
+            except FMICallException as exc:
+                raise self._error(exc) from exc
+
+        return write
+
+    def real_reader(self, names: Sequence[str]) -> Callable[[], list[float]]:
+        """Return ``read() -> list`` of the named real variables, read in one FMI call."""
+        n = len(names)
+        vrs = (ctypes.c_uint32 * n)(*[self.variable(x).value_reference for x in names])
+        vals = (ctypes.c_double * n)()
+        fn = self._real_array_fn(getter=True)
+        comp = self._fmu.component
+        v3 = self.fmi_version == 3
+
+        def read() -> list[float]:
+            try:
+                if v3:
+                    fn(comp, vrs, n, vals, n)
+                else:
+                    fn(comp, vrs, n, vals)
+            except FMICallException as exc:
+                raise self._error(exc) from exc
+            return vals[:]
+
+        return read
+
+    def get(self, names: Iterable[str]) -> dict[str, float]:
+        """Read real variables by name (convenience, not for the real-time tick)."""
+        names = list(names)
+        return dict(zip(names, self.real_reader(names)(), strict=True))
+
+    # -- stepping --------------------------------------------------------------------------
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from communication point ``t`` by ``h`` [s].
+
+        Raises PlantStopped when the FMU ends the simulation itself, FmuError otherwise.
+        """
+        try:
+            if self.fmi_version == 2:
+                self._fmu.doStep(t, h)
+                return
+            _event, terminate, early, last = self._fmu.doStep(t, h)
+        except FMICallException as exc:
+            if self.fmi_version == 2 and exc.status == 2 and self._fmi2_terminated():
+                raise self._error(exc, PlantStopped) from exc
+            raise self._error(exc) from exc
+        if terminate:
+            raise PlantStopped(f"the FMU asked to terminate the simulation at t = {last:.6g} s")
+        if early:
+            raise FmuError(f"the FMU returned early from doStep at t = {last:.6g} s")
+
+    def _fmi2_terminated(self) -> bool:
+        from fmpy.fmi2 import fmi2Terminated
+
+        try:
+            return self._fmu.getBooleanStatus(fmi2Terminated)
+        except FMICallException:
+            return True
+
+
+def check_finite(names: Sequence[str], values: Sequence[float], t: float) -> None:
+    """Raise PlantDiverged naming the first output that is NaN or Inf."""
+    for name, v in zip(names, values, strict=True):
+        if not math.isfinite(v):
+            raise PlantDiverged(f"output '{name}' became {v} at t = {t:.6g} s; the plant diverged")

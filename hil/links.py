@@ -1,0 +1,201 @@
+"""How the bench reaches the ECU: over a CAN bus, or in-process for the offline mode.
+
+Both links have the same timing: the sensor values sent at the end of tick k produce the
+command that tick k+1 applies (one-tick actuation delay, sample and hold). On the bus side a
+watchdog (simulated time) commands the failsafe current when no valid command arrived for
+``watchdog_s``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import can
+
+from can_protocol import E2EStatus, FrameCodec
+from hil.errors import EcuError
+from hil.recording import TraceRecorder
+
+SENSOR_SIGNALS = ("body_acc", "wheel_acc", "susp_defl")
+TRUE_VEL_SIGNALS = ("body_vel", "wheel_vel", "defl_vel")
+
+
+@dataclass
+class Applied:
+    """The command a tick applies: current [A], damping [N s/m], its age [s], failsafe flag."""
+
+    current: float
+    c_demand: float
+    age_s: float = 0.0
+    failsafe: bool = False
+
+
+class EcuLink(Protocol):
+    """What the bench needs from an ECU connection."""
+
+    def start(self, outputs: Mapping[str, float], t: float) -> None: ...
+    def command(self, t: float) -> Applied: ...
+    def send(self, outputs: Mapping[str, float], t: float) -> None: ...
+    def close(self) -> None: ...
+
+
+class InProcessLink:
+    """The ECU's own code called in the bench's process (offline mode)."""
+
+    def __init__(self, core: object, dt: float, ideal_sensors: bool):
+        self.core = core
+        self.dt = dt
+        self.names = SENSOR_SIGNALS + (TRUE_VEL_SIGNALS if ideal_sensors else ())
+        self._next = Applied(0.0, 0.0)
+        self._cmd = self._next
+        self.stats: dict = {}
+
+    def start(self, outputs: Mapping[str, float], t: float) -> None:
+        self.send(outputs, t)
+
+    def command(self, t: float) -> Applied:
+        self._cmd = self._next
+        return self._cmd
+
+    def send(self, outputs: Mapping[str, float], t: float) -> None:
+        cmd = self.core.step({n: outputs[n] for n in self.names}, self.dt)
+        self._next = Applied(cmd.current, cmd.c_demand, self.dt, False)
+
+    def close(self) -> None:
+        pass
+
+
+@dataclass
+class BusLinkStats:
+    """What the bench's CAN side counted."""
+
+    frames_sent: int = 0
+    frames_received: int = 0
+    commands_used: int = 0
+    watchdog_trips: int = 0
+    failsafe_ticks: int = 0
+    turnaround_ns: list[int] = field(default_factory=list)
+    ecu_status: dict | None = None
+
+
+class BusLink:
+    """The bench's side of the CAN bus: sends sensor frames, holds the newest command."""
+
+    def __init__(self, bus: can.BusABC, codec: FrameCodec, trace: TraceRecorder | None,
+                 ideal_sensors: bool, failsafe_current: float, failsafe_c: float,
+                 watchdog_s: float = 0.02):
+        self.bus = bus
+        self.codec = codec
+        self.trace = trace
+        self.ideal_sensors = ideal_sensors
+        self.failsafe = Applied(failsafe_current, failsafe_c, float("inf"), True)
+        self.watchdog_s = watchdog_s
+        self.stats = BusLinkStats()
+        db = codec.database
+        self._cmd_id = db.get_message_by_name("CurrentCommand").frame_id
+        self._status_id = db.get_message_by_name("EcuStatus").frame_id
+        self._own_ids = {db.get_message_by_name(n).frame_id
+                         for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
+        self._held: Applied | None = None
+        self._held_rx_ns = 0
+        self._last_valid_t = 0.0
+        self._in_failsafe = False
+        self._sent_ns: dict[int, int] = {}
+        self._last_counter = 0
+        self._fresh = False
+
+    # -- sending ---------------------------------------------------------------------------
+    def send(self, outputs: Mapping[str, float], t: float) -> None:
+        msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
+        self._transmit(msg)
+        self._last_counter = self.codec.last_counter("Sensors")
+        self._sent_ns[self._last_counter] = time.perf_counter_ns()
+        if self.ideal_sensors:
+            self._transmit(self.codec.encode(
+                "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
+
+    def _transmit(self, msg: can.Message) -> None:
+        msg.timestamp = time.time()
+        self.bus.send(msg)
+        self.stats.frames_sent += 1
+        if self.trace is not None:
+            self.trace.write(msg)
+
+    def send_status(self, values: Mapping[str, float]) -> None:
+        """Send the 10 Hz bench heartbeat."""
+        self._transmit(self.codec.encode("BenchStatus", values))
+
+    # -- receiving -------------------------------------------------------------------------
+    def _handle(self, msg: can.Message) -> None:
+        if msg.arbitration_id in self._own_ids:
+            return  # our own frames, looped back by UDP multicast
+        now = time.perf_counter_ns()
+        self.stats.frames_received += 1
+        if self.trace is not None:
+            self.trace.write(msg)
+        if msg.arbitration_id == self._cmd_id:
+            dec = self.codec.decode(msg)
+            if dec.status not in (E2EStatus.OK, E2EStatus.LOST):
+                return  # corrupted, repeated or unknown: never used
+            v = dec.values
+            self._held = Applied(float(v["current"]), float(v["c_demand"]))
+            self._held_rx_ns = now
+            self._fresh = True
+            sent = self._sent_ns.pop(int(v["sensor_counter"]), None)
+            if sent is not None and len(self.stats.turnaround_ns) < 2_000_000:
+                self.stats.turnaround_ns.append(now - sent)
+        elif msg.arbitration_id == self._status_id:
+            dec = self.codec.decode(msg)
+            if dec.status is E2EStatus.OK:
+                self.stats.ecu_status = dict(dec.values)
+
+    def _drain(self) -> None:
+        recv = self.bus.recv
+        while (msg := recv(0.0)) is not None:
+            self._handle(msg)
+
+    def start(self, outputs: Mapping[str, float], t: float, timeout_s: float = 15.0,
+              waiting_note: Callable[[], None] | None = None) -> None:
+        """Send the initial sensor frame until the ECU answers (it proves the ECU is up)."""
+        deadline = time.monotonic() + timeout_s
+        next_note = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            self.send(outputs, t)
+            end = time.monotonic() + 0.05
+            while time.monotonic() < end:
+                msg = self.bus.recv(0.01)
+                if msg is not None:
+                    self._handle(msg)
+                if self._held is not None:
+                    self._last_valid_t = t
+                    self._sent_ns.clear()
+                    return
+            if waiting_note is not None and time.monotonic() > next_note:
+                waiting_note()
+                next_note = time.monotonic() + 2.0
+        raise EcuError(f"no answer from the ECU within {timeout_s:.0f} s on the bus; "
+                       "is ecu-run started on the same interface and channel?")
+
+    def command(self, t: float) -> Applied:
+        """The newest valid command (sample and hold), or the failsafe after the watchdog."""
+        self._fresh = False
+        self._drain()
+        if self._fresh:
+            self._last_valid_t = t
+        if self._held is None or t - self._last_valid_t > self.watchdog_s + 1e-12:
+            if not self._in_failsafe:
+                self.stats.watchdog_trips += 1
+                self._in_failsafe = True
+            self.stats.failsafe_ticks += 1
+            return self.failsafe
+        self._in_failsafe = False
+        self.stats.commands_used += 1
+        held = self._held
+        held.age_s = (time.perf_counter_ns() - self._held_rx_ns) * 1e-9
+        return held
+
+    def close(self) -> None:
+        pass

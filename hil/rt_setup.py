@@ -1,0 +1,55 @@
+"""Best-effort real-time process setup: SCHED_FIFO, mlockall, CPU pinning, a frozen GC.
+
+Each step that the process is not allowed to take is reported as a note, never an error:
+the run still works, only with less deterministic timing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import gc
+import os
+
+MCL_CURRENT, MCL_FUTURE = 1, 2
+
+
+def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = True,
+                     fifo: bool = True) -> list[str]:
+    """Apply what is permitted and return one note per setting (applied or not, and why)."""
+    notes: list[str] = []
+    if cpu is not None and hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, {cpu})
+            notes.append(f"pinned to CPU {cpu}")
+        except OSError as exc:
+            notes.append(f"CPU pinning not permitted ({exc.strerror})")
+    if fifo and hasattr(os, "SCHED_FIFO"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            notes.append(f"SCHED_FIFO priority {priority}")
+        except OSError as exc:
+            notes.append(f"SCHED_FIFO not permitted ({exc.strerror}); running SCHED_OTHER "
+                         "(run as root or grant CAP_SYS_NICE for better timing)")
+    if lock_memory:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            notes.append("memory locked (mlockall)")
+        else:
+            err = ctypes.get_errno()
+            notes.append(f"mlockall not permitted ({os.strerror(err)})")
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    notes.append("garbage collector frozen and disabled for the run")
+    return notes
+
+
+def release_realtime() -> None:
+    """Back to normal scheduling and garbage collection after the run."""
+    if hasattr(os, "SCHED_OTHER"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    gc.enable()
+    gc.unfreeze()

@@ -1,0 +1,103 @@
+"""Fixed-rate real-time scheduler on absolute deadlines.
+
+Tick ``k`` is due at ``t0 + k * period`` (integer nanoseconds from ``perf_counter_ns``; time
+is never accumulated). The scheduler sleeps until shortly before the deadline, then spins.
+Every tick records its lateness (start minus deadline) and its execution time. A tick that
+cannot start before the next tick's deadline is an overrun; like xPC Target, the default
+policy is to continue and report, or to abort after ``max_overruns``. Late ticks are never
+skipped: simulated time advances by exactly one step per tick.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil.errors import RealtimeAbort
+
+
+@dataclass
+class TickRecord:
+    """Per-tick timing records [ns], filled up to ``ticks``."""
+
+    lateness_ns: np.ndarray
+    exec_ns: np.ndarray
+    ticks: int = 0
+    overruns: int = 0
+    overrun_ticks: list[int] = field(default_factory=list)
+
+    def lateness_stats_us(self) -> dict[str, float]:
+        """Lateness percentiles p50/p99/p99.9 and max [us] over the recorded ticks."""
+        return _percentiles_us(self.lateness_ns[: self.ticks])
+
+    def exec_stats_us(self) -> dict[str, float]:
+        """Task execution time percentiles [us] over the recorded ticks."""
+        return _percentiles_us(self.exec_ns[: self.ticks])
+
+
+def _percentiles_us(values_ns: np.ndarray) -> dict[str, float]:
+    if values_ns.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "p999": float("nan"),
+                "max": float("nan")}
+    p50, p99, p999 = np.percentile(values_ns, [50, 99, 99.9]) / 1e3
+    return {"p50": round(float(p50), 2), "p99": round(float(p99), 2),
+            "p999": round(float(p999), 2), "max": round(float(values_ns.max()) / 1e3, 2)}
+
+
+class RealtimeScheduler:
+    """Run a task at a fixed rate on absolute deadlines.
+
+    ``task(k)`` runs once per tick; returning False stops the loop after that tick.
+    ``spin_ns`` is how long before a deadline the scheduler stops sleeping and spins.
+    """
+
+    def __init__(self, rate_hz: float, *, spin_ns: int = 150_000, max_overruns: int | None = None,
+                 clock: Callable[[], int] = time.perf_counter_ns,
+                 sleep: Callable[[float], None] = time.sleep):
+        if rate_hz <= 0:
+            raise ValueError("rate_hz must be positive")
+        self.period_ns = round(1e9 / rate_hz)
+        self.spin_ns = spin_ns
+        self.max_overruns = max_overruns
+        self._clock = clock
+        self._sleep = sleep
+        self.record: TickRecord | None = None
+        self.stop_requested = False
+
+    def run(self, n_ticks: int, task: Callable[[int], bool | None],
+            start_delay_ns: int = 2_000_000) -> TickRecord:
+        """Run ``n_ticks`` ticks (or until the task or ``stop_requested`` ends the loop)."""
+        rec = TickRecord(np.zeros(n_ticks, np.int64), np.zeros(n_ticks, np.int64))
+        self.record = rec
+        clock, sleep, period, spin = self._clock, self._sleep, self.period_ns, self.spin_ns
+        t0 = clock() + start_delay_ns
+        for k in range(n_ticks):
+            deadline = t0 + k * period
+            now = clock()
+            remaining = deadline - now
+            if remaining > spin:
+                sleep((remaining - spin) * 1e-9)
+            while clock() < deadline:
+                pass
+            start = clock()
+            keep_going = task(k)
+            end = clock()
+            late = start - deadline
+            rec.lateness_ns[k] = late
+            rec.exec_ns[k] = end - start
+            rec.ticks = k + 1
+            if late >= period:
+                rec.overruns += 1
+                if len(rec.overrun_ticks) < 1000:
+                    rec.overrun_ticks.append(k)
+                if self.max_overruns is not None and rec.overruns > self.max_overruns:
+                    raise RealtimeAbort(
+                        f"{rec.overruns} overruns by tick {k} exceed the limit of "
+                        f"{self.max_overruns} (--max-overruns)"
+                    )
+            if keep_going is False or self.stop_requested:
+                break
+        return rec
