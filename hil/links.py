@@ -94,25 +94,23 @@ class BusLink:
         self.failsafe = Applied(failsafe_current, failsafe_c, float("inf"), True)
         self.watchdog_s = watchdog_s
         self.stats = BusLinkStats()
-        db = codec.database
-        self._cmd_id = db.get_message_by_name("CurrentCommand").frame_id
-        self._status_id = db.get_message_by_name("EcuStatus").frame_id
-        self._own_ids = {db.get_message_by_name(n).frame_id
-                         for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
+        self._cmd_id = codec.frame_id("CurrentCommand")
+        self._status_id = codec.frame_id("EcuStatus")
+        self._own_ids = {codec.frame_id(n) for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
+        self._counter_shift = codec.layout("Sensors").counter_start
         self._held: Applied | None = None
         self._held_rx_ns = 0
         self._last_valid_t = 0.0
         self._in_failsafe = False
         self._sent_ns: dict[int, int] = {}
-        self._last_counter = 0
         self._fresh = False
 
     # -- sending ---------------------------------------------------------------------------
     def send(self, outputs: Mapping[str, float], t: float) -> None:
         msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
         self._transmit(msg)
-        self._last_counter = self.codec.last_counter("Sensors")
-        self._sent_ns[self._last_counter] = time.perf_counter_ns()
+        counter = (int.from_bytes(msg.data, "little") >> self._counter_shift) & 0xF
+        self._sent_ns[counter] = time.perf_counter_ns()
         if self.ideal_sensors:
             self._transmit(self.codec.encode(
                 "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))

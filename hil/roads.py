@@ -409,7 +409,8 @@ class SweepRoad(Road):
     def _phase_in(self, t: float) -> float:
         if self.mode == "log":
             return 2.0 * math.pi * self.f_start * math.expm1(self._lnk * t) / self._lnk
-        return 2.0 * math.pi * (self.f_start * t + 0.5 * (self.f_end - self.f_start) * t * t / self._T)
+        df = self.f_end - self.f_start
+        return 2.0 * math.pi * (self.f_start * t + 0.5 * df * t * t / self._T)
 
     def _freq_in(self, t: float) -> float:
         if self.mode == "log":
@@ -441,7 +442,8 @@ class SweepRoad(Road):
             ph = 2.0 * math.pi * self.f_start * np.expm1(self._lnk * ti) / self._lnk
             f = self.f_start * np.exp(self._lnk * ti)
         else:
-            ph = 2.0 * math.pi * (self.f_start * ti + 0.5 * (self.f_end - self.f_start) * ti**2 / self._T)
+            df = self.f_end - self.f_start
+            ph = 2.0 * math.pi * (self.f_start * ti + 0.5 * df * ti**2 / self._T)
             f = self.f_start + (self.f_end - self.f_start) * ti / self._T
         after = tt > self._T
         ph = np.where(after, self._phi_T + 2.0 * math.pi * self.f_end * (tt - self._T), ph)

@@ -1,0 +1,129 @@
+"""Choosing and opening the CAN bus, with python-can's own options.
+
+Precedence, as python-can's tools have it: ``--interface/--channel`` given on the command
+line, then python-can's configuration file and environment (``CAN_INTERFACE``,
+``CAN_CHANNEL``), then the bench's default: SocketCAN ``vcan0`` where the kernel has it, else
+python-can's UDP multicast on this machine.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import can
+
+from hil.errors import BusError, ConfigError
+
+UDP_GROUP_PREFIX = "239.74.163."
+
+
+@dataclass(frozen=True)
+class BusChoice:
+    """A python-can bus configuration and why it was chosen."""
+
+    interface: str
+    channel: str
+    reason: str
+    bitrate: int | None = None
+
+    def args(self) -> list[str]:
+        """The same choice as ``--interface/--channel`` options (for the ECU process)."""
+        out = ["--interface", self.interface, "--channel", self.channel]
+        if self.bitrate:
+            out += ["--bitrate", str(self.bitrate)]
+        return out
+
+
+def vcan_exists(name: str = "vcan0") -> bool:
+    """True when the network interface ``name`` exists (SocketCAN)."""
+    return Path("/sys/class/net", name).exists()
+
+
+def kernel_has_can() -> bool:
+    """True when this kernel can open a CAN socket (SocketCAN support compiled in or loaded)."""
+    import socket
+
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    except (OSError, AttributeError):
+        return False
+    s.close()
+    return True
+
+
+def choose_bus(interface: str | None, channel: str | None, bitrate: int | None = None,
+               private_group: bool = True) -> BusChoice:
+    """Decide which bus to use; ``private_group`` picks a fresh UDP group for a spawned ECU."""
+    if interface or channel:
+        if not interface:
+            raise ConfigError("--channel given without --interface; add e.g. "
+                              "--interface socketcan")
+        if interface not in can.VALID_INTERFACES:
+            raise ConfigError(f"unknown CAN interface '{interface}'; choose one of "
+                              f"{', '.join(sorted(can.VALID_INTERFACES))}")
+        if interface == "socketcan":
+            channel = channel or "vcan0"
+            _check_socketcan(channel)
+        if interface == "udp_multicast" and not channel:
+            channel = _udp_group(private_group)
+        if not channel:
+            raise ConfigError(f"interface '{interface}' needs --channel")
+        return BusChoice(interface, channel, "given on the command line", bitrate)
+    config = can.util.load_config()
+    if config.get("interface"):
+        ch = str(config.get("channel") or "")
+        return BusChoice(config["interface"], ch,
+                         "from python-can's configuration (file or CAN_* environment)", bitrate)
+    if vcan_exists("vcan0"):
+        return BusChoice("socketcan", "vcan0", "SocketCAN vcan0 exists on this machine",
+                         bitrate)
+    why = ("this kernel has no CAN support" if not kernel_has_can()
+           else "vcan0 does not exist (create it with `hil-run vcan-setup`, as root)")
+    return BusChoice("udp_multicast", _udp_group(private_group),
+                     f"python-can UDP multicast on this machine: {why}", bitrate)
+
+
+def _udp_group(private: bool) -> str:
+    return UDP_GROUP_PREFIX + (str(random.randint(3, 250)) if private else "2")
+
+
+def _check_socketcan(channel: str) -> None:
+    if not kernel_has_can():
+        raise ConfigError("this kernel has no SocketCAN support (socket(AF_CAN) fails); use "
+                          "--interface udp_multicast, or a Linux kernel with CAN and vcan")
+    if not vcan_exists(channel):
+        raise ConfigError(f"CAN interface '{channel}' does not exist; create it with "
+                          f"`sudo hil-run vcan-setup --channel {channel}`")
+
+
+def open_bus(choice: BusChoice) -> can.BusABC:
+    """Open the chosen bus, turning python-can's errors into one-line BusErrors."""
+    kwargs: dict = {"interface": choice.interface, "channel": choice.channel}
+    if choice.bitrate and choice.interface not in ("udp_multicast", "virtual"):
+        kwargs["bitrate"] = choice.bitrate
+    try:
+        return can.Bus(**kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        raise BusError(f"cannot open CAN bus {choice.interface} '{choice.channel}': "
+                       f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from exc
+
+
+def setup_vcan(channel: str = "vcan0") -> str:
+    """Create and bring up a virtual CAN interface (needs root); return what was done."""
+    if vcan_exists(channel):
+        return f"{channel} already exists"
+    if os.geteuid() != 0:
+        raise ConfigError(f"creating {channel} needs root; run `sudo hil-run vcan-setup`")
+    probe = subprocess.run(["modprobe", "vcan"], capture_output=True, text=True)
+    made = subprocess.run(["ip", "link", "add", "dev", channel, "type", "vcan"],
+                          capture_output=True, text=True)
+    if made.returncode != 0:
+        detail = (made.stderr or probe.stderr).strip().splitlines()
+        raise BusError(f"cannot create {channel}: {detail[0] if detail else 'ip failed'}; "
+                       "this kernel has no vcan support (use --interface udp_multicast)")
+    subprocess.run(["ip", "link", "set", "up", channel], check=True)
+    return f"created {channel}"

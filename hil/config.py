@@ -1,0 +1,77 @@
+"""The options of one bench run, validated in one place."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hil.errors import ConfigError
+
+MAX_RATE_HZ = 20_000.0
+DAMPERS = {"passive": 0, "ideal": 1, "mr": 2}
+SENSOR_MODES = ("estimated", "ideal")
+ECU_MODES = ("spawn", "external")
+
+
+@dataclass
+class RunConfig:
+    """Everything that defines a run (SI units)."""
+
+    road: str = "bump"
+    road_options: dict = field(default_factory=dict)
+    speed: float = 10.0
+    duration: float | None = None
+    seed: int = 0
+    controller: str = "mixed"
+    damper: str = "mr"
+    sensors: str = "estimated"
+    rate_hz: float = 1000.0
+    offline: bool = False
+    fmu: Path | None = None
+    fmi_version: int = 2
+    set_values: dict = field(default_factory=dict)
+    out: Path | None = None
+    interface: str | None = None
+    channel: str | None = None
+    bitrate: int = 500_000
+    force_bus_load: bool = False
+    ecu: str = "spawn"
+    compare: str | None = "passive"
+    max_overruns: int | None = None
+    watchdog_s: float = 0.020
+    failsafe_current: float = 1.0
+    trace_format: str | None = None
+    realtime_setup: bool = True
+    plots: bool = True
+    quiet: bool = False
+
+    def validate(self) -> None:
+        """Raise ConfigError (one line, naming the option and the fix) on a bad value."""
+        if not self.rate_hz > 0:
+            raise ConfigError(f"--rate must be > 0 Hz (got {self.rate_hz:g})")
+        if self.rate_hz > MAX_RATE_HZ:
+            raise ConfigError(f"--rate {self.rate_hz:g} Hz is above the maximum "
+                              f"{MAX_RATE_HZ:g} Hz; choose a lower rate")
+        if self.duration is not None and not self.duration > 0:
+            raise ConfigError(f"--duration must be > 0 s (got {self.duration:g})")
+        if not self.speed > 0:
+            raise ConfigError(f"--speed must be > 0 m/s (got {self.speed:g})")
+        if self.damper not in DAMPERS:
+            raise ConfigError(f"unknown --damper '{self.damper}'; choose one of "
+                              f"{', '.join(DAMPERS)}")
+        if self.sensors not in SENSOR_MODES:
+            raise ConfigError(f"unknown --sensors '{self.sensors}'; choose one of "
+                              f"{', '.join(SENSOR_MODES)}")
+        if self.ecu not in ECU_MODES:
+            raise ConfigError(f"unknown --ecu '{self.ecu}'; choose spawn or external")
+        if self.compare not in (None, "passive"):
+            raise ConfigError(f"--compare takes 'passive' or 'none' (got '{self.compare}')")
+        if self.trace_format not in (None, "asc", "blf"):
+            raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose asc or blf")
+        if not self.watchdog_s > 0:
+            raise ConfigError("--watchdog-ms must be > 0")
+        from ecu.laws import LAW_NAMES
+
+        if self.controller not in LAW_NAMES:
+            raise ConfigError(f"unknown --controller '{self.controller}'; choose one of "
+                              f"{', '.join(LAW_NAMES)}")

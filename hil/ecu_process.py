@@ -1,0 +1,82 @@
+"""Start the ECU (`ecu-run`) as its own process on the bench's bus, and stop it cleanly."""
+
+from __future__ import annotations
+
+import json
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from hil.bus import BusChoice
+from hil.errors import EcuError
+
+
+class EcuProcess:
+    """A spawned ``ecu-run`` process; its stdout and stderr go to ``log_path``."""
+
+    def __init__(self, bus: BusChoice, *, controller: str, sensors: str, rate_hz: float,
+                 log_path: Path, summary_path: Path, cpu: int | None = None,
+                 extra_args: list[str] | None = None):
+        self.summary_path = Path(summary_path)
+        self.log_path = Path(log_path)
+        cmd = [sys.executable, "-m", "ecu.cli", *bus.args(), "--controller", controller,
+               "--sensors", sensors, "--rate", str(rate_hz), "--summary", str(summary_path)]
+        if cpu is not None:
+            cmd += ["--cpu", str(cpu)]
+        cmd += extra_args or []
+        self.cmd = cmd
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
+                                     env=env)
+
+    def wait_ready(self, timeout_s: float = 20.0) -> str:
+        """Wait for the ECU's ready line; raise EcuError with its log if it fails."""
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                break
+            if sel.select(timeout=0.1):
+                line = self.proc.stdout.readline()
+                self._log.write(line)
+                if "ready" in line:
+                    sel.close()
+                    return line.strip()
+        sel.close()
+        self._log.flush()
+        tail = self.log_path.read_text().strip().splitlines()[-3:]
+        raise EcuError("the ECU process did not come up"
+                       + (f": {' | '.join(tail)}" if tail else "")
+                       + f" (full log: {self.log_path})")
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def kill(self) -> None:
+        """Kill the ECU at once (fault injection)."""
+        if self.alive():
+            self.proc.kill()
+
+    def stop(self, timeout_s: float = 5.0) -> dict | None:
+        """SIGTERM, wait, and return the ECU's summary (None if it wrote none)."""
+        if self.alive():
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        rest = self.proc.stdout.read() if self.proc.stdout else ""
+        if rest:
+            self._log.write(rest)
+        self._log.close()
+        try:
+            return json.loads(self.summary_path.read_text())
+        except (OSError, ValueError):
+            return None

@@ -1,0 +1,162 @@
+"""Ride metrics from recorded channels (the paper's Table 3 indexes and its "control flutter").
+
+All inputs are 1-D arrays sampled at the recording times ``t`` [s]. RMS values are plain
+root-mean-square values of the recorded signal (no mean removed): ``tire_load`` is the dynamic
+tire load ku (zu - zr) [N] and ``susp_defl`` the suspension working space zs - zu [m], both zero
+at static equilibrium. Errors are :class:`MetricsError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from hil.errors import HilError
+
+__all__ = [
+    "METRIC_KEYS",
+    "MetricsError",
+    "flutter_count",
+    "flutter_per_s",
+    "peak",
+    "percent_change",
+    "percent_changes",
+    "rms",
+    "summarize",
+    "window_mask",
+]
+
+#: Keys of :func:`summarize`'s result, with units.
+METRIC_KEYS: dict[str, str] = {
+    "body_acc_rms": "m/s2",
+    "body_acc_peak": "m/s2",
+    "tire_load_rms": "N",
+    "sws_rms": "m",
+    "flutter_per_s": "1/s",
+}
+
+
+class MetricsError(HilError):
+    """Metrics asked of empty, mismatched or non-finite data, or a zero baseline."""
+
+
+def _arr(x: Any, what: str = "signal") -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1 or a.size == 0:
+        raise MetricsError(f"{what}: need a non-empty 1-D array, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        k = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise MetricsError(f"{what}: sample {k} is {a[k]}; the run diverged or was cut short")
+    return a
+
+
+def rms(x: Any) -> float:
+    """Root-mean-square value of a signal (same unit as x)."""
+    a = _arr(x)
+    return float(math.sqrt(np.mean(a * a)))
+
+
+def peak(x: Any) -> float:
+    """Largest absolute value of a signal (same unit as x)."""
+    return float(np.max(np.abs(_arr(x))))
+
+
+def flutter_count(c_demand: Any, c_min: float, c_max: float) -> int:
+    """Number of jumps of the demanded damping larger than half its range (c_max - c_min)/2
+    between consecutive samples."""
+    c = _arr(c_demand, "c_demand")
+    if not c_max > c_min:
+        raise MetricsError(f"flutter: need c_max > c_min, got c_min={c_min}, c_max={c_max}")
+    return int(np.count_nonzero(np.abs(np.diff(c)) > 0.5 * (c_max - c_min)))
+
+
+def flutter_per_s(c_demand: Any, t: Any, c_min: float, c_max: float) -> float:
+    """The paper's "control flutter": jumps of the demanded damping [N.s/m] of more than half
+    its range between consecutive samples, per second of record (t[-1] - t[0]) [1/s]."""
+    tt = _arr(t, "t")
+    if tt.shape != np.shape(c_demand):
+        raise MetricsError(f"flutter: t has {tt.size} samples, c_demand {np.size(c_demand)}")
+    span = float(tt[-1] - tt[0])
+    if span <= 0.0:
+        raise MetricsError("flutter: the record must span a positive time")
+    return flutter_count(c_demand, c_min, c_max) / span
+
+
+def percent_change(value: float, baseline: float) -> float:
+    """100 (value - baseline) / |baseline| [%]; negative is a reduction."""
+    if baseline == 0.0 or not math.isfinite(baseline) or not math.isfinite(value):
+        raise MetricsError(f"percent change of {value} against baseline {baseline} is undefined")
+    return 100.0 * (value - baseline) / abs(baseline)
+
+
+def percent_changes(metrics: Mapping[str, Any], baseline: Mapping[str, Any]) -> dict[str, Any]:
+    """Percent change of every numeric key present in both dicts; None where the baseline is
+    zero or a value is missing/None (e.g. the flutter of a passive baseline, which is 0)."""
+    out: dict[str, Any] = {}
+    for key, base in baseline.items():
+        val = metrics.get(key)
+        if isinstance(val, (int, float)) and isinstance(base, (int, float)) and base != 0:
+            out[key] = percent_change(float(val), float(base))
+        else:
+            out[key] = None
+    return out
+
+
+def window_mask(t: Any, window: tuple[float | None, float | None] | None) -> np.ndarray:
+    """Boolean mask of samples with t_from <= t <= t_to (None: open end / whole record)."""
+    tt = _arr(t, "t")
+    mask = np.ones(tt.size, dtype=bool)
+    if window is not None:
+        t_from, t_to = window
+        if t_from is not None:
+            mask &= tt >= t_from
+        if t_to is not None:
+            mask &= tt <= t_to
+        if np.count_nonzero(mask) < 2:
+            raise MetricsError(f"window {window} s holds fewer than two samples of the record "
+                               f"[{tt[0]:g}, {tt[-1]:g}] s")
+    return mask
+
+
+def summarize(
+    channels: Mapping[str, Any],
+    *,
+    c_min: float | None = None,
+    c_max: float | None = None,
+    window: tuple[float | None, float | None] | None = None,
+    time_key: str = "t",
+) -> dict[str, float | None]:
+    """The run's metrics (keys :data:`METRIC_KEYS`) from recorded channels.
+
+    Args:
+        channels: arrays by name: ``time_key`` [s], ``body_acc`` [m/s2], ``tire_load`` [N],
+            ``susp_defl`` [m], optionally ``c_demand`` [N.s/m].
+        c_min, c_max: damping range [N.s/m] for the flutter threshold; flutter_per_s is None
+            when they or ``c_demand`` are missing.
+        window: (t_from, t_to) [s] to evaluate over, None for the whole record.
+        time_key: name of the time channel.
+    """
+    missing = [k for k in (time_key, "body_acc", "tire_load", "susp_defl") if k not in channels]
+    if missing:
+        raise MetricsError(f"summarize: missing channels {missing}; have {sorted(channels)}")
+    t = _arr(channels[time_key], time_key)
+    for k in ("body_acc", "tire_load", "susp_defl", "c_demand"):
+        if k in channels and np.size(channels[k]) != t.size:
+            raise MetricsError(f"summarize: {k} has {np.size(channels[k])} samples, "
+                               f"{time_key} has {t.size}")
+    m = window_mask(t, window)
+    acc = _arr(channels["body_acc"], "body_acc")[m]
+    out: dict[str, float | None] = {
+        "body_acc_rms": rms(acc),
+        "body_acc_peak": peak(acc),
+        "tire_load_rms": rms(_arr(channels["tire_load"], "tire_load")[m]),
+        "sws_rms": rms(_arr(channels["susp_defl"], "susp_defl")[m]),
+        "flutter_per_s": None,
+    }
+    if "c_demand" in channels and c_min is not None and c_max is not None:
+        out["flutter_per_s"] = flutter_per_s(np.asarray(channels["c_demand"], float)[m], t[m],
+                                             c_min, c_max)
+    return out

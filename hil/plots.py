@@ -1,0 +1,61 @@
+"""Figures of a run: time histories like the paper's Figs. 6 and 10, and timing."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+
+def _figure_module():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_run(folder: Path, channels: Mapping[str, np.ndarray],
+             baseline: Mapping[str, np.ndarray] | None, summary: dict) -> list[Path]:
+    """Write ``time_histories.png`` (and ``lateness.png`` for real-time runs)."""
+    plt = _figure_module()
+    out: list[Path] = []
+    panels = [("body_acc", "body acceleration [m/s²]"), ("tire_load", "tire dynamic load [N]"),
+              ("susp_defl", "suspension deflection [m]"), ("current", "coil current [A]"),
+              ("c_demand", "demanded damping [N s/m]")]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 11), sharex=True)
+    controller = summary.get("config", {}).get("controller", "controller")
+    for ax, (name, label) in zip(axes, panels, strict=True):
+        if baseline is not None and name in baseline and name not in ("current", "c_demand"):
+            ax.plot(baseline["t"], baseline[name], color="0.6", lw=1.0, label="passive")
+        ax.plot(channels["t"], channels[name], lw=1.0, label=controller)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("time [s]")
+    road = summary.get("road", {}).get("name", "")
+    fig.suptitle(f"{controller} on {road} road ({summary.get('mode')})")
+    fig.tight_layout()
+    path = Path(folder) / "time_histories.png"
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    out.append(path)
+    timing = Path(folder) / "timing.npz"
+    if timing.exists():
+        data = np.load(timing)
+        late = data["lateness_ns"] / 1e3
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.hist(late, bins=100, log=True)
+        rt = summary.get("realtime", {})
+        ax.set_xlabel("tick lateness [µs]")
+        ax.set_ylabel("ticks")
+        ax.set_title(f"{rt.get('rate_hz', '?')} Hz: p99 {rt.get('lateness_us', {}).get('p99')}"
+                     f" µs, overruns {rt.get('overruns')}")
+        fig.tight_layout()
+        path = Path(folder) / "lateness.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        out.append(path)
+    return out
