@@ -1,0 +1,86 @@
+"""The real-time scheduler: absolute deadlines, per-tick records, overrun counting."""
+
+import time
+
+import numpy as np
+import pytest
+
+from hil.errors import RealtimeAbort
+from hil.scheduler import RealtimeScheduler
+
+
+class FakeClock:
+    """A clock that advances only when the task or the sleep says so (deterministic)."""
+
+    def __init__(self):
+        self.now = 0
+
+    def __call__(self):
+        self.now += 100  # every read costs 0.1 us
+        return self.now
+
+    def sleep(self, seconds):
+        self.now += int(seconds * 1e9)
+
+
+def test_simulated_time_is_ticks_times_step_and_deadlines_are_absolute():
+    clock = FakeClock()
+    sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep)
+    starts = []
+
+    def task(k):
+        starts.append(clock.now)
+        clock.now += 300_000  # 0.3 ms of work
+
+    rec = sched.run(5000, task, start_delay_ns=0)
+    assert rec.ticks == 5000
+    # tick k starts at its deadline k*1ms (within the clock's read granularity), never drifts
+    starts = np.asarray(starts)
+    deadlines = starts[0] + np.arange(5000) * 1_000_000
+    assert np.all(np.abs(starts - deadlines) < 2_000)
+    assert rec.overruns == 0
+
+
+def test_a_slow_tick_is_counted_as_an_overrun_and_the_next_ticks_catch_up():
+    clock = FakeClock()
+    sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep)
+
+    def task(k):
+        clock.now += 3_500_000 if k == 100 else 200_000
+
+    rec = sched.run(300, task, start_delay_ns=0)
+    # tick 100 took 3.5 ms, so ticks 101..104 start back to back, 0.2 ms of work each:
+    # late by 2.5, 1.7, 0.9 and 0.1 ms; the first two could not start before the next deadline
+    late_ms = rec.lateness_ns[101:106] / 1e6
+    assert late_ms[:4] == pytest.approx([2.5, 1.7, 0.9, 0.1], abs=0.01)
+    assert rec.overruns == 2
+    assert rec.overrun_ticks == [101, 102]
+    assert late_ms[4] < 0.01
+    stats = rec.lateness_stats_us()
+    assert stats["max"] == pytest.approx(2500, abs=10)
+
+
+def test_abort_policy_raises_after_the_limit():
+    clock = FakeClock()
+    sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep, max_overruns=2)
+
+    def task(k):
+        clock.now += 5_000_000 if k == 10 else 100_000
+
+    with pytest.raises(RealtimeAbort, match="exceed the limit of 2"):
+        sched.run(100, task, start_delay_ns=0)
+    assert sched.record.overruns == 3
+
+
+def test_wall_clock_run_paces_itself():
+    sched = RealtimeScheduler(1000)
+    t0 = time.perf_counter()
+    rec = sched.run(200, lambda k: None, start_delay_ns=0)
+    wall = time.perf_counter() - t0
+    assert rec.ticks == 200
+    assert wall == pytest.approx(0.199, abs=0.05)
+
+
+def test_rate_must_be_positive():
+    with pytest.raises(ValueError):
+        RealtimeScheduler(0)
