@@ -31,7 +31,7 @@ def _cpus() -> list[int]:
 
 
 def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: int,
-                 folder: Path, start_values: dict, summary: dict,
+                 folder: Path, start_values: dict, fmu_params: dict, summary: dict,
                  say: Callable[[str], None]) -> dict:
     """Run ``n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
     load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=config.bitrate)
@@ -77,8 +77,7 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
             say(f"waiting for an external ECU on {choice.interface} '{choice.channel}' ...")
         with FmuPlant(fmu) as plant:
             plant.initialize(0.0, start_values, stop_time=n_ticks * h)
-            c_passive = plant.get(["c_passive"])["c_passive"] if "c_passive" in \
-                plant.variables else 1600.0
+            c_passive = fmu_params.get("c_passive", 1600.0)
             link = BusLink(bus, codec, trace, config.sensors == "ideal",
                            config.failsafe_current, c_passive, config.watchdog_s)
             loop = PlantLoop(plant, road.height, link, recorder, h,

@@ -19,7 +19,7 @@ import numpy as np
 
 from hil.config import DAMPERS, RunConfig
 from hil.errors import ConfigError, FmuError, PlantStopped
-from hil.fmu_plant import FmuPlant
+from hil.fmu_plant import FmuPlant, start_values
 from hil.links import Applied, InProcessLink
 from hil.metrics import percent_changes, summarize
 from hil.plant_loop import ConstantLink, PlantLoop, channel_layout
@@ -70,10 +70,14 @@ def _start_values(config: RunConfig, damper: str) -> dict:
     return values
 
 
-def _params_from_plant(plant: FmuPlant) -> dict[str, float]:
-    names = [n for n in ("ms", "mu", "ks", "ku", "c_passive", "c_min", "c_max", "I_max")
-             if n in plant.variables]
-    return plant.get(names)
+PARAMETER_NAMES = ("ms", "mu", "ks", "ku", "c_passive", "c_min", "c_max", "I_max")
+
+
+def plant_parameters(fmu: Path, set_values: dict) -> dict[str, float]:
+    """The plant's vehicle parameters: model-description start values, then ``--set``."""
+    values = start_values(fmu, PARAMETER_NAMES)
+    values.update({k: float(v) for k, v in set_values.items() if k in PARAMETER_NAMES})
+    return values
 
 
 def run_plant_offline(fmu: Path, road: Road, h: float, n_ticks: int, folder: Path,
@@ -155,8 +159,7 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
 
     from ecu.core import EcuCore
 
-    with FmuPlant(fmu) as probe:
-        fmu_params = _params_from_plant(probe)
+    fmu_params = plant_parameters(fmu, config.set_values)
     c_min, c_max = fmu_params.get("c_min", 1200.0), fmu_params.get("c_max", 3500.0)
 
     baseline = None
@@ -186,7 +189,8 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
     else:
         from hil.realtime_run import run_realtime
 
-        data = run_realtime(config, fmu, road, h, n_ticks, folder, start_values, summary, say)
+        data = run_realtime(config, fmu, road, h, n_ticks, folder, start_values, fmu_params,
+                            summary, say)
 
     names = [n for n in data if not n.startswith("_")]
     channels = {n: data[n] for n in names}

@@ -1,0 +1,118 @@
+"""Whole runs of the bench: offline in one process, and real time with the ECU over CAN."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.config import RunConfig
+from hil.recording import load_channels
+from hil.run import execute
+
+REPO = Path(__file__).resolve().parents[2]
+SUMMARY_KEYS = ["metrics.body_acc_rms", "metrics.body_acc_peak", "metrics.tire_load_rms",
+                "metrics.sws_rms", "metrics.flutter_per_s", "realtime.rate_hz",
+                "realtime.ticks", "realtime.overruns", "realtime.lateness_us.p50",
+                "realtime.lateness_us.p99", "realtime.lateness_us.p999",
+                "realtime.lateness_us.max", "can.frames_sent", "can.frames_received", "mode",
+                "baseline.metrics.body_acc_rms", "baseline.change_percent.body_acc_rms"]
+
+
+def _get(d, dotted):
+    for part in dotted.split("."):
+        d = d[part]
+    return d
+
+
+def _run_cli(args, timeout=120):
+    return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=REPO,
+                          env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
+
+
+def test_offline_bump_mixed_beats_passive(tmp_path):
+    cfg = RunConfig(offline=True, damper="ideal", sensors="ideal", out=tmp_path / "run",
+                    plots=False, quiet=True)
+    s = execute(cfg, say=lambda _: None)
+    assert s["status"] == "completed" and s["mode"] == "offline"
+    assert s["ticks_recorded"] == 5000
+    ch = load_channels(tmp_path / "run")
+    # simulated time is exactly ticks x step
+    assert ch["t"][-1] == pytest.approx(5.0, abs=1e-9)
+    assert s["metrics"]["body_acc_rms"] < s["baseline"]["metrics"]["body_acc_rms"]
+    assert s["baseline"]["change_percent"]["body_acc_rms"] < -10
+
+
+@pytest.mark.realtime
+def test_realtime_bump_run_over_udp_multicast(tmp_path):
+    out = tmp_path / "rt"
+    res = _run_cli(["--road", "bump", "--out", str(out), "--quiet"])
+    assert res.returncode == 0, res.stderr[-2000:]
+    for name in ("summary.json", "channels.csv", "candump.log", "ecu.log", "time_histories.png",
+                 "lateness.png", "timing.npz"):
+        assert (out / name).exists(), name
+    s = json.loads((out / "summary.json").read_text())
+    for key in SUMMARY_KEYS:
+        _get(s, key)
+    assert s["mode"] == "realtime" and s["status"] == "completed"
+    assert s["realtime"]["ticks"] == 5000
+    assert s["can"]["interface"] == "udp_multicast"
+    frames = list(can.LogReader(out / "candump.log"))
+    assert len(frames) == s["can"]["frames_sent"] + s["can"]["frames_received"]
+    assert s["can"]["frames_sent"] >= 5000
+    # the ECU answered (nearly) every tick: failsafe only if it was slow
+    assert s["can"]["commands_used"] > 0.95 * 5000
+    assert "Table" not in res.stdout  # the report is a table row, not a title
+    assert "RMS body acceleration" in res.stdout
+
+
+@pytest.mark.realtime
+def test_offline_and_realtime_agree_within_5_percent(tmp_path):
+    common = ["--road", "bump", "--quiet", "--no-plots", "--compare", "none"]
+    off = _run_cli([*common, "--offline", "--out", str(tmp_path / "off")])
+    assert off.returncode == 0, off.stderr[-2000:]
+    rt = _run_cli([*common, "--out", str(tmp_path / "rt")])
+    assert rt.returncode == 0, rt.stderr[-2000:]
+    a = json.loads((tmp_path / "off" / "summary.json").read_text())["metrics"]
+    b = json.loads((tmp_path / "rt" / "summary.json").read_text())["metrics"]
+    assert b["body_acc_rms"] == pytest.approx(a["body_acc_rms"], rel=0.05)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--rate", "0"], "--rate must be > 0"),
+    (["--rate", "1e6"], "above the maximum"),
+    (["--duration", "-1"], "--duration must be > 0"),
+    (["--road", "moon"], "unknown road"),
+    (["--controller", "magic"], "unknown --controller"),
+    (["--road", "iso8608", "--road-class", "Z"], "class"),
+    (["--fmu", "/nonexistent.fmu"], "does not exist"),
+    (["--interface", "nosuchbus"], "unknown CAN interface"),
+])
+def test_bad_options_give_one_line_and_exit_code_2(args, words, tmp_path):
+    res = _run_cli([*args, "--out", str(tmp_path / "x")], timeout=60)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hil-run: error:"), res.stderr
+    assert words in lines[0]
+
+
+def test_output_folder_not_writable(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    (ro / "file").write_text("")
+    res = _run_cli(["--out", str(ro / "file" / "sub")], timeout=60)
+    assert res.returncode == 2 and "not writable" in res.stderr
+
+
+def test_channels_are_recorded_with_units(tmp_path):
+    cfg = RunConfig(offline=True, damper="ideal", sensors="ideal", out=tmp_path / "u",
+                    duration=0.5, compare=None, plots=False)
+    execute(cfg, say=lambda _: None)
+    header = (tmp_path / "u" / "channels.csv").read_text().splitlines()[0]
+    assert "body_acc [m/s2]" in header and "tire_load [N]" in header
+    data = np.loadtxt(tmp_path / "u" / "channels.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] == 500
