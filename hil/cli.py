@@ -1,8 +1,10 @@
 """``hil-run``: the command line over :func:`hil.run.execute` (a thin layer).
 
-Subcommands besides the default run: ``vcan-setup`` (create vcan0, needs root) and
-``characterize`` (the MR damper test rig and the inverse-model fit). Errors end as one line
-``hil-run: error: ...`` with exit code 2; ``--debug`` shows the traceback.
+Subcommands besides the default run: ``vcan-setup`` (create vcan0, needs root),
+``characterize`` (the MR damper test rig and the inverse-model fit), ``check`` (validate a
+plant FMU and its mapping without running) and ``experiment`` (reproduce the paper).
+Errors end as one line ``hil-run: error: ...`` with exit code 2; ``--debug`` shows the
+traceback.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 from hil.config import DAMPERS, ECU_MODES, SENSOR_MODES, RunConfig
 from hil.errors import HilError
 
-SUBCOMMANDS = ("vcan-setup", "characterize")
+SUBCOMMANDS = ("vcan-setup", "characterize", "check", "experiment")
 
 
 def _set_value(text: str) -> tuple[str, float | int | str]:
@@ -34,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="hil-run",
         description="Real-time HIL bench for a semi-active (MR) quarter-car suspension. "
-                    "Subcommands: vcan-setup, characterize.")
+                    "Subcommands: vcan-setup, characterize, check, experiment "
+                    "(each with --help).")
     road = p.add_argument_group("road")
     road.add_argument("--road", default="bump",
                       help="bump, iso8608, sine, sweep or csv (default: bump)")
@@ -56,6 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("--sensors", default="estimated", choices=SENSOR_MODES,
                      help="what the ECU sees (default estimated)")
     ctl.add_argument("--fmu", type=Path, help="plant FMU (default: the embedded quarter car)")
+    ctl.add_argument("--map", dest="mapping", type=Path,
+                     help="TOML file binding the bench's roles to the FMU's variables")
+    ctl.add_argument("--check", action="store_true",
+                     help="validate the FMU and mapping, print its variables, do not run")
     ctl.add_argument("--fmi", type=int, default=2, choices=(2, 3),
                      help="FMI version of the embedded FMU")
     ctl.add_argument("--set", dest="set_values", action="append", type=_set_value,
@@ -102,7 +109,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     return RunConfig(
         road=args.road, road_options=road_options, speed=args.speed, duration=args.duration,
         seed=args.seed, controller=args.controller, damper=args.damper, sensors=args.sensors,
-        rate_hz=args.rate, offline=args.offline, fmu=args.fmu, fmi_version=args.fmi,
+        rate_hz=args.rate, offline=args.offline, fmu=args.fmu, mapping=args.mapping,
+        fmi_version=args.fmi,
         set_values=dict(args.set_values), out=args.out, interface=args.interface,
         channel=args.channel, bitrate=args.bitrate, force_bus_load=args.force_bus_load,
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
@@ -155,6 +163,11 @@ def main(argv: list[str] | None = None) -> int:
         if argv and argv[0] in SUBCOMMANDS:
             return _subcommand(argv[0], argv[1:])
         args = build_parser().parse_args(argv)
+        if args.check:
+            from hil.check import main as check_main
+
+            return check_main([str(args.fmu or "")] + (["--map", str(args.mapping)]
+                                                       if args.mapping else []))
         from hil.run import execute
 
         summary = execute(config_from_args(args))
@@ -197,6 +210,14 @@ def _subcommand(name: str, argv: list[str]) -> int:
         from hil.mr_rig import main as rig_main
 
         return rig_main(argv)
+    if name == "check":
+        from hil.check import main as check_main
+
+        return check_main(argv)
+    if name == "experiment":
+        from hil.experiment import main as experiment_main
+
+        return experiment_main(argv)
     raise AssertionError(name)
 
 

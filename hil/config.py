@@ -28,6 +28,7 @@ class RunConfig:
     rate_hz: float = 1000.0
     offline: bool = False
     fmu: Path | None = None
+    mapping: Path | None = None
     fmi_version: int = 2
     set_values: dict = field(default_factory=dict)
     out: Path | None = None

@@ -10,22 +10,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from hil.binding import OUTPUT_ROLES, REQUIRED_OUTPUTS, Binding
+from hil.errors import ConfigError
 from hil.fmu_plant import FmuPlant, check_finite
 from hil.links import Applied, EcuLink
 from hil.recording import ChannelRecorder
 
-PLANT_OUTPUTS: tuple[tuple[str, str], ...] = (
-    ("body_acc", "m/s2"), ("wheel_acc", "m/s2"), ("susp_defl", "m"), ("body_vel", "m/s"),
-    ("wheel_vel", "m/s"), ("defl_vel", "m/s"), ("tire_load", "N"), ("damper_force", "N"),
-    ("body_pos", "m"), ("wheel_pos", "m"),
-)
-PLANT_INPUTS = ("zr", "current", "c_cmd")
 COMMAND_CHANNELS = (("current", "A"), ("c_demand", "N.s/m"), ("cmd_age", "s"), ("failsafe", "1"))
+DRIVEN_INPUTS = ("zr", "current", "c_cmd")
 
 
 def channel_layout() -> tuple[list[str], list[str]]:
     """Names and units of the recorded channels, in row order."""
-    pairs = [("t", "s"), ("zr", "m"), *PLANT_OUTPUTS, *COMMAND_CHANNELS]
+    pairs = [("t", "s"), ("zr", "m"), *OUTPUT_ROLES.items(), *COMMAND_CHANNELS]
     return [p[0] for p in pairs], [p[1] for p in pairs]
 
 
@@ -53,7 +50,13 @@ class PlantLoop:
 
     def __init__(self, plant: FmuPlant, road_height: Callable[[float], float], link: EcuLink,
                  recorder: ChannelRecorder, h: float, flush_every: int,
-                 on_flush: Callable[[], None] | None = None):
+                 on_flush: Callable[[], None] | None = None, binding: Binding | None = None,
+                 needs: frozenset[str] = frozenset()):
+        binding = binding or Binding.by_name(set(plant.variables))
+        missing = binding.missing_outputs(set(REQUIRED_OUTPUTS) | set(needs))
+        if missing:
+            raise ConfigError(f"the plant binds no {', '.join(missing)}; map them in the "
+                              "mapping file's [outputs] (see docs/third-party-fmu.md)")
         self.plant = plant
         self.road_height = road_height
         self.link = link
@@ -61,10 +64,24 @@ class PlantLoop:
         self.h = h
         self.flush_every = max(1, flush_every)
         self.on_flush = on_flush
-        self.output_names = [n for n, _ in PLANT_OUTPUTS]
-        self._write = plant.real_writer(PLANT_INPUTS)
-        self._read = plant.real_reader(self.output_names)
+        self._in_roles = [r for r in DRIVEN_INPUTS if r in binding.inputs]
+        self._in_conv = [(binding.inputs[r].scale, binding.inputs[r].offset)
+                         for r in self._in_roles]
+        self._write = plant.real_writer([binding.inputs[r].name for r in self._in_roles])
+        self.output_names = [r for r in OUTPUT_ROLES if r in binding.outputs]
+        self._out_conv = [(binding.outputs[r].scale, binding.outputs[r].offset)
+                          for r in self.output_names]
+        self._identity = all(c == (1.0, 0.0) for c in self._in_conv + self._out_conv)
+        self._read_raw = plant.real_reader([binding.outputs[r].name for r in self.output_names])
+        self._slots = [self.output_names.index(r) if r in binding.outputs else -1
+                       for r in OUTPUT_ROLES]
         self.last_t = 0.0
+
+    def _read(self) -> list[float]:
+        y = self._read_raw()
+        if self._identity:
+            return y
+        return [s * v + o for v, (s, o) in zip(y, self._out_conv, strict=True)]
 
     def initial_outputs(self) -> dict[str, float]:
         """The plant's outputs at the start (at rest for a zero road)."""
@@ -76,7 +93,12 @@ class PlantLoop:
         t = k * h
         cmd = self.link.command(t)
         zr = self.road_height(t)
-        self._write((zr, cmd.current, cmd.c_demand))
+        values = {"zr": zr, "current": cmd.current, "c_cmd": cmd.c_demand}
+        if self._identity:
+            self._write([values[r] for r in self._in_roles])
+        else:
+            self._write([(values[r] - o) / s
+                         for r, (s, o) in zip(self._in_roles, self._in_conv, strict=True)])
         self.plant.do_step(t, h)
         y = self._read()
         t_next = (k + 1) * h
@@ -84,7 +106,9 @@ class PlantLoop:
             check_finite(self.output_names, y, t_next)
         outputs = dict(zip(self.output_names, y, strict=True))
         self.link.send(outputs, t_next)
-        self.recorder.record((t_next, zr, *y, cmd.current, cmd.c_demand, cmd.age_s,
+        nan = math.nan
+        row = [y[i] if i >= 0 else nan for i in self._slots]
+        self.recorder.record((t_next, zr, *row, cmd.current, cmd.c_demand, cmd.age_s,
                               1.0 if cmd.failsafe else 0.0))
         self.last_t = t_next
         if (k + 1) % self.flush_every == 0:

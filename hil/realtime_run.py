@@ -17,8 +17,8 @@ from hil.bus import choose_bus, open_bus
 from hil.config import RunConfig
 from hil.ecu_process import EcuProcess
 from hil.errors import ConfigError, FmuError, RealtimeAbort
-from hil.fmu_plant import FmuPlant
-from hil.links import BusLink
+from hil.links import TRUE_VEL_SIGNALS, BusLink
+from hil.plant_factory import open_plant
 from hil.plant_loop import PlantLoop, channel_layout
 from hil.recording import ChannelRecorder, TraceRecorder
 from hil.roads import Road
@@ -75,13 +75,16 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                     pass
         else:
             say(f"waiting for an external ECU on {choice.interface} '{choice.channel}' ...")
-        with FmuPlant(fmu) as plant:
-            plant.initialize(0.0, start_values, stop_time=n_ticks * h)
+        plant, binding = open_plant(fmu, config.mapping)
+        with plant:
+            plant.initialize(0.0, {**binding.parameters, **start_values}, stop_time=n_ticks * h)
             c_passive = fmu_params.get("c_passive", 1600.0)
             link = BusLink(bus, codec, trace, config.sensors == "ideal",
                            config.failsafe_current, c_passive, config.watchdog_s)
+            needs = frozenset(TRUE_VEL_SIGNALS) if config.sensors == "ideal" else frozenset()
             loop = PlantLoop(plant, road.height, link, recorder, h,
-                             flush_every=max(1, round(0.1 / h)), on_flush=trace.flush)
+                             flush_every=max(1, round(0.1 / h)), on_flush=trace.flush,
+                             binding=binding, needs=needs)
             link.start(loop.initial_outputs(), 0.0, waiting_note=lambda: say(
                 "still waiting for the ECU's first command ..."))
             notes = prepare_realtime(bench_cpu) if config.realtime_setup else []

@@ -22,6 +22,7 @@ from hil.errors import ConfigError, FmuError, PlantStopped
 from hil.fmu_plant import FmuPlant, start_values
 from hil.links import Applied, InProcessLink
 from hil.metrics import percent_changes, summarize
+from hil.plant_factory import open_plant
 from hil.plant_loop import ConstantLink, PlantLoop, channel_layout
 from hil.recording import ChannelRecorder
 from hil.roads import Road, make_road
@@ -81,15 +82,18 @@ def plant_parameters(fmu: Path, set_values: dict) -> dict[str, float]:
 
 
 def run_plant_offline(fmu: Path, road: Road, h: float, n_ticks: int, folder: Path,
-                      start_values: dict, link_factory: Callable[[FmuPlant], object]) -> dict:
+                      start_values: dict, link_factory: Callable[[FmuPlant], object],
+                      mapping: Path | None = None, needs: frozenset[str] = frozenset()) -> dict:
     """Run the plant with an in-process link as fast as possible; return channel arrays."""
     names, units = channel_layout()
     folder.mkdir(parents=True, exist_ok=True)
     recorder = ChannelRecorder(folder, names, units, n_ticks)
-    with FmuPlant(fmu) as plant:
-        plant.initialize(0.0, start_values)
+    plant, binding = open_plant(fmu, mapping)
+    with plant:
+        plant.initialize(0.0, {**binding.parameters, **start_values})
         link = link_factory(plant)
-        loop = PlantLoop(plant, road.height, link, recorder, h, n_ticks)
+        loop = PlantLoop(plant, road.height, link, recorder, h, n_ticks, binding=binding,
+                         needs=needs)
         link.start(loop.initial_outputs(), 0.0)
         stop_reason = None
         try:
@@ -167,7 +171,8 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
         say("baseline: passive damper on the same road (offline)")
         base = run_plant_offline(
             fmu, road, h, n_ticks, folder / "baseline", _start_values(config, "passive"),
-            lambda plant: ConstantLink(Applied(0.0, fmu_params.get("c_passive", 1600.0))))
+            lambda plant: ConstantLink(Applied(0.0, fmu_params.get("c_passive", 1600.0))),
+            config.mapping)
         baseline = summarize(base, c_min=c_min, c_max=c_max)
 
     start_values = _start_values(config, config.damper)
@@ -179,7 +184,8 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
             f"{h * 1e3:g} ms")
         t_wall = time.perf_counter()
         data = run_plant_offline(fmu, road, h, n_ticks, folder, start_values,
-                                 lambda plant: InProcessLink(core, h, config.sensors == "ideal"))
+                                 lambda plant: InProcessLink(core, h, config.sensors == "ideal"),
+                                 config.mapping, core.needs)
         wall = time.perf_counter() - t_wall
         summary["offline"] = {"wall_s": round(wall, 3),
                               "steps_per_s": round(n_ticks / wall, 1) if wall > 0 else None}

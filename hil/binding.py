@@ -1,0 +1,52 @@
+"""How the bench's roles bind to a plant FMU's variables.
+
+The bench speaks in roles (road height ``zr``, damper ``current``, ``c_cmd``, outputs
+``body_acc`` ...); a :class:`Binding` says which FMU variable plays each role and how to
+convert its value: ``bench_value = scale * fmu_value + offset``. The embedded FMU binds every
+role to the variable of the same name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+#: Input roles: road height [m], coil current [A], damping coefficient [N s/m], force [N].
+INPUT_ROLES: dict[str, str] = {"zr": "m", "current": "A", "c_cmd": "N.s/m",
+                               "damper_force": "N"}
+#: Output roles and their units, in the order the bench records them.
+OUTPUT_ROLES: dict[str, str] = {
+    "body_acc": "m/s2", "wheel_acc": "m/s2", "susp_defl": "m", "body_vel": "m/s",
+    "wheel_vel": "m/s", "defl_vel": "m/s", "tire_load": "N", "damper_force": "N",
+    "body_pos": "m", "wheel_pos": "m",
+}
+#: Outputs every plant must provide: what the ECU's sensors measure.
+REQUIRED_OUTPUTS = ("body_acc", "wheel_acc", "susp_defl")
+
+
+@dataclass(frozen=True)
+class VarBinding:
+    """One FMU variable playing a role: bench = scale * fmu + offset."""
+
+    name: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class Binding:
+    """Roles to FMU variables, plus parameter start values to apply."""
+
+    inputs: dict[str, VarBinding] = field(default_factory=dict)
+    outputs: dict[str, VarBinding] = field(default_factory=dict)
+    parameters: dict[str, object] = field(default_factory=dict)
+
+    @classmethod
+    def by_name(cls, available: set[str]) -> Binding:
+        """Bind every role whose name is a variable of the FMU (the built-in names)."""
+        return cls({r: VarBinding(r) for r in INPUT_ROLES if r in available and r !=
+                    "damper_force"},
+                   {r: VarBinding(r) for r in OUTPUT_ROLES if r in available})
+
+    def missing_outputs(self, needed: set[str] | frozenset[str]) -> list[str]:
+        """Output roles in ``needed`` that nothing binds."""
+        return [r for r in OUTPUT_ROLES if r in needed and r not in self.outputs]
