@@ -34,11 +34,16 @@ class VarBinding:
 
 @dataclass
 class Binding:
-    """Roles to FMU variables, plus parameter start values to apply."""
+    """Roles to FMU variables, plus parameter start values to apply.
+
+    ``notes`` are remarks for the user (roles bound by name, roles left unbound, units
+    assumed); the run prints them.
+    """
 
     inputs: dict[str, VarBinding] = field(default_factory=dict)
     outputs: dict[str, VarBinding] = field(default_factory=dict)
     parameters: dict[str, object] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     @classmethod
     def by_name(cls, available: set[str]) -> Binding:

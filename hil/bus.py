@@ -16,6 +16,7 @@ from pathlib import Path
 
 import can
 
+from can_protocol.transport import keep_on_loopback
 from hil.errors import BusError, ConfigError
 
 UDP_GROUP_PREFIX = "239.74.163."
@@ -73,7 +74,10 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None =
         if not channel:
             raise ConfigError(f"interface '{interface}' needs --channel")
         return BusChoice(interface, channel, "given on the command line", bitrate)
-    config = can.util.load_config()
+    try:
+        config = can.util.load_config()
+    except can.CanInterfaceNotImplementedError:
+        config = {}  # python-can found no configured interface: use the bench's default
     if config.get("interface"):
         ch = str(config.get("channel") or "")
         return BusChoice(config["interface"], ch,
@@ -106,10 +110,13 @@ def open_bus(choice: BusChoice) -> can.BusABC:
     if choice.bitrate and choice.interface not in ("udp_multicast", "virtual"):
         kwargs["bitrate"] = choice.bitrate
     try:
-        return can.Bus(**kwargs)
+        bus = can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError, ImportError) as exc:
         raise BusError(f"cannot open CAN bus {choice.interface} '{choice.channel}': "
                        f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from exc
+    if choice.interface == "udp_multicast":
+        keep_on_loopback(bus)
+    return bus
 
 
 def setup_vcan(channel: str = "vcan0") -> str:

@@ -77,7 +77,7 @@ class BusLinkStats:
     commands_used: int = 0
     watchdog_trips: int = 0
     failsafe_ticks: int = 0
-    turnaround_ns: list[int] = field(default_factory=list)
+    turnaround_s: list[float] = field(default_factory=list)  # sensor sent -> command received
     ecu_status: dict | None = None
 
 
@@ -102,7 +102,7 @@ class BusLink:
         self._held_rx_ns = 0
         self._last_valid_t = 0.0
         self._in_failsafe = False
-        self._sent_ns: dict[int, int] = {}
+        self._sent_at: dict[int, float] = {}
         self._fresh = False
 
     # -- sending ---------------------------------------------------------------------------
@@ -110,7 +110,7 @@ class BusLink:
         msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
         self._transmit(msg)
         counter = (int.from_bytes(msg.data, "little") >> self._counter_shift) & 0xF
-        self._sent_ns[counter] = time.perf_counter_ns()
+        self._sent_at[counter] = msg.timestamp
         if self.ideal_sensors:
             self._transmit(self.codec.encode(
                 "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
@@ -142,9 +142,10 @@ class BusLink:
             self._held = Applied(float(v["current"]), float(v["c_demand"]))
             self._held_rx_ns = now
             self._fresh = True
-            sent = self._sent_ns.pop(int(v["sensor_counter"]), None)
-            if sent is not None and len(self.stats.turnaround_ns) < 2_000_000:
-                self.stats.turnaround_ns.append(now - sent)
+            # turnaround: the bus's receive timestamp minus our send time (both wall clock)
+            sent = self._sent_at.pop(int(v["sensor_counter"]), None)
+            if sent is not None and len(self.stats.turnaround_s) < 2_000_000:
+                self.stats.turnaround_s.append(msg.timestamp - sent)
         elif msg.arbitration_id == self._status_id:
             dec = self.codec.decode(msg)
             if dec.status is E2EStatus.OK:
@@ -169,7 +170,7 @@ class BusLink:
                     self._handle(msg)
                 if self._held is not None:
                     self._last_valid_t = t
-                    self._sent_ns.clear()
+                    self._sent_at.clear()
                     return
             if waiting_note is not None and time.monotonic() > next_note:
                 waiting_note()

@@ -66,7 +66,8 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                              rate_hz=config.rate_hz, log_path=folder / "ecu.log",
                              summary_path=folder / "ecu_summary.json",
                              extra_args=["--failsafe-current", str(config.failsafe_current),
-                                         "--watchdog-ms", str(config.watchdog_s * 1e3)])
+                                         "--watchdog-ms", str(config.watchdog_s * 1e3)]
+                             + ([] if config.damper == "mr" else ["--no-mr-model"]))
             say(f"ECU process {ecu.proc.pid}: {ecu.wait_ready()}")
             if len(cpus) > 1:
                 try:
@@ -180,7 +181,7 @@ def _fill_summary(summary: dict, status: str, interrupts: object, rec: TickRecor
     can_part = summary.setdefault("can", {})
     if link is not None:
         st = link.stats
-        ta = np.asarray(st.turnaround_ns, float) / 1e3
+        ta = np.asarray(st.turnaround_s, float) * 1e6
         can_part.update({
             "frames_sent": st.frames_sent, "frames_received": st.frames_received,
             "commands_used": st.commands_used, "watchdog_trips": st.watchdog_trips,

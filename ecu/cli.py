@@ -1,0 +1,183 @@
+"""``ecu-run``: the suspension ECU as its own process on a python-can bus.
+
+::
+
+    ecu-run --interface udp_multicast --channel 239.74.163.2 --controller mixed
+    ecu-run -i socketcan -c vcan0 --controller sh-add --sensors ideal --rate 200
+
+The bus options are python-can's own (``--interface``, ``--channel``, ``--bitrate``, ...);
+left out, they come from python-can's config file or environment (``CAN_INTERFACE``,
+``CAN_CHANNEL``, ...). Prints ``ecu-run: ready on <interface> <channel>`` once the bus is open;
+SIGINT/SIGTERM sends a last EcuStatus, prints one summary line and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import can
+
+from can_protocol import CanProtocolError, FrameCodec
+from can_protocol.transport import keep_on_loopback
+from ecu.errors import EcuError
+from ecu.node import EcuNode, NodeConfig
+
+PROG = "ecu-run"
+
+
+class _Stop(Exception):
+    """Raised by the signal handler to end a blocking receive."""
+
+
+def _add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    try:
+        from can.cli import add_bus_arguments  # python-can >= 4.5
+
+        add_bus_arguments(parser)
+    except ImportError:  # pragma: no cover - older python-can
+        group = parser.add_argument_group("bus arguments")
+        group.add_argument("-c", "--channel", default=argparse.SUPPRESS)
+        group.add_argument("-i", "--interface", default=argparse.SUPPRESS)
+        group.add_argument("-b", "--bitrate", type=int, default=argparse.SUPPRESS)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``ecu-run``."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    _add_bus_arguments(parser)
+    ecu = parser.add_argument_group("ECU")
+    ecu.add_argument("--controller", default="mixed", help="control law (default: mixed)")
+    ecu.add_argument(
+        "--sensors",
+        choices=("estimated", "ideal"),
+        default="estimated",
+        help="estimate velocities, or use SensorsTrueVel (default: estimated)",
+    )
+    ecu.add_argument(
+        "--rate",
+        type=float,
+        default=1000.0,
+        help="nominal tick [Hz], the estimator's dt = 1/rate (default: 1000)",
+    )
+    ecu.add_argument(
+        "--failsafe-current",
+        type=float,
+        default=1.0,
+        metavar="A",
+        help="coil current commanded in failsafe [A] (default: 1.0)",
+    )
+    ecu.add_argument(
+        "--watchdog-ms",
+        type=float,
+        default=20.0,
+        help="failsafe after this long without a valid Sensors frame (default: 20)",
+    )
+    ecu.add_argument(
+        "--failsafe-period-ms",
+        type=float,
+        default=10.0,
+        help="period of the failsafe commands [ms] (default: 10)",
+    )
+    ecu.add_argument(
+        "--coefficients",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="MR model coefficient file (default: the shipped one)",
+    )
+    ecu.add_argument(
+        "--no-mr-model",
+        action="store_true",
+        help="ideal damper: command 0 A, only c_demand is meaningful",
+    )
+    ecu.add_argument(
+        "--summary", type=Path, default=None, metavar="FILE", help="also write the summary as JSON"
+    )
+    ecu.add_argument("--debug", action="store_true", help="show tracebacks")
+    return parser
+
+
+def _open_bus(args: argparse.Namespace) -> tuple[can.BusABC, str]:
+    kwargs: dict[str, Any] = {}
+    for key in ("interface", "channel", "bitrate", "fd", "data_bitrate", "timing"):
+        if key in args:
+            kwargs[key] = getattr(args, key)
+    kwargs.update(getattr(args, "bus_kwargs", {}) or {})
+    given = {k: kwargs[k] for k in ("interface", "channel") if k in kwargs}
+    try:  # what python-can will use: arguments, then environment, then config file
+        resolved: dict[str, Any] = dict(can.util.load_config(config=dict(given)))
+    except Exception:
+        resolved = given
+    where = f"{resolved.get('interface')} {resolved.get('channel')}"
+    try:
+        bus = can.Bus(**kwargs)
+    except Exception as exc:  # python-can raises assorted errors for a bad configuration
+        raise CanProtocolError(f"cannot open the CAN bus ({where}): {exc}") from None
+    keep_on_loopback(bus)  # python-can's UDP multicast: stay on this machine
+    return bus, where
+
+
+def _build_core(args: argparse.Namespace):
+    from ecu.factory import build_core
+
+    return build_core(
+        args.controller,
+        args.sensors,
+        coefficients=args.coefficients,
+        with_mr_model=not args.no_mr_model,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ecu-run``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    stop = {"flag": False}
+    node: EcuNode | None = None
+
+    def _on_signal(signum: int, frame: object) -> None:
+        stop["flag"] = True
+        if node is not None and node.waiting:  # idle in recv: leave it now, not at timeout
+            raise _Stop
+
+    try:
+        config = NodeConfig(
+            sensors=args.sensors,
+            rate=args.rate,
+            failsafe_current=args.failsafe_current,
+            watchdog=args.watchdog_ms / 1000.0,
+            failsafe_period=args.failsafe_period_ms / 1000.0,
+        )
+        core = _build_core(args)
+        codec = FrameCodec()
+        bus, where = _open_bus(args)
+    except (EcuError, CanProtocolError, ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    node = EcuNode(bus, codec, core, config)
+    try:
+        print(f"{PROG}: ready on {where}", flush=True)
+        try:
+            node.run(lambda: stop["flag"])
+        except _Stop:
+            pass
+        node.shutdown()
+    finally:
+        bus.shutdown()
+    print(node.summary_line(), flush=True)
+    if args.summary:
+        args.summary.write_text(json.dumps(node.summary(), indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

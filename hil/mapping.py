@@ -1,0 +1,301 @@
+"""Mapping files: which variable of a third-party FMU plays each of the bench's roles.
+
+A mapping file is TOML (format in docs/third-party-fmu.md)::
+
+    [inputs]                      # role = "FMU variable" or a table
+    zr = "RoadProfile"
+    current = { name = "CoilCurrent", unit = "mA" }
+
+    [outputs]
+    body_acc = "BodyAcc"
+    susp_defl = { name = "Deflection", unit = "mm" }
+    tire_load = { name = "TireForce", scale = -1.0 }   # sign convention differs
+
+    [parameters]                  # start values, applied before initialisation
+    BodyMass = 317.5
+
+The unit of a variable is the mapping's ``unit`` if given, else the unit the FMU declares;
+the value is converted to (or from) the role's SI unit with :mod:`hil.units`, times
+``scale``, plus ``offset`` (in the role's unit): ``bench = scale * k_unit * fmu + offset``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil.binding import INPUT_ROLES, OUTPUT_ROLES, Binding, VarBinding
+from hil.errors import ConfigError
+from hil.units import Unit, compatible, describe, parse_unit
+
+REAL_TYPES = ("Real", "Float64")
+#: Input roles the bench writes every tick.
+DRIVEN_INPUTS = ("zr", "current", "c_cmd")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One finding of a check: what it concerns, what is wrong and how to fix it."""
+
+    subject: str
+    message: str
+    severity: str = "error"  # "error" or "warning"
+
+    def __str__(self) -> str:
+        return f"{self.severity}: {self.subject}: {self.message}"
+
+
+@dataclass(frozen=True)
+class RoleSpec:
+    """One line of a mapping file's [inputs] or [outputs]."""
+
+    role: str
+    name: str
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass
+class MappingFile:
+    """The parsed contents of a mapping file (not yet checked against an FMU)."""
+
+    path: Path | None
+    inputs: dict[str, RoleSpec]
+    outputs: dict[str, RoleSpec]
+    parameters: dict[str, object]
+
+
+def read_mapping(path: str | Path) -> MappingFile:
+    """Parse a mapping file; ConfigError (naming the file and key) on a malformed one."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read the mapping file '{path}': {exc.strerror or exc}") \
+            from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"mapping file '{path}' is not valid TOML: {exc}") from exc
+    return parse_mapping(data, path)
+
+
+def parse_mapping(data: Mapping[str, object], path: Path | None = None) -> MappingFile:
+    """Build a MappingFile from already-parsed TOML data."""
+    where = f"mapping file '{path}'" if path else "mapping"
+    extra = set(data) - {"inputs", "outputs", "parameters"}
+    if extra:
+        raise ConfigError(f"{where}: unknown section(s) {', '.join(sorted(extra))}; "
+                          "use [inputs], [outputs] and [parameters]")
+    sections = {}
+    for section, roles in (("inputs", INPUT_ROLES), ("outputs", OUTPUT_ROLES)):
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"{where}: [{section}] must be a table of role = variable")
+        specs = {}
+        for role, value in table.items():
+            if role not in roles:
+                close = difflib.get_close_matches(role, roles, n=1)
+                hint = f"did you mean '{close[0]}'? " if close else ""
+                raise ConfigError(f"{where}: [{section}] has no role '{role}'; {hint}roles: "
+                                  f"{', '.join(roles)}")
+            specs[role] = _role_spec(role, value, f"{where} [{section}] {role}")
+        sections[section] = specs
+    params = data.get("parameters", {})
+    if not isinstance(params, dict):
+        raise ConfigError(f"{where}: [parameters] must be a table of name = value")
+    for name, value in params.items():
+        if not isinstance(value, bool | int | float | str):
+            raise ConfigError(f"{where}: [parameters] {name} must be a number, boolean or "
+                              f"string, not {type(value).__name__}")
+    return MappingFile(path, sections["inputs"], sections["outputs"], dict(params))
+
+
+def _role_spec(role: str, value: object, where: str) -> RoleSpec:
+    if isinstance(value, str):
+        return RoleSpec(role, value)
+    if not isinstance(value, dict) or not isinstance(value.get("name"), str):
+        raise ConfigError(f"{where}: give \"variable\" or {{ name = \"variable\", unit = ..., "
+                          "scale = ..., offset = ... }")
+    unknown = set(value) - {"name", "unit", "scale", "offset"}
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; "
+                          "use name, unit, scale, offset")
+    try:
+        scale = float(value.get("scale", 1.0))
+        offset = float(value.get("offset", 0.0))
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}: scale and offset must be numbers") from None
+    if scale == 0.0:
+        raise ConfigError(f"{where}: scale must not be 0")
+    unit = value.get("unit")
+    if unit is not None and not isinstance(unit, str):
+        raise ConfigError(f"{where}: unit must be a string such as \"mm\"")
+    return RoleSpec(role, value["name"], unit, scale, offset)
+
+
+# -- checking against an FMU --------------------------------------------------------------
+
+def _missing(name: str, variables: Mapping[str, object], role: str) -> Problem:
+    close = difflib.get_close_matches(name, list(variables), n=3)
+    hint = f"did you mean {', '.join(close)}? " if close else ""
+    return Problem(f"'{name}'", f"no such variable in the FMU (role {role}); {hint}"
+                   "fix the name in the mapping file")
+
+
+def _names_of(variables: Mapping[str, object], causalities: tuple[str, ...]) -> str:
+    names = [n for n, v in variables.items() if v.causality in causalities
+             and v.type in REAL_TYPES]
+    return ", ".join(names[:8]) + (" ..." if len(names) > 8 else "") if names else "none"
+
+
+def resolve_role(spec: RoleSpec, kind: str, variables: Mapping[str, object],
+                 unit_defs: dict[str, Unit] | None = None
+                 ) -> tuple[VarBinding | None, list[Problem]]:
+    """Check one role against the FMU's variables; return its binding and the problems."""
+    role_unit = (INPUT_ROLES if kind == "input" else OUTPUT_ROLES)[spec.role]
+    info = variables.get(spec.name)
+    if info is None:
+        return None, [_missing(spec.name, variables, spec.role)]
+    problems: list[Problem] = []
+    subject = f"'{spec.name}'"
+    if info.type not in REAL_TYPES:
+        problems.append(Problem(subject, f"is {info.type}; role {spec.role} needs a Real "
+                                "(Float64) variable"))
+    allowed = ("input",) if kind == "input" else ("output", "local")
+    if info.causality not in allowed:
+        problems.append(Problem(subject, f"has causality {info.causality}; role {spec.role} "
+                                f"needs causality {' or '.join(allowed)} (candidates: "
+                                f"{_names_of(variables, allowed)})"))
+    if kind == "input" and info.variability not in ("continuous", "discrete"):
+        problems.append(Problem(subject, f"has variability {info.variability}; the bench "
+                                "changes inputs every step, so it must be continuous or "
+                                "discrete"))
+    if kind == "output" and info.variability == "constant":
+        problems.append(Problem(subject, f"is a constant; role {spec.role} needs a variable "
+                                "that changes"))
+    k, unit_problems = _unit_factor(spec, info, role_unit, unit_defs)
+    problems += unit_problems
+    if any(p.severity == "error" for p in problems):
+        return None, problems
+    return VarBinding(spec.name, spec.scale * k, spec.offset), problems
+
+
+def _unit_factor(spec: RoleSpec, info: object, role_unit: str,
+                 unit_defs: dict[str, Unit] | None) -> tuple[float, list[Problem]]:
+    subject = f"'{spec.name}'"
+    declared = info.unit or None
+    problems: list[Problem] = []
+    try:
+        target = parse_unit(role_unit)
+        d_unit = parse_unit(declared, unit_defs) if declared else None
+    except ConfigError as exc:
+        if spec.unit is None:
+            return 1.0, [Problem(subject, f"declares {exc}; give the unit in the mapping file "
+                                 "(unit = \"...\")")]
+        d_unit = None
+    try:
+        m_unit = parse_unit(spec.unit, unit_defs) if spec.unit else None
+    except ConfigError as exc:
+        return 1.0, [Problem(subject, f"mapping file gives {exc}")]
+    if m_unit and d_unit and not compatible(m_unit, d_unit):
+        return 1.0, [Problem(subject, f"the mapping says {m_unit.name} ({describe(m_unit)}) "
+                             f"but the FMU declares {d_unit.name} ({describe(d_unit)}); "
+                             "fix the unit in the mapping file")]
+    if m_unit and d_unit and m_unit.factor != d_unit.factor:
+        problems.append(Problem(subject, f"the mapping's unit {m_unit.name} overrides the "
+                                f"FMU's declared {d_unit.name}", "warning"))
+    unit = m_unit or d_unit
+    if unit is None:
+        return 1.0, problems
+    if not compatible(unit, target):
+        problems.append(Problem(subject, f"is in {unit.name} ({describe(unit)}) but role "
+                                f"{spec.role} needs {target.name} ({describe(target)}); map "
+                                "a variable of that quantity"))
+        return 1.0, problems
+    return unit.factor / target.factor, problems
+
+
+def check_parameters(parameters: Mapping[str, object], variables: Mapping[str, object]
+                     ) -> list[Problem]:
+    """Parameter start values that name no settable variable."""
+    problems = []
+    for name, value in parameters.items():
+        info = variables.get(name)
+        if info is None:
+            problems.append(_missing(name, variables, "[parameters]"))
+        elif info.causality not in ("parameter", "input"):
+            problems.append(Problem(f"'{name}'", f"has causality {info.causality}; only "
+                                    "parameters and inputs take start values"))
+        elif info.variability == "constant":
+            problems.append(Problem(f"'{name}'", "is a constant; it takes no start value"))
+        elif info.type in REAL_TYPES and isinstance(value, str):
+            problems.append(Problem(f"'{name}'", f"is {info.type} but the value is text "
+                                    f"'{value}'"))
+    return problems
+
+
+def resolve(mapping: MappingFile, variables: Mapping[str, object],
+            unit_defs: dict[str, Unit] | None = None) -> tuple[Binding, list[Problem]]:
+    """The Binding of a mapping against an FMU's variables, and every problem found."""
+    binding = Binding(parameters=dict(mapping.parameters))
+    problems: list[Problem] = []
+    for kind, specs, target in (("input", mapping.inputs, binding.inputs),
+                                ("output", mapping.outputs, binding.outputs)):
+        for role, spec in specs.items():
+            if kind == "input" and role not in DRIVEN_INPUTS:
+                problems.append(Problem(f"role {role}", "the bench does not drive this input "
+                                        "itself; wire the FMU's force input to the MR damper "
+                                        "FMU in a system file (docs/third-party-fmu.md)"))
+                continue
+            vb, found = resolve_role(spec, kind, variables, unit_defs)
+            problems += found
+            if vb is not None:
+                target[role] = vb
+    problems += check_parameters(mapping.parameters, variables)
+    binding.notes += [str(p) for p in problems if p.severity != "error"]
+    return binding, problems
+
+
+def raise_first(problems: list[Problem], source: str) -> None:
+    """Raise ConfigError with the first error of ``problems``, if any."""
+    errors = [p for p in problems if p.severity == "error"]
+    if errors:
+        more = (f" (and {len(errors) - 1} more problem(s); run `hil-run check` to list them)"
+                if len(errors) > 1 else "")
+        raise ConfigError(f"{source}: {errors[0].subject} {errors[0].message}{more}")
+
+
+def load_binding(path: str | Path, variables: Mapping[str, object],
+                 unit_defs: dict[str, Unit] | None = None) -> Binding:
+    """The Binding a mapping file gives for an FMU; ConfigError on the first problem."""
+    mapping = read_mapping(path)
+    binding, problems = resolve(mapping, variables, unit_defs)
+    raise_first(problems, f"mapping file '{path}'")
+    return binding
+
+
+def implicit_mapping(variables: Mapping[str, object]) -> MappingFile:
+    """The mapping the bench assumes without a file: every role bound to its own name."""
+    ins = {r: RoleSpec(r, r) for r in DRIVEN_INPUTS if r in variables}
+    outs = {r: RoleSpec(r, r) for r in OUTPUT_ROLES if r in variables
+            and variables[r].causality in ("output", "local")}
+    return MappingFile(None, ins, outs, {})
+
+
+def default_binding(variables: Mapping[str, object],
+                    unit_defs: dict[str, Unit] | None = None) -> Binding:
+    """Bind every role by its built-in name; the notes list the roles left unbound."""
+    binding, problems = resolve(implicit_mapping(variables), variables, unit_defs)
+    raise_first(problems, "binding by name (no mapping file)")
+    unbound_in = [r for r in DRIVEN_INPUTS if r not in binding.inputs]
+    unbound_out = [r for r in OUTPUT_ROLES if r not in binding.outputs]
+    if unbound_in or unbound_out:
+        parts = ([f"inputs {', '.join(unbound_in)}"] if unbound_in else []) + \
+                ([f"outputs {', '.join(unbound_out)}"] if unbound_out else [])
+        binding.notes.append("no mapping file: the FMU has no variable named after the "
+                             f"role(s) {'; '.join(parts)}; these are not bound (give a "
+                             "mapping file with --map to bind them)")
+    return binding
