@@ -15,6 +15,7 @@ from pathlib import Path
 
 from hil.config import DAMPERS, ECU_MODES, SENSOR_MODES, RunConfig
 from hil.errors import HilError
+from hil.faults import DIRECTIONS, FaultPlan
 
 SUBCOMMANDS = ("vcan-setup", "characterize", "check", "experiment")
 
@@ -63,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="TOML file binding the bench's roles to the FMU's variables")
     ctl.add_argument("--check", action="store_true",
                      help="validate the FMU and mapping, print its variables, do not run")
+    ctl.add_argument("--coefficients", type=Path,
+                     help="MR inverse-model coefficient file for the ECU (default: shipped)")
     ctl.add_argument("--fmi", type=int, default=2, choices=(2, 3),
                      help="FMI version of the embedded FMU")
     ctl.add_argument("--set", dest="set_values", action="append", type=_set_value,
@@ -87,6 +90,24 @@ def build_parser() -> argparse.ArgumentParser:
     bus.add_argument("--bitrate", type=int, default=500_000, help="bit/s (default 500000)")
     bus.add_argument("--force-bus-load", action="store_true",
                      help="run even when the bus would be loaded beyond 100 %%")
+    flt = p.add_argument_group("fault injection (real time; see docs/faults.md)")
+    flt.add_argument("--drop", type=float, default=0.0, help="share of frames dropped")
+    flt.add_argument("--corrupt", type=float, default=0.0,
+                     help="share of frames with one bit flipped")
+    flt.add_argument("--duplicate", type=float, default=0.0, help="share of frames sent twice")
+    flt.add_argument("--delay", type=float, default=0.0, help="share of frames delayed")
+    flt.add_argument("--delay-ms", type=float, default=5.0, help="delay of those frames [ms]")
+    flt.add_argument("--fault-direction", default="both", choices=DIRECTIONS,
+                     help="which frames the faults hit (default both)")
+    flt.add_argument("--fault-seed", type=int, default=1, help="seed of the frame faults")
+    flt.add_argument("--kill-ecu-at", type=float, help="kill the ECU process at this time [s]")
+    flt.add_argument("--restart-ecu-after", type=float,
+                     help="restart it this long after the kill [s]")
+    flt.add_argument("--freeze-sensors-at", type=float,
+                     help="from this time [s] send the same sensor values")
+    flt.add_argument("--freeze-for", type=float, help="for this long [s] (default: to the end)")
+    flt.add_argument("--cpu-hog", action="store_true",
+                     help="a busy process on the bench's CPU during the run")
     out = p.add_argument_group("output")
     out.add_argument("--out", type=Path, help="run folder (default runs/<time>_<road>_<ctl>)")
     out.add_argument("--compare", default="passive", choices=("passive", "none"),
@@ -116,7 +137,14 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
         max_overruns=args.max_overruns, watchdog_s=args.watchdog_ms / 1e3,
         failsafe_current=args.failsafe_current, trace_format=args.trace_format,
-        realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet)
+        realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
+        coefficients=args.coefficients,
+        faults=FaultPlan(drop=args.drop, corrupt=args.corrupt, duplicate=args.duplicate,
+                         delay=args.delay, delay_s=args.delay_ms / 1e3,
+                         direction=args.fault_direction, kill_ecu_at=args.kill_ecu_at,
+                         restart_ecu_after=args.restart_ecu_after,
+                         freeze_sensors_at=args.freeze_sensors_at, freeze_for=args.freeze_for,
+                         cpu_hog=args.cpu_hog, seed=args.fault_seed))
 
 
 def print_report(summary: dict) -> None:

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.errors import ConfigError
+from hil.faults import FaultPlan
 
 MAX_RATE_HZ = 20_000.0
 DAMPERS = {"passive": 0, "ideal": 1, "mr": 2}
@@ -45,6 +46,8 @@ class RunConfig:
     realtime_setup: bool = True
     plots: bool = True
     quiet: bool = False
+    faults: FaultPlan = field(default_factory=FaultPlan)
+    coefficients: Path | None = None
 
     def validate(self) -> None:
         """Raise ConfigError (one line, naming the option and the fix) on a bad value."""
@@ -71,6 +74,9 @@ class RunConfig:
             raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose asc or blf")
         if not self.watchdog_s > 0:
             raise ConfigError("--watchdog-ms must be > 0")
+        self.faults.validate()
+        if self.faults.active and self.offline:
+            raise ConfigError("fault injection needs a real-time run; drop --offline")
         from ecu.laws import LAW_NAMES
 
         if self.controller not in LAW_NAMES:

@@ -17,6 +17,7 @@ import can
 
 from can_protocol import E2EStatus, FrameCodec
 from hil.errors import EcuError
+from hil.faults import FaultPlan, frame_faults
 from hil.recording import TraceRecorder
 
 SENSOR_SIGNALS = ("body_acc", "wheel_acc", "susp_defl")
@@ -79,6 +80,7 @@ class BusLinkStats:
     failsafe_ticks: int = 0
     turnaround_s: list[float] = field(default_factory=list)  # sensor sent -> command received
     ecu_status: dict | None = None
+    failsafe_events: list[tuple[float, str]] = field(default_factory=list)  # (t [s], what)
 
 
 class BusLink:
@@ -86,7 +88,7 @@ class BusLink:
 
     def __init__(self, bus: can.BusABC, codec: FrameCodec, trace: TraceRecorder | None,
                  ideal_sensors: bool, failsafe_current: float, failsafe_c: float,
-                 watchdog_s: float = 0.02):
+                 watchdog_s: float = 0.02, faults: FaultPlan | None = None):
         self.bus = bus
         self.codec = codec
         self.trace = trace
@@ -104,9 +106,13 @@ class BusLink:
         self._in_failsafe = False
         self._sent_at: dict[int, float] = {}
         self._fresh = False
+        self.faults = faults or FaultPlan()
+        self.tx_faults, self.rx_faults = frame_faults(self.faults)
+        self._frozen: dict[str, float] | None = None
 
     # -- sending ---------------------------------------------------------------------------
     def send(self, outputs: Mapping[str, float], t: float) -> None:
+        outputs = self._maybe_frozen(outputs, t)
         msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
         self._transmit(msg)
         counter = (int.from_bytes(msg.data, "little") >> self._counter_shift) & 0xF
@@ -115,8 +121,30 @@ class BusLink:
             self._transmit(self.codec.encode(
                 "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
 
+    def _maybe_frozen(self, outputs: Mapping[str, float], t: float) -> Mapping[str, float]:
+        """Fault injection: from ``freeze_sensors_at`` on, keep sending the same values."""
+        at = self.faults.freeze_sensors_at
+        if at is None or t < at:
+            return outputs
+        until = self.faults.freeze_for
+        if until is not None and t >= at + until:
+            self._frozen = None
+            return outputs
+        if self._frozen is None:
+            self._frozen = dict(outputs)
+        return self._frozen
+
     def _transmit(self, msg: can.Message) -> None:
         msg.timestamp = time.time()
+        if self.tx_faults is None:
+            self._put(msg)
+            return
+        for m in self.tx_faults.release(msg.timestamp):
+            self._put(m)
+        for m in self.tx_faults.process(msg, msg.timestamp):
+            self._put(m)
+
+    def _put(self, msg: can.Message) -> None:
         self.bus.send(msg)
         self.stats.frames_sent += 1
         if self.trace is not None:
@@ -127,13 +155,20 @@ class BusLink:
         self._transmit(self.codec.encode("BenchStatus", values))
 
     # -- receiving -------------------------------------------------------------------------
-    def _handle(self, msg: can.Message) -> None:
+    def _receive(self, msg: can.Message) -> None:
         if msg.arbitration_id in self._own_ids:
             return  # our own frames, looped back by UDP multicast
-        now = time.perf_counter_ns()
         self.stats.frames_received += 1
         if self.trace is not None:
             self.trace.write(msg)
+        if self.rx_faults is None:
+            self._handle(msg)
+            return
+        for m in self.rx_faults.process(msg, time.time()):
+            self._handle(m)
+
+    def _handle(self, msg: can.Message) -> None:
+        now = time.perf_counter_ns()
         if msg.arbitration_id == self._cmd_id:
             dec = self.codec.decode(msg)
             if dec.status not in (E2EStatus.OK, E2EStatus.LOST):
@@ -154,7 +189,10 @@ class BusLink:
     def _drain(self) -> None:
         recv = self.bus.recv
         while (msg := recv(0.0)) is not None:
-            self._handle(msg)
+            self._receive(msg)
+        if self.rx_faults is not None:
+            for m in self.rx_faults.release(time.time()):
+                self._handle(m)
 
     def start(self, outputs: Mapping[str, float], t: float, timeout_s: float = 15.0,
               waiting_note: Callable[[], None] | None = None) -> None:
@@ -167,7 +205,7 @@ class BusLink:
             while time.monotonic() < end:
                 msg = self.bus.recv(0.01)
                 if msg is not None:
-                    self._handle(msg)
+                    self._receive(msg)
                 if self._held is not None:
                     self._last_valid_t = t
                     self._sent_at.clear()
@@ -188,13 +226,20 @@ class BusLink:
             if not self._in_failsafe:
                 self.stats.watchdog_trips += 1
                 self._in_failsafe = True
+                self._event(t, "failsafe entered")
             self.stats.failsafe_ticks += 1
             return self.failsafe
-        self._in_failsafe = False
+        if self._in_failsafe:
+            self._in_failsafe = False
+            self._event(t, "failsafe left")
         self.stats.commands_used += 1
         held = self._held
         held.age_s = (time.perf_counter_ns() - self._held_rx_ns) * 1e-9
         return held
+
+    def _event(self, t: float, what: str) -> None:
+        if len(self.stats.failsafe_events) < 10_000:
+            self.stats.failsafe_events.append((round(t, 6), what))
 
     def close(self) -> None:
         pass

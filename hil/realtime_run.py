@@ -13,10 +13,11 @@ import numpy as np
 
 from can_protocol import BENCH_STATES, FrameCodec, check_bus_load, loop_bus_load
 from can_protocol.errors import BusOverloadError
-from hil.bus import choose_bus, open_bus
+from hil.bus import BusChoice, choose_bus, open_bus
 from hil.config import RunConfig
 from hil.ecu_process import EcuProcess
 from hil.errors import ConfigError, FmuError, RealtimeAbort
+from hil.faults import start_cpu_hog
 from hil.links import TRUE_VEL_SIGNALS, BusLink
 from hil.plant_factory import open_plant
 from hil.plant_loop import PlantLoop, channel_layout
@@ -30,10 +31,44 @@ def _cpus() -> list[int]:
     return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
 
 
-def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: int,
-                 folder: Path, start_values: dict, fmu_params: dict, summary: dict,
-                 say: Callable[[str], None]) -> dict:
-    """Run ``n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
+class EcuSupervisor:
+    """The spawned ECU process(es): start, kill and restart (fault injection), stop."""
+
+    def __init__(self, config: RunConfig, choice: BusChoice, folder: Path, cpu: int | None):
+        self.config, self.choice, self.folder, self.cpu = config, choice, folder, cpu
+        self.processes: list[EcuProcess] = []
+
+    def spawn(self) -> EcuProcess:
+        """Start one more ECU process (not waiting for it)."""
+        c = self.config
+        n = len(self.processes)
+        suffix = "" if n == 0 else f"-{n + 1}"
+        args = ["--failsafe-current", str(c.failsafe_current),
+                "--watchdog-ms", str(c.watchdog_s * 1e3)]
+        args += [] if c.damper == "mr" else ["--no-mr-model"]
+        args += ["--coefficients", str(c.coefficients)] if c.coefficients else []
+        proc = EcuProcess(self.choice, controller=c.controller, sensors=c.sensors,
+                          rate_hz=c.rate_hz, log_path=self.folder / f"ecu{suffix}.log",
+                          summary_path=self.folder / f"ecu_summary{suffix}.json",
+                          extra_args=args)
+        if self.cpu is not None:
+            try:
+                os.sched_setaffinity(proc.proc.pid, {self.cpu})
+            except OSError:
+                pass
+        self.processes.append(proc)
+        return proc
+
+    def kill(self) -> None:
+        if self.processes:
+            self.processes[-1].kill()
+
+    def stop(self) -> list[dict | None]:
+        """Stop every process still alive; their summaries (None for a killed one)."""
+        return [p.stop() for p in self.processes]
+
+
+def _check_bus_load(config: RunConfig, say: Callable[[str], None]):
     load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=config.bitrate)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -43,6 +78,14 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
         raise ConfigError(f"{exc}; use --force-bus-load to run anyway") from None
     for w in caught:
         say(f"warning: {w.message}")
+    return load
+
+
+def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: int,
+                 folder: Path, start_values: dict, fmu_params: dict, summary: dict,
+                 say: Callable[[str], None]) -> dict:
+    """Run ``n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
+    load = _check_bus_load(config, say)
     choice = choose_bus(config.interface, config.channel, config.bitrate,
                         private_group=config.ecu == "spawn")
     say(f"bus: {choice.interface} '{choice.channel}' ({choice.reason}); {load.summary()}")
@@ -55,33 +98,25 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
     recorder = ChannelRecorder(folder, names, units, n_ticks)
     cpus = _cpus()
     bench_cpu = cpus[-1] if len(cpus) > 1 else None
-    ecu = None
+    ecus = EcuSupervisor(config, choice, folder, cpus[0] if len(cpus) > 1 else None)
     sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns)
+    events: list[dict] = []
     link = None
     status = "completed"
     interrupts = None
+    hog = None
     try:
         if config.ecu == "spawn":
-            ecu = EcuProcess(choice, controller=config.controller, sensors=config.sensors,
-                             rate_hz=config.rate_hz, log_path=folder / "ecu.log",
-                             summary_path=folder / "ecu_summary.json",
-                             extra_args=["--failsafe-current", str(config.failsafe_current),
-                                         "--watchdog-ms", str(config.watchdog_s * 1e3)]
-                             + ([] if config.damper == "mr" else ["--no-mr-model"]))
+            ecu = ecus.spawn()
             say(f"ECU process {ecu.proc.pid}: {ecu.wait_ready()}")
-            if len(cpus) > 1:
-                try:
-                    os.sched_setaffinity(ecu.proc.pid, {cpus[0]})
-                except OSError:
-                    pass
         else:
             say(f"waiting for an external ECU on {choice.interface} '{choice.channel}' ...")
         plant, binding = open_plant(fmu, config.mapping)
         with plant:
             plant.initialize(0.0, {**binding.parameters, **start_values}, stop_time=n_ticks * h)
-            c_passive = fmu_params.get("c_passive", 1600.0)
             link = BusLink(bus, codec, trace, config.sensors == "ideal",
-                           config.failsafe_current, c_passive, config.watchdog_s)
+                           config.failsafe_current, fmu_params.get("c_passive", 1600.0),
+                           config.watchdog_s, config.faults)
             needs = frozenset(TRUE_VEL_SIGNALS) if config.sensors == "ideal" else frozenset()
             loop = PlantLoop(plant, road.height, link, recorder, h,
                              flush_every=max(1, round(0.1 / h)), on_flush=trace.flush,
@@ -92,7 +127,10 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
             summary["realtime_setup"] = notes
             for note in notes:
                 say(f"real time: {note}")
-            task = _make_task(loop, link, sched, config, n_ticks, h, say)
+            if config.faults.cpu_hog:
+                hog = start_cpu_hog(bench_cpu)
+                events.append({"t": 0.0, "fault": "cpu hog started", "pid": hog.pid})
+            task = _make_task(loop, link, sched, config, n_ticks, h, say, ecus, events)
             from hil.run import _Interrupts
 
             with _Interrupts() as interrupts:
@@ -115,33 +153,48 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                                   "sim_time": min(loop.last_t, 16777.0),
                                   "overruns": min(sched.record.overruns, 65535),
                                   "cmd_e2e_errors": 0})
-            except Exception:  # noqa: BLE001 - the bus may be gone; the run is over anyway
+            except Exception:  # the bus may be gone; the run is over anyway
                 pass
     finally:
+        if hog is not None:
+            hog.kill()
+            hog.wait()
         recorder.close()
         trace.close()
-        ecu_summary = ecu.stop() if ecu is not None else None
+        ecu_summaries = ecus.stop()
         bus.shutdown()
         _fill_summary(summary, status, interrupts, sched.record, link, codec, trace,
-                      ecu_summary, config.rate_hz, h)
-        sys.stderr.write("\n") if not config.quiet and sys.stderr.isatty() else None
-    data = {n: recorder.column(n) for n in names}
-    rec = sched.record
-    if rec is not None:
-        np.savez(folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
-                 exec_ns=rec.exec_ns[: rec.ticks])
-    return data
+                      ecu_summaries, config, events, h)
+        if not config.quiet and sys.stderr.isatty():
+            sys.stderr.write("\n")
+        rec = sched.record
+        if rec is not None:
+            np.savez(folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
+                     exec_ns=rec.exec_ns[: rec.ticks])
+    return {n: recorder.column(n) for n in names}
 
 
 def _make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: RunConfig,
-               n_ticks: int, h: float, say: Callable[[str], None]) -> Callable[[int], None]:
+               n_ticks: int, h: float, say: Callable[[str], None], ecus: EcuSupervisor,
+               events: list[dict]) -> Callable[[int], None]:
     status_every = max(1, round(0.1 / h))
     progress_every = max(1, round(0.5 / h))
     tty = sys.stderr.isatty()
     running = BENCH_STATES["running"]
+    plan = config.faults
+    kill_tick = None if plan.kill_ecu_at is None else round(plan.kill_ecu_at / h)
+    restart_tick = (None if kill_tick is None or plan.restart_ecu_after is None
+                    else kill_tick + round(plan.restart_ecu_after / h))
 
     def task(k: int) -> None:
         loop.tick(k)
+        if k == kill_tick:
+            ecus.kill()
+            events.append({"t": round(loop.last_t, 6), "fault": "ECU process killed"})
+        elif k == restart_tick:
+            proc = ecus.spawn()
+            events.append({"t": round(loop.last_t, 6), "fault": "ECU process restarted",
+                           "pid": proc.proc.pid})
         if k % status_every == 0:
             rec = sched.record
             link.send_status({"bench_state": running, "sim_time": min(loop.last_t, 16777.0),
@@ -163,14 +216,17 @@ def _make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config:
 
 def _fill_summary(summary: dict, status: str, interrupts: object, rec: TickRecord | None,
                   link: BusLink | None, codec: FrameCodec, trace: TraceRecorder,
-                  ecu_summary: dict | None, rate_hz: float, h: float) -> None:
+                  ecu_summaries: list[dict | None], config: RunConfig, events: list[dict],
+                  h: float) -> None:
     summary["status"] = status
     if interrupts is not None and getattr(interrupts, "at_wall", None):
         summary["interrupted_at"] = time.strftime("%Y-%m-%dT%H:%M:%S",
                                                   time.localtime(interrupts.at_wall))
+        if rec is not None:
+            summary["interrupted_at_sim_s"] = rec.ticks * h
     if rec is not None:
         summary["realtime"] = {
-            "rate_hz": rate_hz,
+            "rate_hz": config.rate_hz,
             "ticks": rec.ticks,
             "sim_time_s": rec.ticks * h,
             "overruns": rec.overruns,
@@ -194,5 +250,24 @@ def _fill_summary(summary: dict, status: str, interrupts: object, rec: TickRecor
     can_part["e2e"] = codec.counters
     can_part["trace_frames"] = trace.frames
     can_part["trace"] = trace.path.name
-    if ecu_summary is not None:
-        summary["ecu"] = ecu_summary
+    alive = [s for s in ecu_summaries if s is not None]
+    if alive:
+        summary["ecu"] = alive[-1] if len(ecu_summaries) == 1 else ecu_summaries
+    if config.faults.active and link is not None:
+        injected = {"to_ecu": link.tx_faults.counts if link.tx_faults else None,
+                    "to_bench": link.rx_faults.counts if link.rx_faults else None}
+        if config.faults.freeze_sensors_at is not None:
+            events.append({"t": config.faults.freeze_sensors_at, "fault": "sensors frozen",
+                           "for_s": config.faults.freeze_for})
+        summary["faults"] = {
+            "plan": vars(config.faults),
+            "events": sorted(events, key=lambda e: e["t"]),
+            "injected_frames": injected,
+            "bench_detected": {"command_e2e": codec.counters.get("CurrentCommand"),
+                               "watchdog_trips": link.stats.watchdog_trips,
+                               "failsafe_events": link.stats.failsafe_events,
+                               "overruns": rec.overruns if rec else None},
+            "ecu_detected": [None if s is None else {
+                "e2e": s.get("e2e"), "failsafe_entries": s.get("failsafe_entries"),
+                "failsafe_exits": s.get("failsafe_exits")} for s in ecu_summaries],
+        }

@@ -1,0 +1,130 @@
+"""Fault injection for a real-time run: frame faults in either direction, a killed ECU,
+frozen sensors and a CPU hog.
+
+Frame faults act in the bench's process: ``to-ecu`` on the frames the bench sends, before
+they reach the bus; ``to-bench`` on the frames it receives, before they are decoded (the
+trace still shows them as they were on the bus). A corrupted frame has one payload bit
+flipped, which the CRC-8 always detects. Every injected fault is counted, and the discrete
+ones (ECU killed or restarted, sensors frozen) are listed with their simulated time.
+"""
+
+from __future__ import annotations
+
+import random
+import subprocess
+import sys
+from collections import deque
+from dataclasses import dataclass, field
+
+import can
+
+from hil.errors import ConfigError
+
+DIRECTIONS = ("both", "to-ecu", "to-bench")
+
+
+@dataclass
+class FaultPlan:
+    """What to inject (shares in [0, 1], times in s of simulated time)."""
+
+    drop: float = 0.0
+    corrupt: float = 0.0
+    duplicate: float = 0.0
+    delay: float = 0.0  # share of frames delayed
+    delay_s: float = 0.005
+    direction: str = "both"
+    kill_ecu_at: float | None = None
+    restart_ecu_after: float | None = None
+    freeze_sensors_at: float | None = None
+    freeze_for: float | None = None
+    cpu_hog: bool = False
+    seed: int = 1
+
+    def validate(self) -> None:
+        """One-line ConfigError naming the bad option."""
+        for name in ("drop", "corrupt", "duplicate", "delay"):
+            share = getattr(self, name)
+            if not 0.0 <= share <= 1.0:
+                raise ConfigError(f"--{name} is a share of frames in [0, 1] (got {share:g})")
+        if self.direction not in DIRECTIONS:
+            raise ConfigError(f"unknown --fault-direction '{self.direction}'; choose one of "
+                              f"{', '.join(DIRECTIONS)}")
+        for name in ("kill_ecu_at", "restart_ecu_after", "freeze_sensors_at", "freeze_for"):
+            v = getattr(self, name)
+            if v is not None and v < 0:
+                raise ConfigError(f"--{name.replace('_', '-')} must be >= 0 s (got {v:g})")
+        if self.delay_s < 0:
+            raise ConfigError("--delay-ms must be >= 0")
+
+    @property
+    def any_frame_fault(self) -> bool:
+        return any((self.drop, self.corrupt, self.duplicate, self.delay))
+
+    @property
+    def active(self) -> bool:
+        return (self.any_frame_fault or self.kill_ecu_at is not None or self.cpu_hog
+                or self.freeze_sensors_at is not None)
+
+
+@dataclass
+class FrameFaults:
+    """Drop, corrupt, duplicate or delay frames of one direction."""
+
+    plan: FaultPlan
+    rng: random.Random
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(
+        ("frames", "dropped", "corrupted", "duplicated", "delayed"), 0))
+    _held: deque = field(default_factory=deque)
+
+    def process(self, msg: can.Message, now: float) -> list[can.Message]:
+        """The frames to pass on now for ``msg`` (none, it, a corrupted copy, or two)."""
+        p, r = self.plan, self.rng.random
+        self.counts["frames"] += 1
+        if p.drop and r() < p.drop:
+            self.counts["dropped"] += 1
+            return []
+        if p.corrupt and r() < p.corrupt:
+            data = bytearray(msg.data)
+            bit = self.rng.randrange(8 * len(data))
+            data[bit // 8] ^= 1 << (bit % 8)
+            msg = _copy(msg, bytes(data))
+            self.counts["corrupted"] += 1
+        if p.delay and r() < p.delay:
+            self._held.append((now + p.delay_s, msg))
+            self.counts["delayed"] += 1
+            return []
+        if p.duplicate and r() < p.duplicate:
+            self.counts["duplicated"] += 1
+            return [msg, _copy(msg, bytes(msg.data))]
+        return [msg]
+
+    def release(self, now: float) -> list[can.Message]:
+        """Delayed frames whose time has come."""
+        out = []
+        while self._held and self._held[0][0] <= now:
+            out.append(self._held.popleft()[1])
+        return out
+
+
+def _copy(msg: can.Message, data: bytes) -> can.Message:
+    return can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
+                       is_extended_id=msg.is_extended_id, data=data, check=False)
+
+
+def frame_faults(plan: FaultPlan) -> tuple[FrameFaults | None, FrameFaults | None]:
+    """(to-ecu, to-bench) frame-fault injectors for the plan (None where inactive)."""
+    if not plan.any_frame_fault:
+        return None, None
+    rng = random.Random(plan.seed)
+    tx = FrameFaults(plan, rng) if plan.direction in ("both", "to-ecu") else None
+    rx = FrameFaults(plan, rng) if plan.direction in ("both", "to-bench") else None
+    return tx, rx
+
+
+def start_cpu_hog(cpu: int | None) -> subprocess.Popen:
+    """A process that keeps one CPU busy (the bench's, when pinned) until killed."""
+    code = "import os\n"
+    if cpu is not None:
+        code += f"os.sched_setaffinity(0, {{{cpu}}})\n"
+    code += "while True:\n    pass\n"
+    return subprocess.Popen([sys.executable, "-c", code])
