@@ -1,6 +1,7 @@
 """Whole runs of the bench: offline in one process, and real time with the ECU over CAN."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -31,7 +32,7 @@ def _get(d, dotted):
 def _run_cli(args, timeout=120):
     return subprocess.run([sys.executable, "-m", "hil.cli", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=REPO,
-                          env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin"})
+                          env=dict(os.environ, PYTHONPATH=str(REPO)))
 
 
 def test_offline_bump_mixed_beats_passive(tmp_path):

@@ -1,0 +1,338 @@
+"""Frame codec: physical values <-> E2E-protected ``can.Message`` objects.
+
+The DBC (``suspension.dbc``) is the single source of truth. At load time each message's
+layout is read from the cantools database and compiled into shift/mask/scale tuples, so that
+encoding and decoding one frame costs a few microseconds (it sits in a 1 kHz loop) instead of
+going through cantools' generic path; a test checks that both agree bit for bit.
+
+Every message carries two protocol signals, ``crc`` (a whole byte) and ``counter`` (4 bits),
+filled by :meth:`FrameCodec.encode` and checked by :meth:`FrameCodec.decode`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import can
+import cantools
+
+from can_protocol.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, e2e_crc
+from can_protocol.errors import DatabaseLayoutError, SignalRangeError, UnknownMessageError
+
+__all__ = [
+    "CRC_SIGNAL",
+    "COUNTER_SIGNAL",
+    "Decoded",
+    "FrameCodec",
+    "MessageLayout",
+    "SignalLayout",
+    "database_path",
+    "load_database",
+]
+
+CRC_SIGNAL = "crc"
+COUNTER_SIGNAL = "counter"
+_DEFAULT_MIN_TIMEOUT = 0.02  # s
+_TIMEOUT_CYCLES = 3
+
+
+def database_path() -> Path:
+    """Path of the shipped DBC file."""
+    return Path(str(resources.files("can_protocol").joinpath("suspension.dbc")))
+
+
+def load_database(path: str | Path | None = None) -> cantools.database.can.Database:
+    """Load the shipped DBC (or the one at ``path``) with cantools, strict checks on."""
+    return cantools.database.load_file(str(path or database_path()), strict=True)
+
+
+@dataclass(frozen=True)
+class SignalLayout:
+    """One application signal, compiled: ``raw = (payload_int >> start) & mask``."""
+
+    name: str
+    start: int
+    length: int
+    signed: bool
+    scale: float
+    offset: float
+    minimum: float
+    maximum: float
+    raw_min: int
+    raw_max: int
+    unit: str
+    integer: bool  # scale 1 and offset 0: decoded as int
+
+
+@dataclass(frozen=True)
+class MessageLayout:
+    """One message, compiled from the DBC."""
+
+    name: str
+    frame_id: int
+    length: int
+    is_extended: bool
+    cycle_time: float | None  # s, from GenMsgCycleTime
+    crc_byte: int
+    counter_start: int
+    signals: tuple[SignalLayout, ...]
+
+    @property
+    def signal_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.signals)
+
+
+class Decoded(NamedTuple):
+    """One received frame: message name (None for an unknown ID), values, E2E status."""
+
+    name: str | None
+    values: dict[str, float | int]
+    status: E2EStatus
+    counter: int = -1
+    lost: int = 0  # frames lost before this one (status LOST)
+    timestamp: float = 0.0
+
+
+def _compile_signal(message: Any, signal: Any) -> SignalLayout:
+    where = f"{message.name}.{signal.name}"
+    if signal.byte_order != "little_endian":
+        raise DatabaseLayoutError(f"{where}: only Intel (little-endian) signals are supported")
+    if signal.is_float or signal.is_multiplexer or signal.multiplexer_ids:
+        raise DatabaseLayoutError(f"{where}: float and multiplexed signals are not supported")
+    if signal.start + signal.length > 8 * message.length:
+        raise DatabaseLayoutError(f"{where}: signal does not fit the {message.length}-byte frame")
+    n = signal.length
+    lo, hi = (-(1 << (n - 1)), (1 << (n - 1)) - 1) if signal.is_signed else (0, (1 << n) - 1)
+    scale, offset = float(signal.scale), float(signal.offset)
+    minimum = signal.minimum if signal.minimum is not None else lo * scale + offset
+    maximum = signal.maximum if signal.maximum is not None else hi * scale + offset
+    raw_a, raw_b = round((minimum - offset) / scale), round((maximum - offset) / scale)
+    raw_min, raw_max = max(lo, min(raw_a, raw_b)), min(hi, max(raw_a, raw_b))
+    return SignalLayout(
+        name=signal.name,
+        start=signal.start,
+        length=n,
+        signed=bool(signal.is_signed),
+        scale=scale,
+        offset=offset,
+        minimum=float(minimum),
+        maximum=float(maximum),
+        raw_min=raw_min,
+        raw_max=raw_max,
+        unit=signal.unit or "",
+        integer=signal.scale == 1 and signal.offset == 0,
+    )
+
+
+def _compile_message(message: Any) -> MessageLayout:
+    by_name = {s.name: s for s in message.signals}
+    crc, counter = by_name.get(CRC_SIGNAL), by_name.get(COUNTER_SIGNAL)
+    if crc is None or counter is None:
+        raise DatabaseLayoutError(f"{message.name}: needs the signals 'crc' and 'counter'")
+    if crc.length != 8 or crc.start % 8 or crc.byte_order != "little_endian":
+        raise DatabaseLayoutError(f"{message.name}.crc must be one whole byte")
+    if counter.length != 4 or counter.byte_order != "little_endian":
+        raise DatabaseLayoutError(f"{message.name}.counter must be a 4-bit Intel signal")
+    signals = tuple(
+        _compile_signal(message, s)
+        for s in message.signals
+        if s.name not in (CRC_SIGNAL, COUNTER_SIGNAL)
+    )
+    cycle = message.cycle_time
+    return MessageLayout(
+        name=message.name,
+        frame_id=message.frame_id,
+        length=message.length,
+        is_extended=bool(message.is_extended_frame),
+        cycle_time=cycle / 1000.0 if cycle else None,
+        crc_byte=crc.start // 8,
+        counter_start=counter.start,
+        signals=signals,
+    )
+
+
+class FrameCodec:
+    """Encode and decode the frames of one DBC, with E2E counters and per-message counts.
+
+    Parameters
+    ----------
+    db:
+        A cantools database; the shipped DBC when None.
+    timeouts:
+        STALE timeout [s] per message name; default ``max(0.02, 3 * cycle time)``.
+    """
+
+    def __init__(
+        self,
+        db: cantools.database.can.Database | None = None,
+        timeouts: dict[str, float] | None = None,
+    ) -> None:
+        self.db = db if db is not None else load_database()
+        self.layouts: dict[str, MessageLayout] = {}
+        self._by_id: dict[tuple[int, bool], MessageLayout] = {}
+        for message in self.db.messages:
+            layout = _compile_message(message)
+            self.layouts[layout.name] = layout
+            self._by_id[(layout.frame_id, layout.is_extended)] = layout
+        timeouts = timeouts or {}
+        self.checkers: dict[str, E2EChecker] = {}
+        for name, layout in self.layouts.items():
+            default = max(_DEFAULT_MIN_TIMEOUT, _TIMEOUT_CYCLES * (layout.cycle_time or 0.0))
+            self.checkers[name] = E2EChecker(timeouts.get(name, default))
+        self._tx_counter = dict.fromkeys(self.layouts, 0)
+        self._tx_count = dict.fromkeys(self.layouts, 0)
+        self._unknown = 0
+
+    # ----------------------------------------------------------------- look-ups
+    def layout(self, name: str) -> MessageLayout:
+        """Compiled layout of message ``name``."""
+        try:
+            return self.layouts[name]
+        except KeyError:
+            raise UnknownMessageError(f"no message named {name!r} in the DBC") from None
+
+    def frame_id(self, name: str) -> int:
+        """Arbitration ID of message ``name``."""
+        return self.layout(name).frame_id
+
+    def name_of(self, arbitration_id: int, is_extended: bool = False) -> str | None:
+        """Message name of an ID, None when the DBC does not define it."""
+        layout = self._by_id.get((arbitration_id, is_extended))
+        return layout.name if layout else None
+
+    # ------------------------------------------------------------------ encode
+    def encode_payload(
+        self, name: str, values: dict[str, float], counter: int, *, strict: bool = True
+    ) -> bytes:
+        """Payload bytes of one frame with the given counter (CRC filled in).
+
+        With ``strict`` (default) a value outside its declared range raises
+        :class:`SignalRangeError`; otherwise it saturates at the range limit.
+        """
+        layout = self.layouts.get(name)
+        if layout is None:
+            raise UnknownMessageError(f"no message named {name!r} in the DBC")
+        word = (counter % COUNTER_MODULO) << layout.counter_start
+        for sig in layout.signals:
+            try:
+                value = values[sig.name]
+                raw = round((value - sig.offset) / sig.scale)
+            except KeyError:
+                raise SignalRangeError(name, sig.name, "<missing>") from None
+            except (TypeError, ValueError, OverflowError):
+                if not strict and isinstance(value, float) and not math.isnan(value):
+                    raw = sig.raw_max if value > 0 else sig.raw_min
+                else:
+                    raise SignalRangeError(name, sig.name, values.get(sig.name)) from None
+            if raw < sig.raw_min or raw > sig.raw_max:
+                if strict:
+                    raise SignalRangeError(name, sig.name, value, sig.minimum, sig.maximum)
+                raw = sig.raw_min if raw < sig.raw_min else sig.raw_max
+            word |= (raw & ((1 << sig.length) - 1)) << sig.start
+        payload = bytearray(word.to_bytes(layout.length, "little"))
+        payload[layout.crc_byte] = e2e_crc(layout.frame_id, payload, layout.crc_byte)
+        return bytes(payload)
+
+    def encode(
+        self,
+        name: str,
+        values: dict[str, float],
+        *,
+        counter: int | None = None,
+        strict: bool = True,
+        timestamp: float = 0.0,
+    ) -> can.Message:
+        """A ``can.Message`` for ``name``; the message's rolling counter advances by one.
+
+        ``counter`` overrides the rolling counter for this frame (the sequence then continues
+        from it), e.g. to send a deliberate repeat in a test.
+        """
+        layout = self.layouts.get(name)
+        if layout is None:
+            raise UnknownMessageError(f"no message named {name!r} in the DBC")
+        ctr = self._tx_counter[name] if counter is None else counter % COUNTER_MODULO
+        payload = self.encode_payload(name, values, ctr, strict=strict)
+        self._tx_counter[name] = (ctr + 1) % COUNTER_MODULO
+        self._tx_count[name] += 1
+        return can.Message(
+            timestamp=timestamp,
+            arbitration_id=layout.frame_id,
+            is_extended_id=layout.is_extended,
+            data=payload,
+            check=False,
+        )
+
+    # ------------------------------------------------------------------ decode
+    def decode_payload(self, name: str, data: bytes | bytearray) -> dict[str, float | int]:
+        """Physical values of a payload (no E2E check, no counts)."""
+        layout = self.layout(name)
+        word = int.from_bytes(data, "little")
+        out: dict[str, float | int] = {}
+        for sig in layout.signals:
+            raw = (word >> sig.start) & ((1 << sig.length) - 1)
+            if sig.signed and raw >> (sig.length - 1):
+                raw -= 1 << sig.length
+            out[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
+        return out
+
+    def decode(self, msg: can.Message, now: float | None = None) -> Decoded:
+        """Decode ``msg``, check its CRC and counter, and count the result.
+
+        ``now`` [s] is the receive time used for STALE supervision (default: the message's
+        timestamp). A frame of wrong length is classified WRONG_CRC; an ID absent from the
+        DBC gives ``Decoded(None, {}, UNKNOWN_ID)``.
+        """
+        layout = self._by_id.get((msg.arbitration_id, msg.is_extended_id))
+        t = msg.timestamp if now is None else now
+        if layout is None:
+            self._unknown += 1
+            return Decoded(None, {}, E2EStatus.UNKNOWN_ID, -1, 0, t)
+        checker = self.checkers[layout.name]
+        data = msg.data
+        if len(data) != layout.length:
+            status = checker.check(-1, False, t)
+            return Decoded(layout.name, {}, status, -1, 0, t)
+        word = int.from_bytes(data, "little")
+        counter = (word >> layout.counter_start) & 0xF
+        crc_ok = data[layout.crc_byte] == e2e_crc(layout.frame_id, data, layout.crc_byte)
+        status = checker.check(counter, crc_ok, t)
+        values: dict[str, float | int] = {}
+        for sig in layout.signals:
+            raw = (word >> sig.start) & ((1 << sig.length) - 1)
+            if sig.signed and raw >> (sig.length - 1):
+                raw -= 1 << sig.length
+            values[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
+        return Decoded(layout.name, values, status, counter, checker.lost_in_last, t)
+
+    # ------------------------------------------------------------ supervision
+    def poll(self, name: str, now: float) -> E2EStatus:
+        """STALE when no usable ``name`` frame arrived within its timeout, else OK."""
+        try:
+            return self.checkers[name].poll(now)
+        except KeyError:
+            raise UnknownMessageError(f"no message named {name!r} in the DBC") from None
+
+    @property
+    def counters(self) -> dict[str, dict[str, int]]:
+        """Per-message counts (JSON-ready): tx, rx, ok, lost_events, lost_frames,
+        repeated, wrong_crc, stale; plus ``"unknown_id": {"rx": n}``."""
+        out: dict[str, dict[str, int]] = {}
+        for name in self.layouts:
+            entry = {"tx": self._tx_count[name]}
+            entry.update(self.checkers[name].counts)
+            out[name] = entry
+        out["unknown_id"] = {"rx": self._unknown}
+        return out
+
+    def e2e_errors(self, name: str | None = None) -> int:
+        """Sum of wrong_crc + repeated + lost_frames (one message, or all)."""
+        names = [name] if name else list(self.layouts)
+        total = 0
+        for n in names:
+            c = self.checkers[n].counts
+            total += c["wrong_crc"] + c["repeated"] + c["lost_frames"]
+        return total

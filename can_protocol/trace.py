@@ -1,0 +1,268 @@
+"""Trace inspection: read a CAN log, decode it to physical values, per-ID statistics, plots.
+
+Reading uses python-can's readers (``can.LogReader``: candump ``.log``, ``.asc``, ``.blf``,
+``.csv``, ``.trc`` by suffix; any other suffix is read as a candump log), decoding uses
+cantools, and the E2E classification uses :class:`can_protocol.FrameCodec`. What is written
+here is only what those tools lack: E2E status per frame, cycle-time and counter statistics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+import cantools
+
+from can_protocol.codec import FrameCodec, load_database
+from can_protocol.e2e import E2EStatus
+from can_protocol.errors import TraceError
+
+__all__ = [
+    "IdStats",
+    "TraceRow",
+    "decode_trace",
+    "iter_table",
+    "plot_signals",
+    "read_trace",
+    "resolve_signal",
+    "trace_stats",
+    "write_csv",
+]
+
+_READER_SUFFIXES = {".log", ".asc", ".blf", ".csv", ".trc", ".mf4", ".db"}
+
+
+def read_trace(path: str | Path) -> list[can.Message]:
+    """All frames of a log file, in file order. Raises :class:`TraceError` (one line) when
+    the file is missing, unreadable or not parsable."""
+    p = Path(path)
+    if not p.is_file():
+        raise TraceError(f"cannot read {p}: no such file")
+    out: list[can.Message] = []
+    try:
+        if p.suffix.lower() in _READER_SUFFIXES:
+            reader: Any = can.LogReader(p)
+        else:
+            reader = can.CanutilsLogReader(p)
+        with reader:
+            for msg in reader:
+                out.append(msg)
+    except TraceError:
+        raise
+    except (ValueError, IndexError, TypeError, UnicodeDecodeError, OSError) as exc:
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TraceError(
+            f"cannot parse {p} after {len(out)} frame(s) (expected candump -L lines "
+            f"'(timestamp) interface ID#DATA'): {detail}"
+        ) from None
+    except Exception as exc:  # python-can readers raise assorted errors on garbage
+        raise TraceError(f"cannot parse {p}: {type(exc).__name__}: {exc}") from None
+    return out
+
+
+@dataclass
+class TraceRow:
+    """One decoded frame."""
+
+    timestamp: float  # s, as in the log
+    t: float  # s since the first frame
+    channel: str
+    arbitration_id: int
+    name: str | None
+    status: str  # an E2EStatus value, or "ERROR_FRAME"/"REMOTE"
+    values: dict[str, float | int] = field(default_factory=dict)  # cantools' decoding
+
+
+def decode_trace(
+    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None
+) -> list[TraceRow]:
+    """Physical values (cantools) and E2E status (FrameCodec) of every frame."""
+    db = db if db is not None else load_database()
+    codec = FrameCodec(db)
+    rows: list[TraceRow] = []
+    t0: float | None = None
+    for msg in messages:
+        if t0 is None:
+            t0 = msg.timestamp
+        channel = "" if msg.channel is None else str(msg.channel)
+        row = TraceRow(msg.timestamp, msg.timestamp - t0, channel, msg.arbitration_id, None, "")
+        if msg.is_error_frame:
+            row.status = "ERROR_FRAME"
+        elif msg.is_remote_frame:
+            row.status = "REMOTE"
+        else:
+            dec = codec.decode(msg)
+            row.name, row.status = dec.name, dec.status.value
+            if dec.name is not None:
+                try:
+                    row.values = dict(
+                        db.decode_message(msg.arbitration_id, bytes(msg.data), decode_choices=False)
+                    )
+                except Exception:  # wrong length etc.: keep the E2E verdict, no values
+                    row.values = {}
+        rows.append(row)
+    return rows
+
+
+@dataclass
+class IdStats:
+    """Statistics of one arbitration ID in a trace."""
+
+    arbitration_id: int
+    name: str | None
+    count: int = 0
+    cycle_mean: float = math.nan  # s
+    cycle_std: float = math.nan  # s (jitter, standard deviation of the intervals)
+    cycle_min: float = math.nan  # s
+    cycle_max: float = math.nan  # s
+    counter_gaps: int = 0  # LOST events
+    lost_frames: int = 0
+    repeated: int = 0
+    crc_errors: int = 0
+    nominal_cycle: float | None = None  # s, GenMsgCycleTime of the DBC
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def trace_stats(
+    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None
+) -> dict[int, IdStats]:
+    """Per-ID count, cycle time (mean, std, min, max), counter gaps, repeats, CRC errors."""
+    db = db if db is not None else load_database()
+    codec = FrameCodec(db)
+    stats: dict[int, IdStats] = {}
+    times: dict[int, list[float]] = {}
+    for msg in messages:
+        if msg.is_error_frame or msg.is_remote_frame:
+            continue
+        dec = codec.decode(msg)
+        st = stats.get(msg.arbitration_id)
+        if st is None:
+            nominal = codec.layouts[dec.name].cycle_time if dec.name else None
+            st = stats[msg.arbitration_id] = IdStats(msg.arbitration_id, dec.name)
+            st.nominal_cycle = nominal
+        st.count += 1
+        times.setdefault(msg.arbitration_id, []).append(msg.timestamp)
+        if dec.status is E2EStatus.LOST:
+            st.counter_gaps += 1
+            st.lost_frames += dec.lost
+        elif dec.status is E2EStatus.REPEATED:
+            st.repeated += 1
+        elif dec.status is E2EStatus.WRONG_CRC:
+            st.crc_errors += 1
+    for can_id, ts in times.items():
+        dts = [b - a for a, b in zip(ts[:-1], ts[1:], strict=True)]
+        if dts:
+            st = stats[can_id]
+            mean = sum(dts) / len(dts)
+            st.cycle_mean = mean
+            st.cycle_std = math.sqrt(sum((d - mean) ** 2 for d in dts) / len(dts))
+            st.cycle_min, st.cycle_max = min(dts), max(dts)
+    return dict(sorted(stats.items()))
+
+
+def resolve_signal(db: cantools.database.can.Database, spec: str) -> tuple[str, str]:
+    """``"Message.signal"`` or a bare signal name unique in the DBC -> (message, signal)."""
+    if "." in spec:
+        mname, sname = spec.split(".", 1)
+        try:
+            msg = db.get_message_by_name(mname)
+        except KeyError:
+            raise TraceError(f"no message {mname!r} in the DBC") from None
+        if sname not in {s.name for s in msg.signals}:
+            raise TraceError(f"no signal {sname!r} in message {mname}")
+        return mname, sname
+    owners = [m.name for m in db.messages if spec in {s.name for s in m.signals}]
+    if not owners:
+        raise TraceError(f"no signal {spec!r} in the DBC")
+    if len(owners) > 1:
+        raise TraceError(f"signal {spec!r} is in {', '.join(owners)}: write Message.{spec}")
+    return owners[0], spec
+
+
+def write_csv(rows: Sequence[TraceRow], path: str | Path) -> None:
+    """Wide CSV: timestamp, t, channel, id, name, e2e, then one ``Message.signal`` column per
+    signal seen (empty where a row belongs to another message)."""
+    import csv
+
+    columns: list[str] = []
+    seen: set[str] = set()
+    for row in rows:
+        for key in row.values:
+            col = f"{row.name}.{key}"
+            if col not in seen:
+                seen.add(col)
+                columns.append(col)
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["timestamp", "t", "channel", "id", "name", "e2e", *columns])
+        for row in rows:
+            cells = {f"{row.name}.{k}": v for k, v in row.values.items()}
+            writer.writerow(
+                [
+                    f"{row.timestamp:.6f}",
+                    f"{row.t:.6f}",
+                    row.channel,
+                    f"{row.arbitration_id:03X}",
+                    row.name or "",
+                    row.status,
+                    *(cells.get(c, "") for c in columns),
+                ]
+            )
+
+
+def plot_signals(
+    rows: Sequence[TraceRow],
+    signals: Sequence[str],
+    out: str | Path,
+    db: cantools.database.can.Database | None = None,
+) -> Path:
+    """One subplot per signal over time since the first frame; frames that fail E2E are
+    marked with red crosses. Writes ``out`` (any matplotlib format) and returns its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    db = db if db is not None else load_database()
+    specs = [resolve_signal(db, s) for s in signals]
+    fig, axes = plt.subplots(len(specs), 1, sharex=True, figsize=(9, 2.2 * len(specs) + 0.6))
+    axes = [axes] if len(specs) == 1 else list(axes)
+    for ax, (mname, sname) in zip(axes, specs, strict=True):
+        t_ok, v_ok, t_bad, v_bad = [], [], [], []
+        for row in rows:
+            if row.name == mname and sname in row.values:
+                good = row.status in (E2EStatus.OK.value, E2EStatus.LOST.value)
+                (t_ok if good else t_bad).append(row.t)
+                (v_ok if good else v_bad).append(row.values[sname])
+        if not t_ok and not t_bad:
+            raise TraceError(f"no {mname} frames in the trace for {mname}.{sname}")
+        unit = db.get_message_by_name(mname).get_signal_by_name(sname).unit or "-"
+        ax.plot(t_ok, v_ok, lw=0.8, label=f"{mname}.{sname}")
+        if t_bad:
+            ax.plot(t_bad, v_bad, "rx", ms=4, label="E2E error")
+        ax.set_ylabel(f"{sname} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time since first frame [s]")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def iter_table(rows: Iterable[TraceRow]) -> Iterator[str]:
+    """Text table lines of decoded frames."""
+    yield f"{'t [s]':>11}  {'ID':>3}  {'message':<15} {'E2E':<10} values"
+    for row in rows:
+        vals = " ".join(
+            f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.values.items()
+        )
+        name = row.name or "?"
+        yield f"{row.t:11.6f}  {row.arbitration_id:03X}  {name:<15} {row.status:<10} {vals}"

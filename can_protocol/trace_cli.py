@@ -1,0 +1,131 @@
+"""``can-trace``: inspect a CAN trace written in candump's log format (or asc/blf/csv/trc).
+
+::
+
+    can-trace decode LOG [--csv out.csv]     table of physical values and E2E status per frame
+    can-trace stats LOG [--json]             per-ID count, cycle time mean/jitter, E2E errors
+    can-trace plot LOG SIGNAL... -o out.png  plot signals (Message.signal or a unique name)
+
+``--dbc FILE`` selects another database (default: the shipped ``suspension.dbc``).
+Errors end as one line ``can-trace: error: ...`` and exit status 1 (``--debug``: traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+
+from can_protocol.codec import load_database
+from can_protocol.errors import CanProtocolError
+from can_protocol.trace import (
+    decode_trace,
+    iter_table,
+    plot_signals,
+    read_trace,
+    trace_stats,
+    write_csv,
+)
+
+PROG = "can-trace"
+
+
+def _load_db(args: argparse.Namespace):
+    try:
+        return load_database(args.dbc)
+    except FileNotFoundError:
+        raise CanProtocolError(f"cannot read DBC {args.dbc}: no such file") from None
+    except Exception as exc:  # cantools parse errors have no common base class
+        raise CanProtocolError(f"cannot load DBC {args.dbc}: {exc}") from None
+
+
+def _cmd_decode(args: argparse.Namespace) -> int:
+    db = _load_db(args)
+    rows = decode_trace(read_trace(args.log), db)
+    if args.csv:
+        write_csv(rows, args.csv)
+        print(f"{PROG}: wrote {len(rows)} frames to {args.csv}")
+    else:
+        for line in iter_table(rows):
+            print(line)
+    return 0
+
+
+def _ms(x: float) -> str:
+    return "-" if math.isnan(x) else f"{1000 * x:.3f}"
+
+
+def _cmd_stats(args: argparse.Namespace) -> int:
+    db = _load_db(args)
+    messages = read_trace(args.log)
+    stats = trace_stats(messages, db)
+    if args.json:
+        print(json.dumps({f"{k:03X}": v.as_dict() for k, v in stats.items()}, indent=2))
+        return 0
+    print(f"{len(messages)} frames, {len(stats)} IDs")
+    print(
+        f"{'ID':>3}  {'message':<15} {'count':>7} {'nominal':>8} {'mean':>8} {'jitter':>8} "
+        f"{'min':>8} {'max':>8} {'gaps':>5} {'lost':>5} {'repeat':>6} {'crc':>5}"
+    )
+    print(f"{'':>3}  {'':<15} {'':>7} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8}")
+    for can_id, st in stats.items():
+        nominal = "-" if st.nominal_cycle is None else _ms(st.nominal_cycle)
+        print(
+            f"{can_id:03X}  {st.name or '?':<15} {st.count:>7} {nominal:>8} {_ms(st.cycle_mean):>8}"
+            f" {_ms(st.cycle_std):>8} {_ms(st.cycle_min):>8} {_ms(st.cycle_max):>8}"
+            f" {st.counter_gaps:>5} {st.lost_frames:>5} {st.repeated:>6} {st.crc_errors:>5}"
+        )
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    db = _load_db(args)
+    rows = decode_trace(read_trace(args.log), db)
+    out = plot_signals(rows, args.signals, args.output, db)
+    print(f"{PROG}: wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (one subparser per command)."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("--dbc", default=None, help="DBC file (default: the shipped one)")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("decode", help="table of physical values per frame")
+    p.add_argument("log", help="trace file (candump -L .log, or .asc/.blf/.csv/.trc)")
+    p.add_argument("--csv", metavar="FILE", help="write a wide CSV instead of the table")
+    p.set_defaults(func=_cmd_decode)
+
+    p = sub.add_parser("stats", help="per-ID count, cycle time, counter gaps, CRC errors")
+    p.add_argument("log")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_stats)
+
+    p = sub.add_parser("plot", help="plot signals over time")
+    p.add_argument("log")
+    p.add_argument("signals", nargs="+", metavar="SIGNAL", help="Message.signal or signal")
+    p.add_argument("-o", "--output", required=True, help="image file (png, pdf, svg)")
+    p.set_defaults(func=_cmd_plot)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``can-trace``; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CanProtocolError as exc:
+        if args.debug:
+            raise
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # e.g. piped into head
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

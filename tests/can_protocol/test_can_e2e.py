@@ -1,0 +1,97 @@
+"""E2E protection: CRC-8 SAE J1850 against its check value, counter classification."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from can_protocol.e2e import E2EChecker, E2EStatus, crc8_j1850, e2e_crc, next_counter
+
+
+def _crc8_bitwise(data: bytes) -> int:
+    """Reference: bit-by-bit MSB-first CRC-8, poly 0x1D, init 0xFF, xor-out 0xFF."""
+    crc = 0xFF
+    for byte in data:
+        for bit in range(7, -1, -1):
+            top = (crc >> 7) & 1
+            crc = (crc << 1) & 0xFF
+            if top ^ ((byte >> bit) & 1):
+                crc ^= 0x1D
+    return crc ^ 0xFF
+
+
+def test_crc8_j1850_check_value() -> None:
+    # The catalogued check value of CRC-8/SAE-J1850.
+    assert crc8_j1850(b"123456789") == 0x4B
+
+
+def test_crc8_autosar_examples() -> None:
+    # AUTOSAR SWS CRC Library, Crc_CalculateCRC8 example results.
+    assert crc8_j1850(bytes([0x00, 0x00, 0x00, 0x00])) == 0x59
+    assert crc8_j1850(bytes([0xF2, 0x01, 0x83])) == 0x37
+    assert crc8_j1850(bytes([0xFF, 0xFF, 0xFF, 0xFF])) == 0x74
+
+
+@given(st.binary(max_size=16))
+def test_table_crc_equals_bitwise(data: bytes) -> None:
+    assert crc8_j1850(data) == _crc8_bitwise(data)
+
+
+@given(st.integers(0, 0x7FF), st.binary(min_size=8, max_size=8), st.integers(0, 7))
+def test_e2e_crc_covers_id_and_payload_without_crc_byte(
+    can_id: int, payload: bytes, crc_byte: int
+) -> None:
+    rest = bytes(b for i, b in enumerate(payload) if i != crc_byte)
+    expected = _crc8_bitwise(bytes([can_id & 0xFF, can_id >> 8]) + rest)
+    assert e2e_crc(can_id, payload, crc_byte) == expected
+    # the CRC byte's own content does not matter
+    other = bytearray(payload)
+    other[crc_byte] ^= 0xA5
+    assert e2e_crc(can_id, bytes(other), crc_byte) == expected
+
+
+def test_counter_wraps() -> None:
+    assert next_counter(14) == 15
+    assert next_counter(15) == 0
+
+
+def test_checker_sequence_ok_repeated_lost_crc() -> None:
+    chk = E2EChecker(timeout=0.05)
+    assert chk.check(14, True, 0.0) is E2EStatus.OK  # first frame
+    assert chk.check(15, True, 0.001) is E2EStatus.OK
+    assert chk.check(0, True, 0.002) is E2EStatus.OK  # wrap
+    assert chk.check(0, True, 0.003) is E2EStatus.REPEATED
+    assert chk.check(4, True, 0.004) is E2EStatus.LOST
+    assert chk.lost_in_last == 3
+    assert chk.check(5, False, 0.005) is E2EStatus.WRONG_CRC
+    # a bad CRC does not advance the counter state: 5 is the next good one
+    assert chk.check(5, True, 0.006) is E2EStatus.OK
+    assert chk.check(2, True, 0.007) is E2EStatus.LOST  # 5 -> 2: 12 lost across the wrap
+    assert chk.lost_in_last == 12
+    c = chk.counts
+    assert (c["rx"], c["ok"], c["repeated"], c["wrong_crc"]) == (8, 4, 1, 1)
+    assert (c["lost_events"], c["lost_frames"]) == (2, 15)
+
+
+def test_checker_stale_counted_once_per_outage() -> None:
+    chk = E2EChecker(timeout=0.02)
+    chk.check(0, True, 1.000)
+    assert chk.poll(1.015) is E2EStatus.OK
+    assert chk.poll(1.021) is E2EStatus.STALE
+    assert chk.poll(1.050) is E2EStatus.STALE
+    assert chk.counts["stale"] == 1
+    # bad or repeated frames do not refresh
+    chk.check(0, True, 1.060)
+    assert chk.poll(1.061) is E2EStatus.STALE
+    chk.check(1, False, 1.062)
+    assert chk.poll(1.063) is E2EStatus.STALE
+    chk.check(1, True, 1.070)
+    assert chk.poll(1.071) is E2EStatus.OK
+    assert chk.poll(1.100) is E2EStatus.STALE
+    assert chk.counts["stale"] == 2
+
+
+@pytest.mark.parametrize("status", list(E2EStatus))
+def test_usable_only_ok_and_lost(status: E2EStatus) -> None:
+    assert status.usable == (status in (E2EStatus.OK, E2EStatus.LOST))

@@ -1,0 +1,157 @@
+"""Trace inspection on logs written here by python-can's candump-format writer."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import can
+import pytest
+
+from can_protocol import FrameCodec, database_path
+from can_protocol.trace import decode_trace, read_trace, trace_stats
+from can_protocol.trace_cli import main
+
+PERIOD = 0.001
+
+
+def _sensors(k: int) -> dict[str, float]:
+    return {"body_acc": 0.25 * k - 3.0, "wheel_acc": -2.5 * k + 40.0, "susp_defl": 1e-3 * k}
+
+
+def _write_log(path: Path, n: int = 60) -> dict:
+    """Sensors every 1 ms (+-0.1 ms alternating jitter), with one corrupted frame, one repeat
+    and a gap of 2 lost frames; CurrentCommand 0.2 ms after each Sensors frame."""
+    codec = FrameCodec()
+    writer = can.CanutilsLogWriter(str(path), channel="vcan0")
+    t0 = 1_700_000_000.0
+    sent = []
+    for k in range(n):
+        t = t0 + k * PERIOD + (0.0001 if k % 2 else -0.0001)
+        msg = codec.encode("Sensors", _sensors(k), timestamp=t)
+        if k in (20, 21):  # lost: encoded (counter advances) but never written
+            continue
+        if k == 30:  # corrupted in transit
+            msg.data[3] ^= 0x10
+        writer.on_message_received(msg)
+        if k == 40:  # repeated (same counter, same data)
+            writer.on_message_received(
+                can.Message(
+                    timestamp=t + 5e-5,
+                    arbitration_id=msg.arbitration_id,
+                    is_extended_id=False,
+                    data=msg.data,
+                )
+            )
+        cmd = {
+            "current": 0.01 * k,
+            "c_demand": 50.0 * k,
+            "sensor_counter": k % 16,
+            "ecu_state": 0,
+            "sensors_ideal": 0,
+        }
+        writer.on_message_received(codec.encode("CurrentCommand", cmd, timestamp=t + 2e-4))
+        sent.append(k)
+    writer.stop()
+    return {"sent": sent}
+
+
+def test_stats_counts_cycle_and_e2e(tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log)
+    messages = read_trace(log)
+    assert len(messages) == 58 + 1 + 58
+    stats = trace_stats(messages)
+    sensors, cmd = stats[0x110], stats[0x100]
+    assert sensors.name == "Sensors" and cmd.name == "CurrentCommand"
+    assert sensors.count == 59 and cmd.count == 58
+    # the 2 dropped frames, and the corrupted one: the next good frame shows a gap of 1
+    assert (sensors.counter_gaps, sensors.lost_frames) == (2, 3)
+    assert sensors.repeated == 1 and sensors.crc_errors == 1
+    assert cmd.lost_frames == 0  # no command was encoded for 20, 21: no gap in its counter
+    assert cmd.crc_errors == 0 and cmd.repeated == 0
+    # 59 timestamps from k=0 to k=59 (with a 0.05 ms repeat): mean = span / 58
+    span = 59 * PERIOD + 0.0001 - (-0.0001)  # last k=59 is odd (+), first k=0 is even (-)
+    assert sensors.cycle_mean == pytest.approx(span / 58, abs=1e-7)  # epoch float: ~0.2 us
+    assert sensors.nominal_cycle == pytest.approx(0.001)
+    assert sensors.cycle_min == pytest.approx(5e-5, abs=2e-6)
+    assert sensors.cycle_max == pytest.approx(3 * PERIOD, abs=3e-4)
+    assert sensors.cycle_std > 0
+
+
+def test_decode_values_and_status(tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log)
+    rows = [r for r in decode_trace(read_trace(log)) if r.name == "Sensors"]
+    statuses = [r.status for r in rows]
+    assert statuses.count("WRONG_CRC") == 1 and statuses.count("REPEATED") == 1
+    assert statuses.count("LOST") == 2  # after the dropped pair and after the corrupted one
+    good = [r for r in rows if r.status == "OK"]
+    k = round(good[5].values["susp_defl"] / 1e-3)
+    for key, want in _sensors(k).items():
+        assert good[5].values[key] == pytest.approx(want, abs=0.02)
+
+
+def test_cantools_decode_reads_our_log(tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log, n=10)
+    text = log.read_text()
+    out = subprocess.run(
+        [sys.executable, "-m", "cantools", "decode", str(database_path())],
+        input=text,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    found = [float(x) for x in re.findall(r"body_acc: (-?[\d.]+) m/s2", out)]
+    assert found == pytest.approx([_sensors(k)["body_acc"] for k in range(10)], abs=1e-3)
+    currents = [float(x) for x in re.findall(r"current: (-?[\d.]+) A", out)]
+    assert currents == pytest.approx([0.01 * k for k in range(10)], abs=1e-4)
+
+
+def test_cli_decode_stats_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log)
+    assert main(["stats", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"110\s+Sensors\s+59\s+1\.000", out)
+    assert main(["decode", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "WRONG_CRC" in out and "body_acc=" in out
+    csv_path = tmp_path / "out.csv"
+    assert main(["decode", str(log), "--csv", str(csv_path)]) == 0
+    header = csv_path.read_text().splitlines()[0].split(",")
+    assert header[:6] == ["timestamp", "t", "channel", "id", "name", "e2e"]
+    assert "Sensors.body_acc" in header and "CurrentCommand.current" in header
+    png = tmp_path / "p.png"
+    assert main(["plot", str(log), "body_acc", "CurrentCommand.current", "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("content", "pattern"),
+    [
+        (None, "no such file"),
+        ("this is not a log\n", "cannot parse"),
+        ("(1.0) vcan0 1G0#00\n", "cannot parse"),
+    ],
+)
+def test_cli_one_line_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None, pattern: str
+) -> None:
+    log = tmp_path / "bad.log"
+    if content is not None:
+        log.write_text(content)
+    assert main(["stats", str(log)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("can-trace: error:") and pattern in err and "\n" not in err
+
+
+def test_cli_ambiguous_signal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log, n=5)
+    assert main(["plot", str(log), "counter", "-o", str(tmp_path / "x.png")]) == 1
+    assert "Message.counter" in capsys.readouterr().err

@@ -1,0 +1,304 @@
+"""ECU node logic over python-can's in-process ``virtual`` bus, driven with a test clock."""
+
+from __future__ import annotations
+
+import statistics
+import time
+import uuid
+
+import can
+import pytest
+
+from can_protocol import ECU_STATES, EcuFault, FrameCodec
+from ecu.factory import build_core
+from ecu.node import EcuNode, NodeConfig
+from ecu.params import SuspensionParams
+
+P = SuspensionParams()
+SAMPLE = {"body_acc": 0.8, "wheel_acc": -12.0, "susp_defl": 0.004}
+TRUE_VEL = {"body_vel": 0.2, "wheel_vel": -0.1, "defl_vel": 0.3}
+
+
+class Rig:
+    """A node on one end of a virtual channel, the test (bench side) on the other."""
+
+    def __init__(self, controller: str = "passive", **config: object) -> None:
+        channel = f"ecu-test-{uuid.uuid4().hex}"
+        self.node_bus = can.Bus(interface="virtual", channel=channel)
+        self.bench_bus = can.Bus(interface="virtual", channel=channel)
+        sensors = str(config.get("sensors", "estimated"))
+        self.core = build_core(controller, sensors, with_mr_model=False)
+        self.node = EcuNode(self.node_bus, FrameCodec(), self.core, NodeConfig(**config))
+        self.bench = FrameCodec()  # the bench's own codec (encodes Sensors, decodes answers)
+
+    def sensors(self, values: dict | None = None, **kw: object) -> can.Message:
+        return self.bench.encode("Sensors", values or SAMPLE, **kw)
+
+    def received(self) -> list:
+        """Everything the node sent since the last call, decoded by the bench codec."""
+        out = []
+        while (msg := self.bench_bus.recv(timeout=0)) is not None:
+            out.append(self.bench.decode(msg))
+        return out
+
+    def close(self) -> None:
+        self.node_bus.shutdown()
+        self.bench_bus.shutdown()
+
+
+@pytest.fixture
+def rig():
+    rigs: list[Rig] = []
+
+    def make(controller: str = "passive", **config: object) -> Rig:
+        r = Rig(controller, **config)
+        rigs.append(r)
+        return r
+
+    yield make
+    for r in rigs:
+        r.close()
+
+
+def _commands(frames: list) -> list:
+    return [f for f in frames if f.name == "CurrentCommand"]
+
+
+def _status(frames: list) -> list:
+    return [f for f in frames if f.name == "EcuStatus"]
+
+
+def test_answers_each_sensor_frame_at_once_with_counter_echo(rig) -> None:
+    r = rig("passive")
+    for k in range(20):
+        sent = r.sensors()
+        answer = r.node.handle(sent, now=k * 0.001)
+        assert answer is not None
+        frames = _commands(r.received())
+        assert len(frames) == 1
+        cmd = frames[0]
+        assert cmd.status.usable
+        assert cmd.values["sensor_counter"] == k % 16
+        assert cmd.values["c_demand"] == pytest.approx(P.c_passive, abs=0.05)
+        assert cmd.values["current"] == 0.0  # ideal damper core: 0 A
+        assert cmd.values["ecu_state"] == ECU_STATES["normal"]
+    assert r.node.state == "normal" and r.node.commands_sent == 20
+
+
+def test_commands_equal_the_offline_core(rig) -> None:
+    # the node runs the same EcuCore as the offline mode: same inputs, same demands
+    r = rig("skyhook")
+    offline = build_core("skyhook", "estimated", with_mr_model=False)
+    for k in range(200):
+        values = {
+            "body_acc": 2.0 * ((k % 37) / 37 - 0.5),
+            "wheel_acc": -30.0 * ((k % 11) / 11 - 0.5),
+            "susp_defl": 0.01 * ((k % 23) / 23 - 0.5),
+        }
+        r.node.handle(r.sensors(values), now=k * 0.001)
+        quantized = r.node.codec.decode_payload(
+            "Sensors", r.bench.encode_payload("Sensors", values, 0)
+        )
+        want = offline.step(quantized, 0.001).c_demand
+        (cmd,) = _commands(r.received())
+        assert cmd.values["c_demand"] == pytest.approx(want, abs=0.05 + 1e-9)
+
+
+def test_bad_frames_not_answered_and_reported(rig) -> None:
+    r = rig("passive", watchdog=1.0)
+    r.node.poll(0.0)  # first status at t = 0 (startup)
+    first = _status(r.received())
+    assert first[0].values["ecu_state"] == ECU_STATES["startup"]
+    good = r.sensors()
+    assert r.node.handle(good, 0.001) is not None
+    assert r.node.handle(good, 0.002) is None  # repeated counter
+    bad = r.sensors()
+    bad.data[4] ^= 0x01
+    assert r.node.handle(bad, 0.003) is None  # wrong CRC
+    r.bench.encode("Sensors", SAMPLE)  # one frame lost on the way
+    assert r.node.handle(r.sensors(), 0.004) is not None  # gap: usable, answered
+    r.received()
+    r.node.poll(0.1)
+    (status,) = _status(r.received())
+    faults = EcuFault(status.values["fault_codes"])
+    assert faults & EcuFault.CRC_ERROR and faults & EcuFault.REPEATED_FRAME
+    assert faults & EcuFault.LOST_FRAMES and not faults & EcuFault.SENSOR_TIMEOUT
+    assert status.values["crc_errors"] == 1 and status.values["repeated_frames"] == 1
+    assert status.values["lost_frames"] == 2  # the corrupted one and the dropped one
+    # latched bits clear after one status period
+    r.node.handle(r.sensors(), 0.15)
+    r.node.poll(0.2)
+    (status,) = _status(r.received())
+    assert status.values["fault_codes"] == 0
+
+
+def test_watchdog_failsafe_and_recovery(rig) -> None:
+    r = rig("passive", watchdog=0.020, failsafe_current=1.0, failsafe_period=0.010)
+    # startup: no failsafe however long nothing comes
+    for t in (0.0, 0.05, 0.5):
+        r.node.poll(t)
+    assert r.node.state == "startup" and not _commands(r.received())
+    t_last = 1.0
+    r.node.handle(r.sensors(), t_last)
+    r.received()
+    t = t_last
+    while t < t_last + 0.0195:
+        t += 0.0005
+        r.node.poll(t)
+    assert r.node.state == "normal" and not _commands(r.received())
+    r.node.poll(t_last + 0.0205)
+    assert r.node.state == "failsafe"
+    (cmd,) = _commands(r.received())
+    assert cmd.values["current"] == pytest.approx(1.0, abs=1e-4)
+    assert cmd.values["ecu_state"] == ECU_STATES["failsafe"]
+    assert cmd.values["c_demand"] == pytest.approx(P.c_passive, abs=0.05)
+    # periodic: one command per failsafe period
+    n = 0
+    for j in range(1, 105):  # up to t_last + 0.1245: 10 more periods have begun
+        r.node.poll(t_last + 0.0205 + j * 0.001)
+        n += len(_commands(r.received()))
+    assert n == 10
+    r.node.poll(t_last + 1.0)  # status during failsafe
+    status = _status(r.received())[-1]
+    assert status.values["ecu_state"] == ECU_STATES["failsafe"]
+    assert status.values["fault_codes"] & EcuFault.SENSOR_TIMEOUT
+    assert status.values["failsafe_entries"] == 1
+    # valid frames return: recovery at once, the estimator restarts
+    answer = r.node.handle(r.sensors(), t_last + 1.001)
+    assert answer is not None and r.node.state == "normal"
+    (cmd,) = _commands(r.received())
+    assert cmd.values["ecu_state"] == ECU_STATES["normal"]
+    assert r.node.failsafe_entries == 1 and r.node.failsafe_exits == 1
+    for j in range(2, 120):  # frames flow again every 1 ms
+        r.node.handle(r.sensors(), t_last + 1.0 + j * 0.001)
+        r.node.poll(t_last + 1.0 + j * 0.001)
+    status = _status(r.received())[-1]
+    assert status.values["ecu_state"] == ECU_STATES["normal"]
+    assert not status.values["fault_codes"] & EcuFault.SENSOR_TIMEOUT
+    assert r.node.summary()["e2e"]["stale"] == 1
+
+
+def test_corrupted_frames_do_not_feed_the_watchdog(rig) -> None:
+    r = rig("passive", watchdog=0.020)
+    r.node.handle(r.sensors(), 0.0)
+    for k in range(1, 40):
+        bad = r.sensors()
+        bad.data[2] ^= 0xFF
+        r.node.handle(bad, k * 0.001)
+        r.node.poll(k * 0.001)
+    assert r.node.state == "failsafe"
+
+
+def test_status_at_10_hz(rig) -> None:
+    r = rig("mixed")
+    for k in range(2000):  # 2 s at 1 kHz
+        now = k * 0.001
+        r.node.handle(r.sensors(), now)
+        r.node.poll(now)
+    status = _status(r.received())
+    assert len(status) == 20
+    assert all(s.status.usable for s in status)
+    assert status[-1].values["controller_id"] == 8  # mixed
+    assert status[-1].values["ecu_state"] == ECU_STATES["normal"]
+
+
+def test_ignores_ids_it_does_not_consume(rig) -> None:
+    r = rig("passive")
+    own = FrameCodec()
+    cmd = own.encode(
+        "CurrentCommand",
+        {"current": 1, "c_demand": 1, "sensor_counter": 0, "ecu_state": 0, "sensors_ideal": 0},
+    )
+    status = r.node.codec.encode(
+        "EcuStatus",
+        dict.fromkeys(
+            [
+                "ecu_state",
+                "sensors_ideal",
+                "controller_id",
+                "fault_codes",
+                "crc_errors",
+                "lost_frames",
+                "repeated_frames",
+                "failsafe_entries",
+            ],
+            0,
+        ),
+    )
+    truevel = own.encode("SensorsTrueVel", TRUE_VEL)  # not consumed with estimated sensors
+    for msg in (
+        cmd,
+        status,
+        truevel,
+        can.Message(arbitration_id=0x7AB, data=bytes(8), is_extended_id=False),
+    ):
+        assert r.node.handle(msg, 0.0) is None
+    assert r.node.ignored == 4
+    assert r.node.codec.counters["CurrentCommand"]["rx"] == 0
+    assert r.node.codec.counters["unknown_id"]["rx"] == 0
+    assert not r.received()
+
+
+def test_ideal_sensors_pair(rig) -> None:
+    # on-off sky-hook with the true velocities: c_max when body_vel * defl_vel > 0
+    r = rig("skyhook", sensors="ideal", rate=1000.0)
+    assert r.node.handle(r.sensors(), 0.0) is None  # waits for the velocities
+    answer = r.node.handle(r.bench.encode("SensorsTrueVel", TRUE_VEL), 0.0001)
+    assert answer is not None
+    (cmd,) = _commands(r.received())
+    assert cmd.values["sensor_counter"] == 0 and cmd.values["sensors_ideal"] == 1
+    assert cmd.values["c_demand"] == pytest.approx(P.c_max, abs=0.05)
+    opposite = dict(TRUE_VEL, defl_vel=-0.3, wheel_vel=0.5)
+    r.node.handle(r.sensors(), 0.001)
+    r.node.handle(r.bench.encode("SensorsTrueVel", opposite), 0.0011)
+    (cmd,) = _commands(r.received())
+    assert cmd.values["c_demand"] == pytest.approx(P.c_min, abs=0.05)
+    # the velocities do not come: answered after half a tick with the last ones, flagged
+    r.node.handle(r.sensors(), 0.002)
+    r.node.poll(0.0024)
+    assert not _commands(r.received())
+    r.node.poll(0.0026)
+    (cmd,) = _commands(r.received())
+    assert cmd.values["sensor_counter"] == 2
+    assert r.node.fault_code() & EcuFault.TRUEVEL_MISSING
+
+
+def test_turnaround_in_process(rig) -> None:
+    r = rig("mixed")
+    for k in range(2000):
+        r.node.handle(r.sensors(), time.perf_counter())
+        if k % 100 == 0:
+            r.received()
+    median_ms = statistics.median(r.node.turnaround) * 1e3
+    assert r.node.summary()["turnaround_ms"]["median"] == pytest.approx(median_ms)
+    assert median_ms < 0.2, f"median turnaround {median_ms:.3f} ms"
+
+
+def test_summary_and_line(rig) -> None:
+    r = rig("passive")
+    for k in range(5):
+        r.node.handle(r.sensors(), k * 0.001)
+    r.node.shutdown()
+    assert _status(r.received())
+    s = r.node.summary()
+    assert s["sensor_frames"] == 5 and s["commands"] == 5 and s["status_frames"] == 1
+    assert s["counters"]["Sensors"]["ok"] == 5
+    line = r.node.summary_line()
+    assert "5 sensor frames" in line and "failsafe entries=0" in line and "\n" not in line
+
+
+def test_config_validation() -> None:
+    with pytest.raises(ValueError):
+        NodeConfig(sensors="magic")
+    with pytest.raises(ValueError):
+        NodeConfig(watchdog=0.0)
+    with pytest.raises(ValueError):
+        NodeConfig(failsafe_current=-1.0)
+
+
+def test_cli_one_line_error_for_unknown_controller(capsys: pytest.CaptureFixture[str]) -> None:
+    from ecu.cli import main
+
+    assert main(["--interface", "virtual", "--channel", "x", "--controller", "nope"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ecu-run: error:") and "\n" not in err

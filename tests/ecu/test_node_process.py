@@ -1,0 +1,197 @@
+"""``ecu-run`` as a real separate process on python-can's udp_multicast bus.
+
+The test plays the bench: it sends Sensors frames, checks the CurrentCommand answers, goes
+silent and watches the failsafe come within the watchdog time, resumes, sees the recovery,
+then stops the process with SIGTERM and checks its exit and summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import random
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from can_protocol import ECU_STATES, EcuFault, FrameCodec
+from can_protocol.transport import keep_on_loopback
+
+ROOT = Path(__file__).resolve().parents[2]
+WATCHDOG = 0.050  # s; generous against scheduling stalls of a loaded CI machine
+SLACK = 0.030  # s, allowed lateness of the failsafe
+FAILSAFE_A = 1.25
+SAMPLE = {"body_acc": 0.5, "wheel_acc": -4.0, "susp_defl": 0.002}
+
+
+SEND_TIMES: list[float] = []
+
+
+def _max_gap(times: list[float]) -> float:
+    return max((b - a for a, b in zip(times[:-1], times[1:], strict=True)), default=0.0)
+
+
+def _reader(stream, lines: queue.Queue) -> None:
+    for line in stream:
+        lines.put(line.rstrip("\n"))
+    lines.put(None)
+
+
+def _wait_line(lines: queue.Queue, prefix: str, timeout: float) -> str:
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = lines.get(timeout=left)
+        except queue.Empty:
+            break
+        if line is None:
+            break
+        if line.startswith(prefix):
+            return line
+    raise AssertionError(f"no line starting with {prefix!r} within {timeout} s")
+
+
+@pytest.fixture
+def group() -> tuple[str, int]:
+    rnd = random.Random()
+    return f"239.74.{rnd.randint(1, 254)}.{rnd.randint(1, 254)}", rnd.randint(20000, 60000)
+
+
+def _collect(bus: can.BusABC, codec: FrameCodec, duration: float) -> list[tuple[float, object]]:
+    """(receive time, Decoded) of the ECU's frames during ``duration`` seconds."""
+    out = []
+    end = time.perf_counter() + duration
+    ecu_ids = {codec.frame_id("CurrentCommand"), codec.frame_id("EcuStatus")}
+    while (left := end - time.perf_counter()) > 0:
+        msg = bus.recv(timeout=left)
+        if msg is not None and msg.arbitration_id in ecu_ids:
+            out.append((time.perf_counter(), codec.decode(msg)))
+    return out
+
+
+def _exchange(bus, codec, n: int, period: float = 0.002) -> tuple[list[float], list]:
+    """Send n Sensors frames, each answered before the next. Returns the round-trip times [s]
+    and the EcuStatus frames seen meanwhile."""
+    cmd_id, status_id = codec.frame_id("CurrentCommand"), codec.frame_id("EcuStatus")
+    rtts, statuses = [], []
+    for _ in range(n):
+        SEND_TIMES.append(time.perf_counter())
+        msg = codec.encode("Sensors", SAMPLE)
+        counter = msg.data[1] & 0x0F
+        t0 = time.perf_counter()
+        bus.send(msg)
+        while True:
+            reply = bus.recv(timeout=1.0)
+            assert reply is not None, "no CurrentCommand answer within 1 s"
+            if reply.arbitration_id == status_id:
+                statuses.append(codec.decode(reply))
+            if reply.arbitration_id != cmd_id:
+                continue
+            dec = codec.decode(reply)
+            assert dec.status.usable
+            if dec.values["sensor_counter"] == counter:
+                break
+        rtts.append(time.perf_counter() - t0)
+        assert dec.values["ecu_state"] == ECU_STATES["normal"]
+        assert dec.values["current"] == 0.0  # ideal-damper core
+        time.sleep(max(0.0, period - rtts[-1]))
+    return rtts, statuses
+
+
+@pytest.mark.slow
+def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, int]) -> None:
+    address, port = group
+    summary_file = tmp_path / "ecu_summary.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+    cmd = [
+        sys.executable, "-m", "ecu.cli",
+        "--interface", "udp_multicast", "--channel", address, "--bus-kwargs", f"port={port}",
+        "--controller", "passive", "--no-mr-model", "--rate", "500",
+        "--watchdog-ms", str(WATCHDOG * 1000), "--failsafe-current", str(FAILSAFE_A),
+        "--summary", str(summary_file),
+    ]  # fmt: skip
+    proc = subprocess.Popen(
+        cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
+    bus = can.Bus(interface="udp_multicast", channel=address, port=port)
+    keep_on_loopback(bus)  # as ecu-run and the bench do
+    codec = FrameCodec()
+    try:
+        ready = _wait_line(lines, "ecu-run: ready on", 20.0)
+        assert f"udp_multicast {address}" in ready
+
+        # 1. every Sensors frame is answered with its counter echoed
+        SEND_TIMES.clear()
+        rtts, _ = _exchange(bus, codec, 100)
+        # exact failsafe counts hold only if this process itself never stalled near the watchdog
+        exact = _max_gap(SEND_TIMES) < 0.5 * WATCHDOG
+        med, worst = 1e3 * statistics.median(rtts), 1e3 * max(rtts)
+        print(f"round trip over udp_multicast: median {med:.3f} ms, max {worst:.3f} ms")
+
+        # 2. silence: failsafe within the watchdog time, in commands and in EcuStatus
+        t_last = time.perf_counter()
+        frames = _collect(bus, codec, 0.25)
+        fs_cmds = [
+            (t, d) for t, d in frames
+            if d.name == "CurrentCommand" and d.values["ecu_state"] == ECU_STATES["failsafe"]
+        ]  # fmt: skip
+        assert fs_cmds, "no failsafe command after the sensors stopped"
+        first = fs_cmds[0][0] - t_last
+        assert WATCHDOG * 0.8 <= first <= WATCHDOG + SLACK, f"failsafe after {first * 1e3:.1f} ms"
+        assert all(d.values["current"] == pytest.approx(FAILSAFE_A, abs=1e-4) for _, d in fs_cmds)
+        assert len(fs_cmds) >= 10  # periodic (every 10 ms over ~0.2 s)
+        fs_status = [
+            d for _, d in frames
+            if d.name == "EcuStatus" and d.values["ecu_state"] == ECU_STATES["failsafe"]
+        ]  # fmt: skip
+        assert fs_status, "no EcuStatus in failsafe"
+        assert fs_status[-1].values["fault_codes"] & EcuFault.SENSOR_TIMEOUT
+        entries = fs_status[-1].values["failsafe_entries"]
+        assert entries == 1 or (not exact and entries > 1)
+
+        # 3. frames return: normal commands at once (checked in _exchange), EcuStatus normal
+        SEND_TIMES.clear()
+        _, statuses = _exchange(bus, codec, 100, period=0.0015)  # >= 0.15 s: >= 1 status
+        exact = exact and _max_gap(SEND_TIMES) < 0.5 * WATCHDOG
+        assert statuses, "no EcuStatus while frames flowed again"
+        assert statuses[-1].values["ecu_state"] == ECU_STATES["normal"]
+        assert not statuses[-1].values["fault_codes"] & EcuFault.SENSOR_TIMEOUT
+        if exact:
+            assert statuses[-1].values["failsafe_entries"] == entries
+        # 4. SIGTERM: a last EcuStatus, one summary line, exit 0
+        proc.send_signal(signal.SIGTERM)
+        last = [d for _, d in _collect(bus, codec, 0.3) if d.name == "EcuStatus"]
+        assert last and last[-1].status.usable
+        assert proc.wait(timeout=10) == 0
+        summary_line = _wait_line(lines, "ecu-run: ", 5.0)
+        assert "sensor frames" in summary_line and "failsafe entries=" in summary_line
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        bus.shutdown()
+    stderr = proc.stderr.read() if proc.stderr else ""
+    assert "Traceback" not in stderr, stderr
+    summary = json.loads(summary_file.read_text())
+    assert summary["sensor_frames"] == 200
+    assert {k: summary["e2e"][k] for k in ("wrong_crc", "lost_frames", "repeated")} == {
+        "wrong_crc": 0, "lost_frames": 0, "repeated": 0
+    }  # fmt: skip
+    fs = summary["failsafe_entries"]
+    assert summary["e2e"]["stale"] == fs and summary["failsafe_exits"] == fs
+    assert fs == 1 or (not exact and fs > 1)
+    assert summary["commands"] >= 200 + 10
+    assert summary["ignored_frames"] > 0  # its own frames came back over multicast
+    median = summary["turnaround_ms"]["median"]
+    print(f"ecu turnaround in process: median {median:.3f} ms")
+    assert median < 1.0
