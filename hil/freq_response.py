@@ -8,7 +8,11 @@ gain is the steady-state RMS ratio
     gain = RMS(output) / RMS(zr)
 
 in 1/s^2 for body acceleration, N/m for the dynamic tire load ku (zu - zr) and 1 (m/m) for
-the suspension working space zs - zu. For a linear plant this is |H(j 2 pi f)|. The switching
+the suspension working space zs - zu. The plant holds the road height over each step (zero-order
+hold), which to first order in h is the continuous road delayed by h/2; the tire load is
+therefore computed as ku (zu(t) - zr(t - h/2)) from the wheel position. The FMU's own
+``tire_load`` output, ku (zu(t + h) - zr(t)), is off by a first-order error in h
+(-4.4 % at 3 Hz and 1 kHz against the analytic gain; with zr(t + h) instead, +4.4 %). For a linear plant this is |H(j 2 pi f)|. The switching
 laws with the idealised damper give a force c(state) (zs' - zu') whose c depends only on the
 signs and ratios of the states, so the loop is homogeneous of degree one and the RMS ratio does
 not depend on A (checked by a test); with the MR damper it would.
@@ -149,10 +153,13 @@ def measure_gain(law: str, freq: float, *, amplitude: float = 0.01, rate_hz: flo
         for k in range(n_ticks):
             loop.tick(k)
     sl = slice(n_settle, n_ticks)
-    zr = rec.column("zr")[sl]
+    t = rec.column("t")[sl]
+    # The plant sees the road held over each step: to first order in h a delay of h/2.
+    zr = road.height(t - 0.5 * h)
+    out = {"body_acc": rec.column("body_acc")[sl], "susp_defl": rec.column("susp_defl")[sl],
+           "tire_load": params.get("ku", 192000.0) * (rec.column("wheel_pos")[sl] - zr)}
     zr_rms = float(np.sqrt(np.mean(zr * zr)))
-    return {key: float(np.sqrt(np.mean(rec.column(key)[sl] ** 2))) / zr_rms
-            for key in GAIN_UNITS}
+    return {key: float(np.sqrt(np.mean(v * v))) / zr_rms for key, v in out.items()}
 
 
 @dataclass
@@ -192,7 +199,9 @@ def sweep(laws: Sequence[str] = FIG4_LAWS, freq_hz: Sequence[float] | None = Non
     if processes > 1:
         import multiprocessing as mp
 
-        with mp.get_context("spawn").Pool(processes) as pool:
+        # fork: workers need not re-import the caller's main module; each opens its own FMU
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        with mp.get_context(method).Pool(processes) as pool:
             results = pool.imap_unordered(_job, jobs)
             _collect(results, gains, len(jobs), progress)
     else:

@@ -64,9 +64,20 @@ class MappingFile:
     """The parsed contents of a mapping file (not yet checked against an FMU)."""
 
     path: Path | None
-    inputs: dict[str, RoleSpec]
-    outputs: dict[str, RoleSpec]
+    inputs: dict[str, RoleSpec | None]
+    outputs: dict[str, RoleSpec | None]
     parameters: dict[str, object]
+
+    def completed(self, variables: Mapping[str, object]) -> MappingFile:
+        """This mapping plus, for every role it does not mention, the FMU variable named
+        after the role (a mapping file only states what differs from the built-in names);
+        roles mapped to "" stay unbound."""
+        auto = implicit_mapping(variables)
+        ins = {**auto.inputs, **self.inputs}
+        outs = {**auto.outputs, **self.outputs}
+        return MappingFile(self.path, {k: v for k, v in ins.items() if v is not None},
+                           {k: v for k, v in outs.items() if v is not None},
+                           dict(self.parameters))
 
 
 def read_mapping(path: str | Path) -> MappingFile:
@@ -102,7 +113,7 @@ def parse_mapping(data: Mapping[str, object], path: Path | None = None) -> Mappi
                 raise ConfigError(f"{where}: [{section}] has no role '{role}'; {hint}roles: "
                                   f"{', '.join(roles)}")
             specs[role] = _role_spec(role, value, f"{where} [{section}] {role}")
-        sections[section] = specs
+        sections[section] = specs  # None marks a role the file leaves unbound on purpose
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         raise ConfigError(f"{where}: [parameters] must be a table of name = value")
@@ -113,7 +124,9 @@ def parse_mapping(data: Mapping[str, object], path: Path | None = None) -> Mappi
     return MappingFile(path, sections["inputs"], sections["outputs"], dict(params))
 
 
-def _role_spec(role: str, value: object, where: str) -> RoleSpec:
+def _role_spec(role: str, value: object, where: str) -> RoleSpec | None:
+    if value == "":
+        return None  # explicitly unbound
     if isinstance(value, str):
         return RoleSpec(role, value)
     if not isinstance(value, dict) or not isinstance(value.get("name"), str):
@@ -245,6 +258,8 @@ def resolve(mapping: MappingFile, variables: Mapping[str, object],
     for kind, specs, target in (("input", mapping.inputs, binding.inputs),
                                 ("output", mapping.outputs, binding.outputs)):
         for role, spec in specs.items():
+            if spec is None:
+                continue
             if kind == "input" and role not in DRIVEN_INPUTS:
                 problems.append(Problem(f"role {role}", "the bench does not drive this input "
                                         "itself; wire the FMU's force input to the MR damper "
@@ -271,7 +286,7 @@ def raise_first(problems: list[Problem], source: str) -> None:
 def load_binding(path: str | Path, variables: Mapping[str, object],
                  unit_defs: dict[str, Unit] | None = None) -> Binding:
     """The Binding a mapping file gives for an FMU; ConfigError on the first problem."""
-    mapping = read_mapping(path)
+    mapping = read_mapping(path).completed(variables)
     binding, problems = resolve(mapping, variables, unit_defs)
     raise_first(problems, f"mapping file '{path}'")
     return binding

@@ -1,0 +1,561 @@
+"""``hil-run experiment paper``: reproduce the paper in one command.
+
+Runs passive, SH-ADD and mixed on the bump road and the ISO 8608 class C road at 10 m/s
+
+- offline ("simulation"), (a) idealised damper, c in [c_min, c_max], true velocities to the
+  ECU (the paper's simulation) and (b) MR damper with the inverse model and the estimated
+  velocities (the paper's HIL configuration, without the bus), when the MR coefficient file
+  exists;
+- in real time with the ECU process over CAN ("HIL"), in the configuration of (b), or of (a)
+  while there is no MR coefficient file;
+
+plus control flutter at 1 and 10 kHz, a sensitivity study of the bump's peak, the Fig. 4
+amplitude-frequency characteristics (:mod:`hil.freq_response`) and, when :mod:`hil.mr_rig`
+exists, the MR damper characterization and fit (Figs. 7-8). Every sub-run prints one line
+with its elapsed time. The report (:mod:`hil.report`) goes to the run folder; ``--publish``
+(default on) also keeps its latest version in ``docs/paper-comparison.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import importlib.util
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from hil.config import RunConfig
+from hil.errors import HilError
+
+__all__ = [
+    "CONTROLLERS",
+    "ROADS",
+    "Options",
+    "SubRun",
+    "absolute_check",
+    "main",
+    "mr_available",
+    "plan",
+    "reductions",
+    "run_paper",
+    "run_subruns",
+]
+
+CONTROLLERS: tuple[str, ...] = ("passive", "sh-add", "mixed")
+#: Road keys of the report -> (road name, road options, full duration [s]).
+ROADS: dict[str, tuple[str, dict, float]] = {
+    "bump": ("bump", {}, 5.0),
+    "C": ("iso8608", {"road_class": "C"}, 60.0),
+}
+SENSITIVITY_RANGES: tuple[tuple[float, float], ...] = (
+    (1200.0, 3500.0), (1200.0, 2500.0), (1000.0, 3000.0), (800.0, 3500.0), (1600.0, 3500.0))
+
+Say = Callable[[str], None]
+
+
+@dataclass
+class Options:
+    """What ``experiment paper`` runs (SI units)."""
+
+    out: Path
+    rt_duration: float | None = None   # cap of every real-time run [s]
+    c_duration: float = 60.0           # class C run length offline [s]
+    quick: bool = False
+    skip_realtime: bool = False
+    seed: int = 0
+    rate_hz: float = 1000.0
+    flutter_rates: tuple[float, ...] = (1000.0, 10000.0)
+    fig4_points: int = 25
+    fig4_rate_hz: float = 2000.0
+    processes: int = 2
+    skip_fig4: bool = False
+    skip_mr_rig: bool = False
+    publish: Path | None = None         # docs folder to copy the report to
+    rt_extra: dict = field(default_factory=dict)  # RunConfig fields for real-time runs
+
+    def apply_quick(self) -> Options:
+        """The --quick variant: short class C, coarse Fig. 4, short real-time runs."""
+        return replace(self, c_duration=min(self.c_duration, 20.0),
+                       fig4_points=min(self.fig4_points, 9),
+                       rt_duration=min(self.rt_duration or 10.0, 10.0))
+
+
+@dataclass
+class SubRun:
+    """One bench run of the experiment."""
+
+    column: str       # sim_ideal, sim_mr, hil, flutter_<rate>, sens_<cmin>_<cmax>
+    road: str         # key of ROADS
+    controller: str
+    config: RunConfig
+
+    @property
+    def label(self) -> str:
+        mode = "real time" if not self.config.offline else "offline"
+        return (f"{self.column:<14s} {self.road:<5s} {self.controller:<8s} "
+                f"{self.config.duration:5.1f} s {mode} {self.config.rate_hz / 1e3:g} kHz")
+
+
+def mr_available() -> bool:
+    """True when the MR inverse-model coefficient file exists."""
+    from ecu.mr_model import DEFAULT_PATH
+
+    return Path(DEFAULT_PATH).is_file()
+
+
+def _config(road: str, controller: str, damper: str, sensors: str, duration: float,
+            out: Path, *, offline: bool = True, rate_hz: float = 1000.0, seed: int = 0,
+            set_values: dict | None = None, extra: dict | None = None) -> RunConfig:
+    name, opts, _full = ROADS[road]
+    cfg = RunConfig(road=name, road_options=dict(opts), speed=10.0, duration=duration,
+                    seed=seed, controller=controller,
+                    damper="passive" if controller == "passive" else damper,
+                    sensors=sensors, rate_hz=rate_hz, offline=offline, compare=None,
+                    out=out, plots=False, quiet=True, set_values=dict(set_values or {}))
+    for k, v in (extra or {}).items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def _duration(road: str, opts: Options) -> float:
+    return opts.c_duration if road == "C" else ROADS[road][2]
+
+
+def hil_setting(mr: bool) -> tuple[str, str]:
+    """(damper, sensors) of the HIL column and of the simulation it is compared with."""
+    return ("mr", "estimated") if mr else ("ideal", "ideal")
+
+
+def plan(opts: Options, mr: bool | None = None) -> list[SubRun]:
+    """Every bench run of the experiment, in the order they run (offline first)."""
+    mr = mr_available() if mr is None else mr
+    runs_dir = opts.out / "runs"
+    subs: list[SubRun] = []
+
+    def add(column: str, road: str, ctl: str, damper: str, sensors: str, duration: float,
+            **kw: object) -> None:
+        out = runs_dir / f"{column}_{road}_{ctl}"
+        subs.append(SubRun(column, road, ctl, _config(road, ctl, damper, sensors, duration,
+                                                      out, seed=opts.seed, **kw)))
+
+    for road in ROADS:
+        for ctl in CONTROLLERS:
+            add("sim_ideal", road, ctl, "ideal", "ideal", _duration(road, opts),
+                rate_hz=opts.rate_hz)
+    if mr:
+        for road in ROADS:
+            for ctl in CONTROLLERS:
+                add("sim_mr", road, ctl, "mr", "estimated", _duration(road, opts),
+                    rate_hz=opts.rate_hz)
+    for rate in opts.flutter_rates:
+        if rate == opts.rate_hz:
+            continue  # the sim_ideal column is this rate
+        for road in ROADS:
+            for ctl in CONTROLLERS:
+                add(f"flutter_{rate:g}", road, ctl, "ideal", "ideal", _duration(road, opts),
+                    rate_hz=rate)
+    for c_min, c_max in SENSITIVITY_RANGES[1:]:
+        for ctl in ("sh-add", "mixed"):
+            add(f"sens_{c_min:g}_{c_max:g}", "bump", ctl, "ideal", "ideal", 5.0,
+                rate_hz=opts.rate_hz, set_values={"c_min": c_min, "c_max": c_max})
+    if not opts.skip_realtime:
+        damper, sensors = hil_setting(mr)
+        for road in ROADS:
+            dur = _duration(road, opts)
+            if opts.rt_duration is not None:
+                dur = min(dur, opts.rt_duration)
+            for ctl in CONTROLLERS:
+                add("hil", road, ctl, damper, sensors, dur, offline=False,
+                    rate_hz=opts.rate_hz, extra=opts.rt_extra)
+    return subs
+
+
+class Progress:
+    """One line per sub-run: index, what runs, elapsed time, and a key number."""
+
+    def __init__(self, total: int, say: Say = print):
+        self.total = total
+        self.say = say
+        self.t0 = time.perf_counter()
+        self.i = 0
+
+    def run(self, label: str, fn: Callable[[], dict]) -> dict:
+        """Run ``fn`` under a progress line; return its result (or {"error": ...})."""
+        self.i += 1
+        width = len(str(self.total))
+        head = f"[{self.i:>{width}d}/{self.total}] {label}"
+        print(f"{head} ...", end="", flush=True) if self.say is print else None
+        t = time.perf_counter()
+        try:
+            result = fn()
+            note = result.get("_note", "")
+        except (HilError, OSError, RuntimeError, ValueError) as exc:
+            result = {"error": f"{type(exc).__name__}: {exc}"}
+            note = f"FAILED: {exc}"
+        dt = time.perf_counter() - t
+        total = time.perf_counter() - self.t0
+        tail = f" {dt:6.1f} s  (total {total:6.1f} s)  {note}".rstrip()
+        if self.say is print:
+            print(tail, flush=True)
+        else:
+            self.say(head + " ..." + tail)
+        result.pop("_note", None)
+        result["wall_s"] = round(dt, 3)
+        return result
+
+
+def _execute(sub: SubRun) -> dict:
+    from hil.run import execute
+
+    summary = execute(sub.config, say=lambda _m: None)
+    m = summary.get("metrics") or {}
+    res = {"metrics": m, "status": summary.get("status"),
+           "folder": str(sub.config.out), "duration_s": sub.config.duration,
+           "rate_hz": sub.config.rate_hz, "damper": sub.config.damper,
+           "sensors": sub.config.sensors, "offline": sub.config.offline}
+    if summary.get("stop_reason"):
+        res["stop_reason"] = summary["stop_reason"]
+    rt = summary.get("realtime")
+    if rt:
+        can_part = summary.get("can") or {}
+        res["realtime"] = {"overruns": rt.get("overruns"), "ticks": rt.get("ticks"),
+                           "lateness_us": rt.get("lateness_us"),
+                           "failsafe_ticks": can_part.get("failsafe_ticks"),
+                           "commands_used": can_part.get("commands_used"),
+                           "interface": can_part.get("interface"),
+                           "turnaround_us": can_part.get("turnaround_us")}
+    note = f"body acc RMS {m['body_acc_rms']:.4f} m/s2" if m.get("body_acc_rms") else ""
+    if rt:
+        note += f", overruns {rt.get('overruns')}"
+    res["_note"] = note
+    return res
+
+
+def run_subruns(subs: list[SubRun], progress: Progress) -> dict:
+    """Run the sub-runs; results as ``{column: {road: {controller: result}}}``."""
+    out: dict = {}
+    for sub in subs:
+        res = progress.run(sub.label, lambda sub=sub: _execute(sub))
+        out.setdefault(sub.column, {}).setdefault(sub.road, {})[sub.controller] = res
+    return out
+
+
+def reductions(column: dict) -> dict:
+    """Percent change vs passive of every metric, ``{road: {controller: {key: %}}}``."""
+    from hil.metrics import percent_changes
+
+    out: dict = {}
+    for road, by_ctl in column.items():
+        base = (by_ctl.get("passive") or {}).get("metrics")
+        if not base:
+            continue
+        for ctl, res in by_ctl.items():
+            if ctl == "passive" or not res.get("metrics"):
+                continue
+            out.setdefault(road, {})[ctl] = percent_changes(res["metrics"], base)
+    return out
+
+
+def window_metrics(folder: str | Path, t_end: float, c_min: float = 1200.0,
+                   c_max: float = 3500.0) -> dict:
+    """Metrics of a recorded run over [0, t_end] s."""
+    from hil.metrics import summarize
+    from hil.recording import load_channels
+
+    ch = load_channels(Path(folder))
+    return summarize(ch, c_min=c_min, c_max=c_max, window=(None, t_end + 1e-9))
+
+
+def sim_vs_hil(runs: dict, sim_column: str) -> dict:
+    """RMS body acceleration of HIL vs the simulation in the same setting, same window."""
+    out: dict = {}
+    hil = runs.get("hil") or {}
+    sim = runs.get(sim_column) or {}
+    for road, by_ctl in hil.items():
+        for ctl, res in by_ctl.items():
+            s = (sim.get(road) or {}).get(ctl)
+            if not res.get("metrics") or not s or not s.get("metrics"):
+                continue
+            t_end = float(res["duration_s"])
+            sm = window_metrics(s["folder"], t_end)
+            h = res["metrics"]
+            row = {"window_s": t_end, "sim": {k: sm[k] for k in ("body_acc_rms",
+                                                                 "body_acc_peak",
+                                                                 "tire_load_rms", "sws_rms")},
+                   "hil": {k: h[k] for k in ("body_acc_rms", "body_acc_peak", "tire_load_rms",
+                                             "sws_rms")}}
+            row["error_percent"] = {k: 100.0 * (row["hil"][k] - row["sim"][k]) / row["sim"][k]
+                                    for k in row["sim"]}
+            out.setdefault(road, {})[ctl] = row
+    return out
+
+
+def peak_analysis(column: dict) -> dict:
+    """Bump road: which peak? Largest |a|, largest up/down value, their times, and the peak
+    of the first 0.5 s (the wheel on the bump) and after it."""
+    from hil.recording import load_channels
+
+    out: dict = {}
+    for ctl, res in (column.get("bump") or {}).items():
+        if not res.get("folder") or "error" in res:
+            continue
+        ch = load_channels(Path(res["folder"]))
+        t, a = ch["t"], ch["body_acc"]
+        on = t <= 0.5
+        k = int(np.argmax(np.abs(a)))
+        out[ctl] = {"abs_peak": float(np.abs(a).max()), "t_abs_peak_s": float(t[k]),
+                    "max_up": float(a.max()), "max_down": float(-a.min()),
+                    "peak_to_peak": float(a.max() - a.min()),
+                    "peak_on_bump": float(np.abs(a[on]).max()),
+                    "peak_after_bump": float(np.abs(a[~on]).max()),
+                    "damper_force_at_peak_N": float(ch["damper_force"][k]),
+                    "defl_vel_at_peak_m_s": float(ch["defl_vel"][k])}
+    base = out.get("passive")
+    if base:
+        for ctl, row in out.items():
+            if ctl != "passive":
+                row["change_percent"] = {key: 100.0 * (row[key] - base[key]) / base[key]
+                                         for key in ("abs_peak", "max_up", "max_down",
+                                                     "peak_to_peak", "peak_on_bump",
+                                                     "peak_after_bump")}
+    return out
+
+
+def sensitivity(runs: dict) -> list[dict]:
+    """Bump road reductions of RMS and peak body acceleration for several damper ranges."""
+    base = runs["sim_ideal"]["bump"]["passive"]["metrics"]
+    rows = []
+    for c_min, c_max in SENSITIVITY_RANGES:
+        col = ("sim_ideal" if (c_min, c_max) == SENSITIVITY_RANGES[0]
+               else f"sens_{c_min:g}_{c_max:g}")
+        row: dict = {"c_min": c_min, "c_max": c_max}
+        for ctl in ("sh-add", "mixed"):
+            m = ((runs.get(col) or {}).get("bump") or {}).get(ctl, {}).get("metrics")
+            if m:
+                row[ctl] = {k: 100.0 * (m[k] - base[k]) / base[k]
+                            for k in ("body_acc_rms", "body_acc_peak")}
+        rows.append(row)
+    return rows
+
+
+def flutter_table(runs: dict, opts: Options) -> dict:
+    """Control flutter [1/s] per sample rate, road and controller (ideal damper)."""
+    out: dict = {}
+    for rate in opts.flutter_rates:
+        col = "sim_ideal" if rate == opts.rate_hz else f"flutter_{rate:g}"
+        for road, by_ctl in (runs.get(col) or {}).items():
+            for ctl, res in by_ctl.items():
+                m = res.get("metrics") or {}
+                out.setdefault(f"{rate:g}", {}).setdefault(road, {})[ctl] = {
+                    "flutter_per_s": m.get("flutter_per_s") or 0.0,
+                    "body_acc_rms": m.get("body_acc_rms"),
+                    "tire_load_rms": m.get("tire_load_rms")}
+    return out
+
+
+# --------------------------------------------------------------- absolute passive values
+
+
+def _passive_lsim(zr: np.ndarray, dt: float, p: dict) -> dict[str, float]:
+    """RMS of the linear passive quarter car's outputs for a sampled road (scipy lsim)."""
+    from scipy import signal
+
+    ms, mu, ks, ku, c = p["ms"], p["mu"], p["ks"], p["ku"], p["c_passive"]
+    # states zs, zu, vs, vu
+    a = np.array([[0, 0, 1, 0], [0, 0, 0, 1],
+                  [-ks / ms, ks / ms, -c / ms, c / ms],
+                  [ks / mu, -(ks + ku) / mu, c / mu, -c / mu]])
+    b = np.array([[0], [0], [0], [ku / mu]])
+    cm = np.array([[-ks / ms, ks / ms, -c / ms, c / ms], [0, ku, 0, 0], [1, -1, 0, 0]])
+    d = np.array([[0], [-ku], [0]])
+    t = np.arange(zr.size) * dt
+    _, y, _ = signal.lsim((a, b, cm, d), zr, t)
+    r = np.sqrt(np.mean(y * y, axis=0))
+    return {"body_acc_rms": float(r[0]), "tire_load_rms": float(r[1]), "sws_rms": float(r[2])}
+
+
+PAPER_PASSIVE = {"bump": {"body_acc_rms": 1.21, "tire_load_rms": 546.1, "sws_rms": 0.0254},
+                 "C": {"body_acc_rms": 0.92, "tire_load_rms": 710.6, "sws_rms": 0.0116}}
+
+
+def absolute_check(params: dict | None = None, seed: int = 0,
+                   c_duration: float = 60.0) -> dict:
+    """Can Table 3's passive row come from Table 2 at all?
+
+    Each passive index is linear in the bump height h (and in sqrt(Gq) for the random road),
+    so the height (intensity) that matches one index is a ratio; the other two indexes at
+    that height are then compared with the paper's. Bump lengths 2.5-20 m and both white-noise
+    readings are scanned too. Linear passive model (scipy lsim), Table 2 values.
+    """
+    from hil.roads import make_road
+
+    p = {"ms": 317.5, "mu": 45.4, "ks": 20000.0, "ku": 192000.0, "c_passive": 1600.0}
+    p.update(params or {})
+    dt = 1e-3
+    keys = ("body_acc_rms", "tire_load_rms", "sws_rms")
+    out: dict = {"bump": [], "C": []}
+    for length in (2.5, 5.0, 10.0, 20.0):
+        road = make_road("bump", speed=10.0, height=0.10, length=length)
+        t = np.arange(int(5.0 / dt)) * dt
+        r = _passive_lsim(road.height(t), dt, p)
+        row = {"length_m": length, "at_h_0.10": r,
+               "h_to_match_m": {k: 0.10 * PAPER_PASSIVE["bump"][k] / r[k] for k in keys}}
+        out["bump"].append(row)
+    for noise in ("iso", "literal"):
+        road = make_road("iso8608", road_class="C", speed=10.0, seed=seed,
+                         duration=c_duration, noise=noise)
+        t = np.arange(int(c_duration / dt)) * dt
+        r = _passive_lsim(road.height(t), dt, p)
+        row = {"noise": noise, "at_class_C": r,
+               "gq_factor_to_match": {k: (PAPER_PASSIVE["C"][k] / r[k]) ** 2 for k in keys}}
+        out["C"].append(row)
+    return out
+
+
+# --------------------------------------------------------------------- MR rig (Figs. 7-8)
+
+
+def run_mr_rig(folder: Path) -> dict:
+    """Call ``hil.mr_rig`` (the characterization and fit) if it exists."""
+    if importlib.util.find_spec("hil.mr_rig") is None:
+        return {"status": "absent",
+                "note": "hil.mr_rig is not in this tree; Figs. 7-8 were not reproduced"}
+    from hil import mr_rig
+
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        code = mr_rig.main(["--out", str(folder)])
+    except SystemExit as exc:  # argparse
+        code = exc.code if isinstance(exc.code, int) else 2
+    images = sorted(str(p.relative_to(folder)) for p in folder.rglob("*.png"))
+    found = {}
+    for name in ("summary.json", "fit.json", "mr_fit.json", "report.json"):
+        f = folder / name
+        if f.is_file():
+            try:
+                found[name] = json.loads(f.read_text())
+            except ValueError:
+                pass
+    return {"status": "ok" if code == 0 else f"exit code {code}", "folder": str(folder),
+            "images": images, "json": found}
+
+
+# ------------------------------------------------------------------------------ driver
+
+
+def run_paper(opts: Options, say: Say = print) -> dict:
+    """Run everything, write the report; return the results dict (also results.json)."""
+    from hil import report
+
+    opts.out.mkdir(parents=True, exist_ok=True)
+    mr = mr_available()
+    subs = plan(opts, mr)
+    n_extra = (0 if opts.skip_fig4 else 1) + (0 if opts.skip_mr_rig else 1) + 1
+    progress = Progress(len(subs) + n_extra, say)
+    hil_damper, hil_sensors = hil_setting(mr)
+    say(f"experiment paper -> {opts.out}  ({len(subs)} bench runs; MR coefficient file "
+        f"{'found' if mr else 'absent: MR column skipped, HIL uses the ideal damper'})")
+    results: dict = {
+        "meta": {"started": _dt.datetime.now().isoformat(timespec="seconds"),
+                 "command": "hil-run experiment paper " + " ".join(sys.argv[3:]),
+                 "options": {k: (str(v) if isinstance(v, Path) else v)
+                             for k, v in vars(opts).items()},
+                 "mr_coefficients": mr,
+                 "hil_setting": {"damper": hil_damper, "sensors": hil_sensors},
+                 "sim_for_hil": "sim_mr" if mr else "sim_ideal"},
+    }
+    runs = run_subruns(subs, progress)
+    results["runs"] = runs
+    results["reductions"] = {col: reductions(runs[col]) for col in ("sim_ideal", "sim_mr", "hil")
+                             if col in runs}
+    results["flutter"] = flutter_table(runs, opts)
+    results["peak"] = peak_analysis(runs.get("sim_ideal") or {})
+    results["sensitivity"] = sensitivity(runs)
+    if "hil" in runs:
+        results["sim_vs_hil"] = sim_vs_hil(runs, results["meta"]["sim_for_hil"])
+    results["absolute"] = progress.run("absolute passive values (linear model, lsim)",
+                                       lambda: absolute_check(seed=opts.seed,
+                                                              c_duration=opts.c_duration))
+    if not opts.skip_fig4:
+        from hil.freq_response import log_frequencies, sweep
+
+        def fig4() -> dict:
+            fr = sweep(freq_hz=log_frequencies(opts.fig4_points), rate_hz=opts.fig4_rate_hz,
+                       processes=opts.processes)
+            res = fr.to_json()
+            res["_note"] = f"{opts.fig4_points} frequencies x 5 laws"
+            return res
+
+        results["fig4"] = progress.run(f"Fig. 4: sine road, {opts.fig4_points} frequencies "
+                                       "0.5-20 Hz, 5 laws", fig4)
+    if not opts.skip_mr_rig:
+        results["mr_rig"] = progress.run("Figs. 7-8: MR damper characterization and fit",
+                                         lambda: run_mr_rig(opts.out / "mr_rig"))
+    results["meta"]["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
+    path = report.write_report(results, opts.out)
+    say(f"report: {path}")
+    if opts.publish is not None:
+        say(f"published: {report.publish(opts.out, opts.publish)}")
+    return results
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Parser of ``hil-run experiment``."""
+    p = argparse.ArgumentParser(prog="hil-run experiment",
+                                description="Reproduce the paper: Table 3, Figs. 4, 6, 10-12, "
+                                            "7-8 and control flutter, in one report.")
+    p.add_argument("name", choices=("paper",), help="the experiment (paper)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/<time>_paper)")
+    p.add_argument("--rt-duration", type=float,
+                   help="cap every real-time run at this many seconds (default: full runs, "
+                        "5 s bump and 60 s class C)")
+    p.add_argument("--c-duration", type=float, default=60.0,
+                   help="class C road length offline [s] (default 60)")
+    p.add_argument("--quick", action="store_true",
+                   help="short version: 20 s class C, 9 Fig. 4 points, real-time runs <= 10 s")
+    p.add_argument("--skip-realtime", action="store_true", help="no real-time (HIL) runs")
+    p.add_argument("--skip-fig4", action="store_true", help="no Fig. 4 sweep")
+    p.add_argument("--skip-mr-rig", action="store_true", help="no MR characterization")
+    p.add_argument("--seed", type=int, default=0, help="class C road seed (default 0)")
+    p.add_argument("--processes", type=int, default=2, help="worker processes for Fig. 4")
+    p.add_argument("--interface", "-i", help="python-can interface of the real-time runs")
+    p.add_argument("--channel", "-c", help="python-can channel of the real-time runs")
+    p.add_argument("--publish", type=Path, default=None,
+                   help="docs folder to keep the latest report in (default: the repo's docs/)")
+    p.add_argument("--no-publish", action="store_true", help="do not copy the report to docs/")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``hil-run experiment``."""
+    args = build_parser().parse_args(argv)
+    out = args.out or Path("runs") / (_dt.datetime.now().strftime("%Y%m%d-%H%M%S") + "_paper")
+    extra = {k: getattr(args, k) for k in ("interface", "channel") if getattr(args, k)}
+    publish = None
+    if not args.no_publish:
+        publish = args.publish or Path(__file__).resolve().parents[1] / "docs"
+    opts = Options(out=Path(out), rt_duration=args.rt_duration, c_duration=args.c_duration,
+                   quick=args.quick, skip_realtime=args.skip_realtime, seed=args.seed,
+                   processes=max(1, args.processes), skip_fig4=args.skip_fig4,
+                   skip_mr_rig=args.skip_mr_rig, publish=publish, rt_extra=extra)
+    if args.quick:
+        opts = opts.apply_quick()
+    if opts.rt_duration is not None and not (opts.rt_duration > 0 and math.isfinite(
+            opts.rt_duration)):
+        print("hil-run experiment: error: --rt-duration must be > 0 s", file=sys.stderr)
+        return 2
+    results = run_paper(opts)
+    failed = [f"{col}/{road}/{ctl}" for col, by_road in results["runs"].items()
+              for road, by_ctl in by_road.items() for ctl, r in by_ctl.items() if "error" in r]
+    if failed:
+        print(f"hil-run experiment: {len(failed)} sub-run(s) failed: {', '.join(failed)}",
+              file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,127 @@
+"""Velocity estimation from body/wheel acceleration and deflection, on a class C road."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from ecu.errors import MeasurementError, ParameterError, UnknownEstimatorError
+from ecu.estimation import ComplementaryEstimator, IdealEstimator, make_estimator
+from ecu.params import SuspensionParams
+
+DT = 1e-3
+P = SuspensionParams()
+OUTPUTS = ("body_acc", "wheel_acc", "susp_defl", "body_vel", "wheel_vel", "defl_vel")
+
+
+def class_c_road(duration: float, speed: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """ISO 8608 class C road height [m] at 1 kHz: white noise through a first-order filter.
+
+    zr' = -2 pi n00 v zr + w, with w white of one-sided PSD 4 pi^2 Gq(n0) n0^2 v, gives the
+    one-sided displacement PSD Gq(n) = Gq(n0) (n / n0)^-2 above the cut-off n00 = 0.011 1/m.
+    """
+    gq0, n0, n00 = 256e-6, 0.1, 0.011
+    t = np.arange(int(round(duration / DT)) + 1) * DT
+    psd_w = 4 * np.pi**2 * gq0 * n0**2 * speed
+    w = np.random.default_rng(seed).standard_normal(t.size) * np.sqrt(psd_w / (2 * DT))
+    lowpass = signal.StateSpace([[-2 * np.pi * n00 * speed]], [[1.0]], [[1.0]], [[0.0]])
+    return t, signal.lsim(lowpass, w, t)[1]
+
+
+def quarter_car(p: SuspensionParams, c: float, t: np.ndarray, road: np.ndarray) -> dict:
+    """Linear passive quarter car, state [zs, zu, zs', zu'], outputs named as OUTPUTS."""
+    a = np.array(
+        [
+            [0, 0, 1, 0],
+            [0, 0, 0, 1],
+            [-p.ks / p.ms, p.ks / p.ms, -c / p.ms, c / p.ms],
+            [p.ks / p.mu, -(p.ks + p.ku) / p.mu, c / p.mu, -c / p.mu],
+        ]
+    )
+    b = np.array([[0.0], [0.0], [0.0], [p.ku / p.mu]])
+    cc = np.vstack([a[2], a[3], [1, -1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0, 1, -1]])
+    d = np.vstack([b[2], b[3], [0.0], [0.0], [0.0], [0.0]])
+    _, y, _ = signal.lsim(signal.StateSpace(a, b, cc, d), road, t)
+    return {name: y[:, i] for i, name in enumerate(OUTPUTS)}
+
+
+def run(estimator, y: dict, body_acc_bias: float = 0.0) -> dict:
+    est = {k: np.empty_like(y["body_vel"]) for k in ("body_vel", "wheel_vel", "defl_vel")}
+    for i, (ab, aw, x) in enumerate(
+        zip(y["body_acc"], y["wheel_acc"], y["susp_defl"], strict=True)
+    ):
+        out = estimator.update(ab + body_acc_bias, aw, x, DT)
+        for k in est:
+            est[k][i] = out[k]
+    return est
+
+
+@pytest.fixture(scope="module")
+def road_response():
+    t, road = class_c_road(60.0, 10.0, seed=8608)
+    return t, quarter_car(P, P.c_passive, t, road)
+
+
+def test_class_c_road_rms_error_below_10_percent(road_response):
+    t, y = road_response
+    est = run(ComplementaryEstimator(), y)
+    settled = t >= 25.0  # > 2 time constants of the 0.02 Hz high-pass after the start
+    for name in ("body_vel", "wheel_vel", "defl_vel"):
+        truth = y[name][settled]
+        err = est[name][settled] - truth
+        ratio = np.sqrt(np.mean(err**2)) / np.sqrt(np.mean(truth**2))
+        assert ratio < 0.10, (name, ratio)
+    # the deflection velocity (what the damper force depends on) is far better
+    err = est["defl_vel"][settled] - y["defl_vel"][settled]
+    assert np.sqrt(np.mean(err**2)) < 0.01 * np.sqrt(np.mean(y["defl_vel"][settled] ** 2))
+
+
+def test_accelerometer_bias_does_not_drift(road_response):
+    """A body accelerometer bias b (the estimator is linear, so its effect adds on):
+
+    body_vel is off by b / wd exp(-zeta wh t) sin(wd t), which dies out (a plain integrator
+    would be off by b t); defl_vel settles at the bounded offset l1 b / l2.
+    """
+    t, y = road_response
+    bias = 0.05  # m/s2
+    e = ComplementaryEstimator()
+    delta = {k: run(e, y, bias)[k] - v for k, v in run(ComplementaryEstimator(), y).items()}
+    wh, zeta = 2 * np.pi * e.hp_cutoff, e.hp_damping
+    wd = wh * np.sqrt(1 - zeta**2)
+    body_expected = bias / wd * np.exp(-zeta * wh * t) * np.sin(wd * t)
+    assert np.max(np.abs(delta["body_vel"] - body_expected)) < 1e-3 * np.max(body_expected)
+    assert abs(delta["body_vel"][-1]) < 0.01 * bias * t[-1]
+    wc = 2 * np.pi * e.defl_crossover
+    defl_expected = 2 * e.defl_damping * wc * bias / wc**2
+    # discrete observer: the fixed point differs from the continuous one by O(l1 dt), here 0.5 %
+    assert delta["defl_vel"][t >= 5.0] == pytest.approx(defl_expected, rel=1e-2)
+
+
+def test_reset_and_first_sample():
+    e = ComplementaryEstimator()
+    first = e.update(1.0, 2.0, 0.01, DT)
+    assert first["defl_vel"] == 0.0 and first["body_vel"] == 0.0
+    assert first["susp_defl"] == 0.01 and first["body_acc"] == 1.0 and first["wheel_acc"] == 2.0
+    e.update(1.0, 2.0, 0.01, DT)
+    e.reset()
+    assert e.update(1.0, 2.0, 0.01, DT) == first
+
+
+def test_ideal_passes_true_velocities():
+    meas = dict(zip(OUTPUTS, (1.0, 2.0, 0.01, 0.3, -0.1, 0.4), strict=True))
+    e = make_estimator("ideal")
+    assert isinstance(e, IdealEstimator)
+    assert e.update_from(meas, DT) == meas
+    assert e.update(1.0, 2.0, 0.01, DT, body_vel=0.3, wheel_vel=-0.1, defl_vel=0.4) == meas
+    with pytest.raises(MeasurementError):
+        e.update(1.0, 2.0, 0.01, DT)
+
+
+def test_factory_errors():
+    with pytest.raises(UnknownEstimatorError, match="complementary"):
+        make_estimator("kalman")
+    with pytest.raises(ParameterError):
+        make_estimator("complementary", hp_cutoff=0.0)
+    with pytest.raises(ParameterError):
+        make_estimator("ideal", hp_cutoff=0.1)
