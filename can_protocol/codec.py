@@ -46,8 +46,19 @@ def database_path() -> Path:
 
 
 def load_database(path: str | Path | None = None) -> cantools.database.can.Database:
-    """Load the shipped DBC (or the one at ``path``) with cantools, strict checks on."""
-    return cantools.database.load_file(str(path or database_path()), strict=True)
+    """Load the shipped DBC (or the one at ``path``) with cantools, strict checks on.
+
+    A file that is missing or does not parse raises :class:`DatabaseLayoutError` naming it.
+    """
+    where = Path(path or database_path())
+    try:
+        return cantools.database.load_file(str(where), strict=True)
+    except OSError as exc:
+        raise DatabaseLayoutError(f"cannot read DBC file '{where}': {exc.strerror}") from None
+    except Exception as exc:  # cantools raises several parser error types
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DatabaseLayoutError(f"DBC file '{where}' does not parse ({first}); give a valid "
+                                  "DBC, e.g. the shipped can_protocol/suspension.dbc") from None
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from typing import Any
 
 import can
 
-from can_protocol import CanProtocolError, FrameCodec
+from can_protocol import CanProtocolError, FrameCodec, load_database
 from can_protocol.transport import keep_on_loopback
 from ecu.errors import EcuError
 from ecu.node import EcuNode, NodeConfig
@@ -92,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="MR model coefficient file (default: the shipped one)",
     )
     ecu.add_argument(
+        "--dbc", type=Path, default=None, metavar="FILE",
+        help="CAN database (default: the shipped can_protocol/suspension.dbc)",
+    )
+    ecu.add_argument(
         "--no-mr-model",
         action="store_true",
         help="ideal damper: command 0 A, only c_demand is meaningful",
@@ -154,13 +158,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             failsafe_period=args.failsafe_period_ms / 1000.0,
         )
         core = _build_core(args)
-        codec = FrameCodec()
+        codec = FrameCodec(load_database(args.dbc)) if args.dbc else FrameCodec()
         bus, where = _open_bus(args)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
             raise
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     node = EcuNode(bus, codec, core, config)

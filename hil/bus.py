@@ -8,6 +8,7 @@ python-can's UDP multicast on this machine.
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import random
 import subprocess
@@ -69,8 +70,9 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None =
         if interface == "socketcan":
             channel = channel or "vcan0"
             _check_socketcan(channel)
-        if interface == "udp_multicast" and not channel:
-            channel = _udp_group(private_group)
+        if interface == "udp_multicast":
+            channel = channel or _udp_group(private_group)
+            _check_multicast_group(channel)
         if not channel:
             raise ConfigError(f"interface '{interface}' needs --channel")
         return BusChoice(interface, channel, "given on the command line", bitrate)
@@ -93,6 +95,16 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None =
 
 def _udp_group(private: bool) -> str:
     return UDP_GROUP_PREFIX + (str(random.randint(3, 250)) if private else "2")
+
+
+def _check_multicast_group(channel: str) -> None:
+    try:
+        ok = ipaddress.ip_address(channel).is_multicast
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ConfigError(f"udp_multicast channel '{channel}' is not a multicast group address; "
+                          "give one like 239.74.163.2")
 
 
 def _check_socketcan(channel: str) -> None:

@@ -88,6 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "udp_multicast (default: vcan0 if present, else udp_multicast)")
     bus.add_argument("--channel", "-c", help="python-can channel, e.g. vcan0, can0")
     bus.add_argument("--bitrate", type=int, default=500_000, help="bit/s (default 500000)")
+    bus.add_argument("--dbc", type=Path,
+                     help="CAN database for both sides (default: the shipped one)")
     bus.add_argument("--force-bus-load", action="store_true",
                      help="run even when the bus would be loaded beyond 100 %%")
     flt = p.add_argument_group("fault injection (real time; see docs/faults.md)")
@@ -138,7 +140,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         max_overruns=args.max_overruns, watchdog_s=args.watchdog_ms / 1e3,
         failsafe_current=args.failsafe_current, trace_format=args.trace_format,
         realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
-        coefficients=args.coefficients,
+        coefficients=args.coefficients, dbc=args.dbc,
         faults=FaultPlan(drop=args.drop, corrupt=args.corrupt, duplicate=args.duplicate,
                          delay=args.delay, delay_s=args.delay_ms / 1e3,
                          direction=args.fault_direction, kill_ecu_at=args.kill_ecu_at,

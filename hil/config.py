@@ -48,6 +48,7 @@ class RunConfig:
     quiet: bool = False
     faults: FaultPlan = field(default_factory=FaultPlan)
     coefficients: Path | None = None
+    dbc: Path | None = None
 
     def validate(self) -> None:
         """Raise ConfigError (one line, naming the option and the fix) on a bad value."""

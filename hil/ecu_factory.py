@@ -14,4 +14,4 @@ def build_core(config: RunConfig, fmu_params: dict[str, float]) -> EcuCore:
             "c_min": "c_min", "c_max": "c_max", "I_max": "i_max"}
     params = SuspensionParams(**{keys[k]: v for k, v in fmu_params.items() if k in keys})
     return _build(config.controller, config.sensors, params=params,
-                  with_mr_model=config.damper == "mr")
+                  coefficients=config.coefficients, with_mr_model=config.damper == "mr")

@@ -126,11 +126,10 @@ def measure(settings: RigSettings, fmu: str | Path | None = None) -> list[RigRec
     return records
 
 
-def _rig_parameters(path: Path) -> dict[str, float]:
+def _rig_parameters(path: Path) -> dict[str, float | str | None]:
     with FmuPlant(path, instance_name="rig_parameters") as plant:
-        names = [n for n in plant.names("parameter")]
-        out = {}
-        for name in names:
+        out: dict[str, float | str | None] = {}
+        for name in plant.names("parameter"):
             start = plant.variable(name).start
             try:
                 out[name] = float(start) if start is not None else None
@@ -205,7 +204,7 @@ def plot_characterization(
     out = Path(out_dir)
     cmap = plt.get_cmap("viridis")
     i_max = max(r.current for r in records) or 1.0
-    fig, (ax_x, ax_v) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, (ax_x, ax_v) = plt.subplots(1, 2, figsize=(11, 4.5), layout="constrained")
     for r in records:
         color = cmap(r.current / i_max)
         ax_x.plot(r.x * 1e3, r.force, color=color, lw=0.9)
@@ -222,7 +221,7 @@ def plot_characterization(
     fig.savefig(p7, dpi=90)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True, layout="constrained")
     shown = [r for r in records if abs(r.current / 0.5 - round(r.current / 0.5)) < 1e-9]
     for ax, (title, upper) in zip(axes, (("(a) upper loop", True), ("(b) lower loop", False)),
                                   strict=True):
@@ -241,7 +240,6 @@ def plot_characterization(
     axes[1].legend(fontsize=7, ncol=2, title="dots measured, lines fitted", title_fontsize=7)
     fig.suptitle(f"Polynomial model fit (eq. 4.1): min R² = {result.r2_min:.4f}, "
                  f"max NRMSE = {result.nrmse_max:.4f}")
-    fig.tight_layout()
     p8 = out / "mr_fit_loops.png"
     fig.savefig(p8, dpi=90)
     plt.close(fig)

@@ -11,7 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from can_protocol import BENCH_STATES, FrameCodec, check_bus_load, loop_bus_load
+from can_protocol import (
+    BENCH_STATES,
+    FrameCodec,
+    check_bus_load,
+    load_database,
+    loop_bus_load,
+)
 from can_protocol.errors import BusOverloadError
 from hil.bus import BusChoice, choose_bus, open_bus
 from hil.config import RunConfig
@@ -47,6 +53,7 @@ class EcuSupervisor:
                 "--watchdog-ms", str(c.watchdog_s * 1e3)]
         args += [] if c.damper == "mr" else ["--no-mr-model"]
         args += ["--coefficients", str(c.coefficients)] if c.coefficients else []
+        args += ["--dbc", str(c.dbc)] if c.dbc else []
         proc = EcuProcess(self.choice, controller=c.controller, sensors=c.sensors,
                           rate_hz=c.rate_hz, log_path=self.folder / f"ecu{suffix}.log",
                           summary_path=self.folder / f"ecu_summary{suffix}.json",
@@ -85,6 +92,7 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                  folder: Path, start_values: dict, fmu_params: dict, summary: dict,
                  say: Callable[[str], None]) -> dict:
     """Run ``n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
+    codec = FrameCodec(load_database(config.dbc)) if config.dbc else FrameCodec()
     load = _check_bus_load(config, say)
     choice = choose_bus(config.interface, config.channel, config.bitrate,
                         private_group=config.ecu == "spawn")
@@ -92,7 +100,6 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
     summary["can"] = {"interface": choice.interface, "channel": choice.channel,
                       "bitrate": config.bitrate, "bus_load_percent": round(100 * load.load, 2)}
     bus = open_bus(choice)
-    codec = FrameCodec()
     trace = TraceRecorder(folder, choice.channel, config.trace_format)
     names, units = channel_layout()
     recorder = ChannelRecorder(folder, names, units, n_ticks)
