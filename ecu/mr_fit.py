@@ -229,10 +229,12 @@ def fit_mr_model(
 
     Each loop is fitted on at most ``max_samples`` evenly thinned samples (the quality is
     computed on all of them). Needs at least 3 distinct currents and 30 samples in each
-    loop. Raises
-    :class:`FitError` when the data cannot support a fit or the fitted denominator
-    vanishes inside the measured velocity range.
+    loop. Raises :class:`FitError` when the data cannot support a fit or the fitted
+    denominator vanishes inside the measured velocity range. The model's ``v_range`` is
+    the measured velocity range.
     """
+    if max_samples < 30:
+        raise FitError(f"max_samples must be >= 30, got {max_samples}")
     force, v, acc, current = (np.asarray(x, dtype=float).ravel() for x in (force, v, acc, current))
     n = force.size
     if not (v.size == acc.size == current.size == n):

@@ -203,3 +203,23 @@ def test_velocity_range_continues_as_equivalent_damper(tmp_path):
     assert loaded.v_range == (-0.15, 0.2)
     with pytest.raises(ParameterError):
         model_from_arrays(upper, lower, v_range=(0.1, 0.2))
+
+
+def test_shipped_file_round_trip_and_limits():
+    """The shipped (rig-fitted) model: forward then inverse returns I within 1 % where
+    F(I) is monotone inside the fitted velocity range, and stays in [0, I_max]."""
+    model = MRInverseModel.from_file()
+    lo, hi = model.v_range
+    checked = 0
+    for acc in (-2.0, 2.0):
+        for v in np.concatenate([np.linspace(lo, -0.02, 25), np.linspace(0.02, hi, 25)]):
+            if not _monotone_in_current(model, v, acc):
+                continue
+            back = model.current(model.force(GRID_I, v, acc), v, acc)
+            assert np.all(np.abs(back - GRID_I) <= 0.01 * GRID_I + 1e-6), (v, acc)
+            checked += 1
+    assert checked >= 60
+    rng = np.random.default_rng(3)
+    out = model.current(rng.normal(0, 5000, 20000), rng.normal(0, 1.0, 20000),
+                        rng.normal(0, 50, 20000))
+    assert np.all((out >= 0.0) & (out <= model.i_max))

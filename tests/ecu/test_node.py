@@ -299,6 +299,6 @@ def test_config_validation() -> None:
 def test_cli_one_line_error_for_unknown_controller(capsys: pytest.CaptureFixture[str]) -> None:
     from ecu.cli import main
 
-    assert main(["--interface", "virtual", "--channel", "x", "--controller", "nope"]) == 1
+    assert main(["--interface", "virtual", "--channel", "x", "--controller", "nope"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ecu-run: error:") and "\n" not in err
