@@ -109,8 +109,12 @@ def build_fmu(model: str, fmi_version: int, dest: Path | None = None) -> Path:
     """Compile and package one FMU; returns its path (default: its place in the cache)."""
     spec = _spec(model)
     dest = dest or fmu_file(model, fmi_version)
-    dest.parent.mkdir(parents=True, exist_ok=True)
     cc = find_compiler()
+    try:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BuildError(f"cannot create the FMU cache {dest.parent} ({e.strerror}); "
+                         "set SUSPENSION_HIL_FMU_DIR to a writable directory") from e
     token = guid(spec, fmi_version)
     sources = [*GLUE_SOURCES, f"glue/fmi{fmi_version}_api.c", *spec.c_sources]
     with tempfile.TemporaryDirectory(prefix=f".build-{spec.identifier}-", dir=dest.parent) as t:

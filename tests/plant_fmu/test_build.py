@@ -44,6 +44,7 @@ def test_changed_sources_give_a_new_build(cache: Path, tmp_path: Path,
     assert after != before and after.is_file() and before.is_file()
 
 
+@pytest.mark.slow  # compiles in three processes at once (2 s idle, 10 s on a loaded machine)
 def test_concurrent_builds_are_safe(cache: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [sys.executable, "-c", "import plant_fmu; print(plant_fmu.fmu_path('quarter_car', 3))"]
@@ -55,6 +56,7 @@ def test_concurrent_builds_are_safe(cache: Path) -> None:
     assert validate_fmu(outs[0]) == []
 
 
+@pytest.mark.slow  # compiles all four FMUs
 def test_cli_build_and_path(cache: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["build"]) == 0
     built = capsys.readouterr().out.split()

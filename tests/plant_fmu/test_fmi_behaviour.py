@@ -37,7 +37,7 @@ def test_bad_value_is_an_error_with_a_logged_reason(fmi: int, name: str, value: 
 def test_bad_damper_mode(fmi: int) -> None:
     with Plant(fmi=fmi) as p:
         with pytest.raises(FMICallException):
-            p.set(damper_mode=3)
+            p.set(damper_mode=4)
         assert any("damper_mode" in m for m in p.errors())
 
 

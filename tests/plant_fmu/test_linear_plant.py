@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from plant_sim import Plant, bump_road, quarter_car_matrices
 
 MS, MU, KS, KU, C = 317.5, 45.4, 20000.0, 192000.0, 1600.0
@@ -157,3 +159,26 @@ def test_communication_step_need_not_be_a_multiple_of_h_int() -> None:
         p.init()
         b = p.run(3.5e-4, {"zr": 0.01}, 1000, ["body_pos"])["body_pos"][-1]
     assert a == pytest.approx(b, rel=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(st.floats(1e-5, 3e-3), min_size=5, max_size=60), st.sampled_from([0, 2]))
+def test_any_sequence_of_communication_steps(steps: list[float], mode: int) -> None:
+    """Uneven communication steps (each split into whole internal steps plus a remainder)
+    end where one fine-step reference run ends."""
+    inputs = {"zr": 0.02, "current": 2.0}
+    with Plant() as p:
+        p.set(damper_mode=mode, current=2.0)
+        p.init()
+        p.set(**inputs)
+        for h in steps:
+            p.step(h)
+        got = p.get("body_pos", "wheel_vel", "damper_force")
+        assert p.get("time")[0] == pytest.approx(sum(steps), rel=1e-12)
+    with Plant() as p:
+        p.set(damper_mode=mode, current=2.0, h_int=sum(steps) / 4000)
+        p.init()
+        p.set(**inputs)
+        p.step(sum(steps))
+        ref = p.get("body_pos", "wheel_vel", "damper_force")
+    np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-9)

@@ -102,3 +102,49 @@ def test_mr_mode_damps_a_bump_harder_with_more_current() -> None:
             out = p.run(dt, {"zr": zr, "current": current}, n, ["susp_defl"])
         peaks.append(np.abs(out["susp_defl"]).max())
     assert peaks[0] > peaks[1] > peaks[2]
+
+
+def _two_fmu_plant(dt: float, t_end: float, current: float) -> dict[str, np.ndarray]:
+    """quarter_car (damper_mode 3) + mr_damper_rig as its damper, coupled every dt."""
+    from plant_sim import bump_road
+
+    n = int(round(t_end / dt))
+    zr = bump_road(np.arange(n) * dt)
+    acc, defl = np.empty(n + 1), np.empty(n + 1)
+    with Plant() as car, Plant("mr_damper_rig") as rig:
+        car.set(damper_mode=3)
+        rig.set(current=current)
+        car.init()
+        rig.init()
+        for k in range(n + 1):
+            car.set(zr=zr[min(k, n - 1)])
+            x, v = car.get("susp_defl", "defl_vel")
+            rig.set(defl=x, defl_vel=v)
+            car.set(ext_damper_force=rig.get("damper_force")[0])
+            acc[k], defl[k] = car.get("body_acc")[0], x
+            if k < n:
+                car.step(dt)
+                rig.step(dt)
+    return {"body_acc": acc, "susp_defl": defl}
+
+
+def test_rig_fmu_as_the_damper_of_a_two_fmu_plant() -> None:
+    """The rig FMU coupled to the quarter car reproduces the built-in MR mode; the
+    coupling error (force held over a step) shrinks in proportion to the step."""
+    from plant_sim import bump_road
+
+    t_end, current = 1.0, 1.5
+    errors = []
+    for dt in (1e-3, 2e-4):
+        n = int(round(t_end / dt))
+        two = _two_fmu_plant(dt, t_end, current)
+        with Plant() as p:
+            p.set(damper_mode=2, current=current)  # field settled at the start, as in the rig
+            p.init()
+            one = p.run(dt, {"zr": bump_road(np.arange(n) * dt), "current": current}, n,
+                        ["body_acc", "susp_defl"])
+        for name in ("body_acc", "susp_defl"):
+            rms = np.sqrt(np.mean(one[name] ** 2))
+            assert np.sqrt(np.mean(two[name] ** 2)) == pytest.approx(rms, rel=5e-3)
+        errors.append(np.max(np.abs(two["body_acc"] - one["body_acc"])))
+    assert errors[1] < 0.3 * errors[0]

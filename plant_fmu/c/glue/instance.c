@@ -301,7 +301,7 @@ IStatus inst_do_step(Instance *inst, double tc, double h)
     return IS_OK;
 }
 
-#define STATE_MAGIC 0x51434655u  /* "QCFU" */
+#define STATE_MAGIC 0x464d5553u  /* "SUMF": snapshot of this instance type */
 
 typedef struct {
     uint32_t magic;

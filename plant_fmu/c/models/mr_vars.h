@@ -11,4 +11,15 @@ double *mr_param_slot(MrParams *p, unsigned vr);
 /* Single-value check of an MR parameter; NULL if acceptable. */
 const char *mr_param_value_check(unsigned vr, double v);
 
+/* A current within [0, I_max], allowing for 1 nA of round-off (then clipped). */
+#define CURRENT_TOL 1e-9
+static inline int current_in_range(double i, double i_max)
+{
+    return i >= -CURRENT_TOL && i <= i_max + CURRENT_TOL;
+}
+static inline double clip_current(double i, double i_max)
+{
+    return i < 0.0 ? 0.0 : (i > i_max ? i_max : i);
+}
+
 #endif

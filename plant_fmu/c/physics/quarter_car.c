@@ -17,6 +17,9 @@ void qc_eval(const QcParams *p, const QcInputs *in, const double *x,
         c = in->c_cmd < p->c_min ? p->c_min : (in->c_cmd > p->c_max ? p->c_max : in->c_cmd);
         fd = c * dv;
         break;
+    case DAMPER_EXTERNAL:
+        fd = in->f_ext;
+        break;
     case DAMPER_MR:
         fd = mr_eval(&p->mr, &x[QC_NBODY], defl, dv, in->current, dx ? &dx[QC_NBODY] : 0);
         break;
@@ -52,7 +55,8 @@ const char *qc_check(const QcParams *p)
     if (!(p->c_passive >= 0.0)) return "c_passive must be >= 0 N s/m";
     if (!(p->c_min >= 0.0)) return "c_min must be >= 0 N s/m";
     if (!(p->c_min <= p->c_max)) return "c_min must not exceed c_max";
-    if (p->mode < DAMPER_PASSIVE || p->mode > DAMPER_MR) return "damper_mode must be 0, 1 or 2";
+    if (p->mode < DAMPER_PASSIVE || p->mode > DAMPER_EXTERNAL)
+        return "damper_mode must be 0, 1, 2 or 3";
     return mr_check(&p->mr);
 }
 

@@ -7,13 +7,19 @@
  * Fd is the damper force against the extension zs - zu:
  *   passive  Fd = c_passive (zs' - zu')
  *   ideal    Fd = clip(c_cmd, c_min, c_max) (zs' - zu')
- *   mr       Fd from the MR damper model (mr_damper.h) driven by the coil current. */
+ *   mr       Fd from the MR damper model (mr_damper.h) driven by the coil current
+ *   external Fd given as an input (a damper model outside, e.g. a second FMU). */
 #ifndef QUARTER_CAR_H
 #define QUARTER_CAR_H
 
 #include "mr_damper.h"
 
-typedef enum { DAMPER_PASSIVE = 0, DAMPER_IDEAL = 1, DAMPER_MR = 2 } DamperMode;
+typedef enum {
+    DAMPER_PASSIVE = 0,
+    DAMPER_IDEAL = 1,
+    DAMPER_MR = 2,
+    DAMPER_EXTERNAL = 3
+} DamperMode;
 
 enum { QC_ZS, QC_VS, QC_ZU, QC_VU, QC_NBODY };
 #define QC_NSTATES (QC_NBODY + MR_NSTATES)
@@ -30,6 +36,7 @@ typedef struct {
     double zr;      /* road height, m */
     double current; /* coil current, A */
     double c_cmd;   /* commanded damping, N s/m */
+    double f_ext;   /* external damper force, N */
 } QcInputs;
 
 typedef struct {

@@ -53,15 +53,19 @@ ModelStatus model_set_real(Model *m, unsigned vr, double value, const Reporter *
         why = "must be finite";
     else if (vr == VR_h_int && !(value > 0.0))
         why = "must be > 0";
-    else if (vr == VR_current && !(value >= 0.0 && value <= m->p.i_max))
+    else if (vr == VR_current && !current_in_range(value, m->p.i_max))
         why = "is outside [0, I_max]";
     else
         why = mr_param_value_check(vr, value);
     if (why) {
-        report(r, MS_ERROR, "%s = %g rejected: %s", MODEL_VARS[vr].name, value, why);
+        if (vr == VR_current)
+            report(r, MS_ERROR, "current = %g A rejected: outside [0, I_max] = [0, %g] A",
+                   value, m->p.i_max);
+        else
+            report(r, MS_ERROR, "%s = %g rejected: %s", MODEL_VARS[vr].name, value, why);
         return MS_ERROR;
     }
-    *slot = value;
+    *slot = vr == VR_current ? clip_current(value, m->p.i_max) : value;
     return MS_OK;
 }
 

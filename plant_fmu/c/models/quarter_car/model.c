@@ -35,6 +35,7 @@ void model_reset(Model *m)
     m->in.zr = START_zr;
     m->in.current = START_current;
     m->in.c_cmd = START_c_cmd;
+    m->in.f_ext = START_ext_damper_force;
     for (i = 0; i < QC_NSTATES; i++) m->x[i] = 0.0;
     m->outputs_valid = false;
 }
@@ -53,6 +54,7 @@ static double *param_slot(Model *m, unsigned vr)
     case VR_zr: return &m->in.zr;
     case VR_current: return &m->in.current;
     case VR_c_cmd: return &m->in.c_cmd;
+    case VR_ext_damper_force: return &m->in.f_ext;
     default: return mr_param_slot(&m->p.mr, vr);
     }
 }
@@ -70,7 +72,7 @@ static const char *value_check(const Model *m, unsigned vr, double v)
     case VR_c_min:
     case VR_c_max: return v >= 0.0 ? NULL : "must be >= 0";
     case VR_current:
-        return (v >= 0.0 && v <= m->p.mr.i_max) ? NULL : "is outside [0, I_max]";
+        return current_in_range(v, m->p.mr.i_max) ? NULL : "is outside [0, I_max]";
     default: return mr_param_value_check(vr, v);
     }
 }
@@ -86,10 +88,14 @@ ModelStatus model_set_real(Model *m, unsigned vr, double value, const Reporter *
     }
     why = value_check(m, vr, value);
     if (why) {
-        report(r, MS_ERROR, "%s = %g rejected: %s", MODEL_VARS[vr].name, value, why);
+        if (vr == VR_current)
+            report(r, MS_ERROR, "current = %g A rejected: outside [0, I_max] = [0, %g] A",
+                   value, m->p.mr.i_max);
+        else
+            report(r, MS_ERROR, "%s = %g rejected: %s", MODEL_VARS[vr].name, value, why);
         return MS_ERROR;
     }
-    *slot = value;
+    *slot = vr == VR_current ? clip_current(value, m->p.mr.i_max) : value;
     m->outputs_valid = false;
     return MS_OK;
 }
@@ -100,8 +106,9 @@ ModelStatus model_set_integer(Model *m, unsigned vr, int value, const Reporter *
         report(r, MS_ERROR, "variable '%s' cannot be set", MODEL_VARS[vr].name);
         return MS_ERROR;
     }
-    if (value < DAMPER_PASSIVE || value > DAMPER_MR) {
-        report(r, MS_ERROR, "damper_mode = %d rejected: must be 0 (passive), 1 (ideal) or 2 (mr)",
+    if (value < DAMPER_PASSIVE || value > DAMPER_EXTERNAL) {
+        report(r, MS_ERROR,
+               "damper_mode = %d rejected: must be 0 (passive), 1 (ideal), 2 (mr) or 3 (external)",
                value);
         return MS_ERROR;
     }
