@@ -20,7 +20,7 @@ import can
 from can_protocol.transport import keep_on_loopback
 from hil.errors import BusError, ConfigError
 
-UDP_GROUP_PREFIX = "239.74.163."
+UDP_DEFAULT_GROUP = "239.74.163.2"  # python-can's default IPv4 group
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,10 @@ def choose_bus(interface: str | None, channel: str | None, bitrate: int | None =
 
 
 def _udp_group(private: bool) -> str:
-    return UDP_GROUP_PREFIX + (str(random.randint(3, 250)) if private else "2")
+    """The default group, or a random one of 64,516 so that runs side by side stay apart."""
+    if not private:
+        return UDP_DEFAULT_GROUP
+    return f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
 
 
 def _check_multicast_group(channel: str) -> None:

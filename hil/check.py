@@ -150,20 +150,32 @@ def controller_needs(controller: str, sensors: str = "estimated") -> frozenset[s
     return frozenset(make_estimator(kind).needs)
 
 
-def missing_roles(binding: Binding, controller: str | None = None,
-                  sensors: str = "estimated", damper: str | None = None) -> list[str]:
-    """One line per role the run needs and the binding lacks (empty when all are bound)."""
-    out = [f"the bench needs {r} (what the ECU's sensors measure); the mapping binds none"
-           for r in REQUIRED_OUTPUTS if r not in binding.outputs]
+def _missing(binding: Binding, controller: str | None, sensors: str,
+             damper: str | None) -> list[tuple[str, str]]:
+    out = []
+    need: frozenset[str] = frozenset()
     if controller is not None:
-        need = controller_needs(controller, sensors) - set(REQUIRED_OUTPUTS)
-        out += [f"{controller} with {sensors} sensors needs {r}; the mapping binds none"
+        need = controller_needs(controller, sensors)
+        out += [(r, f"{controller} with {sensors} sensors needs {r}; the mapping binds none")
                 for r in OUTPUT_ROLES if r in need and r not in binding.outputs]
+    out += [(r, f"the bench needs {r} (what the ECU's sensors measure); the mapping binds "
+             "none") for r in REQUIRED_OUTPUTS if r not in binding.outputs and r not in need]
     role = DAMPER_INPUT.get(damper or "")
     if role and role not in binding.inputs:
-        out.append(f"the {damper} damper is driven through the input {role}; the mapping "
-                   "binds none")
+        out.append((role, f"the {damper} damper is driven through the input {role}; the "
+                    "mapping binds none (if the FMU has a damper of its own, run with "
+                    "--damper passive)"))
     return out
+
+
+def missing_roles(binding: Binding, controller: str | None = None,
+                  sensors: str = "estimated", damper: str | None = None) -> list[str]:
+    """One line per role the run needs and the binding lacks (empty when all are bound).
+
+    With ``controller``, the ECU's needs are named after it ("mixed with estimated sensors
+    needs wheel_acc; ..."); the outputs every run needs are checked in any case.
+    """
+    return [msg for _role, msg in _missing(binding, controller, sensors, damper)]
 
 
 def require_roles(binding: Binding, controller: str | None = None, sensors: str = "estimated",
@@ -176,18 +188,20 @@ def require_roles(binding: Binding, controller: str | None = None, sensors: str 
 
 
 def _binding_problems(variables: Mapping[str, VariableInfo], mapping: Path | None,
-                      unit_defs: dict) -> tuple[Binding | None, list[Problem]]:
+                      unit_defs: dict) -> tuple[Binding | None, set[str], list[Problem]]:
+    """The binding, the roles the mapping names (bound or broken) and the problems."""
     if mapping is None:
         try:
-            return default_binding(variables, unit_defs), []
+            return default_binding(variables, unit_defs), set(), []
         except ConfigError:
             _b, problems = resolve(implicit_mapping(variables), variables, unit_defs)
-            return None, problems
+            return None, set(), problems
     try:
         spec = read_mapping(mapping).completed(variables)
     except ConfigError as exc:
-        return None, [Problem(f"'{mapping}'", str(exc))]
-    return resolve(spec, variables, unit_defs)
+        return None, set(), [Problem(f"'{mapping}'", str(exc))]
+    binding, problems = resolve(spec, variables, unit_defs)
+    return binding, set(spec.inputs) | set(spec.outputs), problems
 
 
 def check_fmu(path: str | Path, mapping: str | Path | None = None,
@@ -212,14 +226,16 @@ def check_fmu(path: str | Path, mapping: str | Path | None = None,
     if variables is None:
         return problems
     out.append(describe_variables(variables))
-    binding, found = _binding_problems(variables, mapping, unit_defs)
+    binding, named, found = _binding_problems(variables, mapping, unit_defs)
     problems += found
     if binding is not None:
         out += [f"note: {n}" for n in binding.notes]
         out.append("binding: " + ", ".join(f"{r} <- {b.name}" for r, b in
                                            {**binding.inputs, **binding.outputs}.items()))
         try:
-            lines = missing_roles(binding, controller, sensors, damper)
+            # a role the mapping names but that failed its check is reported once, above
+            lines = [m for r, m in _missing(binding, controller, sensors, damper)
+                     if r not in named]
         except Exception as exc:  # an unknown controller name from the ecu package
             lines = [f"cannot list the needs of controller '{controller}': {exc}"]
         problems += [Problem("roles", m) for m in lines]

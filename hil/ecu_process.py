@@ -13,6 +13,7 @@ from pathlib import Path
 
 from hil.bus import BusChoice
 from hil.errors import EcuError
+from hil.rt_setup import child_setup
 
 
 class EcuProcess:
@@ -32,7 +33,7 @@ class EcuProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
-                                     env=env)
+                                     env=env, preexec_fn=child_setup)
 
     def wait_ready(self, timeout_s: float = 20.0) -> str:
         """Wait for the ECU's ready line; raise EcuError with its log if it fails."""

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import importlib.util
-import json
 import math
 import sys
 import time
@@ -57,6 +56,8 @@ ROADS: dict[str, tuple[str, dict, float]] = {
 SENSITIVITY_RANGES: tuple[tuple[float, float], ...] = (
     (1200.0, 3500.0), (1200.0, 2500.0), (1000.0, 3000.0), (800.0, 3500.0), (1600.0, 3500.0))
 
+RMS_WINDOWS: tuple[float, ...] = (1.0, 2.0, 3.0, 5.0)  # bump-road RMS windows [s] to compare
+
 Say = Callable[[str], None]
 
 
@@ -75,15 +76,17 @@ class Options:
     fig4_points: int = 25
     fig4_rate_hz: float = 2000.0
     processes: int = 2
+    extra_seeds: tuple[int, ...] = (1, 2, 3, 4)  # more class C roads, simulation (ideal)
     skip_fig4: bool = False
     skip_mr_rig: bool = False
     publish: Path | None = None         # docs folder to copy the report to
     rt_extra: dict = field(default_factory=dict)  # RunConfig fields for real-time runs
+    argv: list[str] = field(default_factory=list)  # the command line, for the report
 
     def apply_quick(self) -> Options:
         """The --quick variant: short class C, coarse Fig. 4, short real-time runs."""
         return replace(self, c_duration=min(self.c_duration, 20.0),
-                       fig4_points=min(self.fig4_points, 9),
+                       fig4_points=min(self.fig4_points, 9), extra_seeds=(),
                        rt_duration=min(self.rt_duration or 10.0, 10.0))
 
 
@@ -154,6 +157,16 @@ def plan(opts: Options, mr: bool | None = None) -> list[SubRun]:
             for ctl in CONTROLLERS:
                 add("sim_mr", road, ctl, "mr", "estimated", _duration(road, opts),
                     rate_hz=opts.rate_hz)
+        for road in ROADS:  # separates the damper's effect from the estimator's
+            for ctl in CONTROLLERS[1:]:
+                add("sim_mr_true", road, ctl, "mr", "ideal", _duration(road, opts),
+                    rate_hz=opts.rate_hz)
+    for seed in opts.extra_seeds:
+        for ctl in CONTROLLERS:
+            out = runs_dir / f"seed{seed}_C_{ctl}"
+            subs.append(SubRun(f"seed_{seed}", "C", ctl, _config(
+                "C", ctl, "ideal", "ideal", _duration("C", opts), out, seed=seed,
+                rate_hz=opts.rate_hz)))
     for rate in opts.flutter_rates:
         if rate == opts.rate_hz:
             continue  # the sim_ideal column is this rate
@@ -222,6 +235,8 @@ def _execute(sub: SubRun) -> dict:
            "sensors": sub.config.sensors, "offline": sub.config.offline}
     if summary.get("stop_reason"):
         res["stop_reason"] = summary["stop_reason"]
+    if m.get("tire_load_rms") is not None:
+        res["tire_load_rms_mid"] = _tire_load_mid(sub.config)
     rt = summary.get("realtime")
     if rt:
         can_part = summary.get("can") or {}
@@ -236,6 +251,20 @@ def _execute(sub: SubRun) -> dict:
         note += f", overruns {rt.get('overruns')}"
     res["_note"] = note
     return res
+
+
+def _tire_load_mid(config: RunConfig) -> float:
+    """RMS of ku (zu(t) - zr(t - h/2)): the tire load against the road delayed by half a
+    step, which removes the first-order effect of the road held over each step [N]."""
+    from hil.recording import load_channels
+    from hil.run import make_run_road
+
+    ch = load_channels(Path(config.out))
+    h = 1.0 / config.rate_hz
+    ku = float(config.set_values.get("ku", 192000.0))
+    zr = make_run_road(config).height(ch["t"] - 0.5 * h)
+    x = ku * (ch["wheel_pos"] - zr)
+    return float(np.sqrt(np.mean(x * x)))
 
 
 def run_subruns(subs: list[SubRun], progress: Progress) -> dict:
@@ -297,13 +326,18 @@ def sim_vs_hil(runs: dict, sim_column: str) -> dict:
     return out
 
 
-def peak_analysis(column: dict) -> dict:
+def peak_analysis(column: dict, passive: dict | None = None) -> dict:
     """Bump road: which peak? Largest |a|, largest up/down value, their times, and the peak
-    of the first 0.5 s (the wheel on the bump) and after it."""
+    of the first 0.5 s (the wheel on the bump) and after it. ``passive`` is the passive
+    result to compare with when the column has none."""
     from hil.recording import load_channels
 
     out: dict = {}
-    for ctl, res in (column.get("bump") or {}).items():
+    by_ctl = dict(column.get("bump") or {})
+    if "passive" not in by_ctl and passive is not None:
+        by_ctl = {"passive": passive, **by_ctl}
+    column = {"bump": by_ctl}
+    for ctl, res in by_ctl.items():
         if not res.get("folder") or "error" in res:
             continue
         ch = load_channels(Path(res["folder"]))
@@ -316,9 +350,21 @@ def peak_analysis(column: dict) -> dict:
                     "peak_on_bump": float(np.abs(a[on]).max()),
                     "peak_after_bump": float(np.abs(a[~on]).max()),
                     "damper_force_at_peak_N": float(ch["damper_force"][k]),
+                    "max_damper_force_N": float(np.abs(ch["damper_force"]).max()),
                     "defl_vel_at_peak_m_s": float(ch["defl_vel"][k])}
+    for ctl, row in out.items():
+        ch = load_channels(Path(column["bump"][ctl]["folder"]))
+        t, a = ch["t"], ch["body_acc"]
+        row["rms_window"] = {f"{w:g}": float(np.sqrt(np.mean(a[t <= w + 1e-9] ** 2)))
+                             for w in RMS_WINDOWS}
     base = out.get("passive")
     if base:
+        for ctl, row in out.items():
+            if ctl == "passive":
+                continue
+            row["rms_window_change_percent"] = {
+                w: 100.0 * (v - base["rms_window"][w]) / base["rms_window"][w]
+                for w, v in row["rms_window"].items()}
         for ctl, row in out.items():
             if ctl != "passive":
                 row["change_percent"] = {key: 100.0 * (row[key] - base[key]) / base[key]
@@ -345,6 +391,24 @@ def sensitivity(runs: dict) -> list[dict]:
     return rows
 
 
+def seed_study(reds: dict, opts: Options) -> dict:
+    """Class C RMS body-acceleration reductions over seeds (simulation, ideal damper)."""
+    cols = {opts.seed: "sim_ideal", **{s: f"seed_{s}" for s in opts.extra_seeds}}
+    out: dict = {"seeds": [], "sh-add": [], "mixed": []}
+    for seed, col in cols.items():
+        r = (reds.get(col) or {}).get("C") or {}
+        if not r:
+            continue
+        out["seeds"].append(seed)
+        for ctl in ("sh-add", "mixed"):
+            out[ctl].append((r.get(ctl) or {}).get("body_acc_rms"))
+    for ctl in ("sh-add", "mixed"):
+        vals = [v for v in out[ctl] if v is not None]
+        out[f"{ctl}_mean"] = float(np.mean(vals)) if vals else None
+        out[f"{ctl}_std"] = float(np.std(vals, ddof=1)) if len(vals) > 1 else None
+    return out
+
+
 def flutter_table(runs: dict, opts: Options) -> dict:
     """Control flutter [1/s] per sample rate, road and controller (ideal damper)."""
     out: dict = {}
@@ -356,7 +420,8 @@ def flutter_table(runs: dict, opts: Options) -> dict:
                 out.setdefault(f"{rate:g}", {}).setdefault(road, {})[ctl] = {
                     "flutter_per_s": m.get("flutter_per_s") or 0.0,
                     "body_acc_rms": m.get("body_acc_rms"),
-                    "tire_load_rms": m.get("tire_load_rms")}
+                    "tire_load_rms": m.get("tire_load_rms"), "sws_rms": m.get("sws_rms"),
+                    "tire_load_rms_mid": res.get("tire_load_rms_mid")}
     return out
 
 
@@ -422,29 +487,25 @@ def absolute_check(params: dict | None = None, seed: int = 0,
 # --------------------------------------------------------------------- MR rig (Figs. 7-8)
 
 
-def run_mr_rig(folder: Path) -> dict:
-    """Call ``hil.mr_rig`` (the characterization and fit) if it exists."""
+def run_mr_rig(folder: Path, coefficients: Path | None = None) -> dict:
+    """Run ``hil.mr_rig`` (characterization and fit, Figs. 7-8) if it exists.
+
+    The coefficients go to ``coefficients`` (default: ``folder/mr_coefficients.json``, so
+    that the shipped file the ECU loads is not changed by an experiment).
+    """
     if importlib.util.find_spec("hil.mr_rig") is None:
         return {"status": "absent",
                 "note": "hil.mr_rig is not in this tree; Figs. 7-8 were not reproduced"}
     from hil import mr_rig
 
     folder.mkdir(parents=True, exist_ok=True)
-    try:
-        code = mr_rig.main(["--out", str(folder)])
-    except SystemExit as exc:  # argparse
-        code = exc.code if isinstance(exc.code, int) else 2
+    target = coefficients or folder / "mr_coefficients.json"
+    fit = mr_rig.characterize(folder, coefficients_path=target, plots=True, verbose=False)
     images = sorted(str(p.relative_to(folder)) for p in folder.rglob("*.png"))
-    found = {}
-    for name in ("summary.json", "fit.json", "mr_fit.json", "report.json"):
-        f = folder / name
-        if f.is_file():
-            try:
-                found[name] = json.loads(f.read_text())
-            except ValueError:
-                pass
-    return {"status": "ok" if code == 0 else f"exit code {code}", "folder": str(folder),
-            "images": images, "json": found}
+    return {"status": "ok", "folder": str(folder), "coefficients": str(target),
+            "images": images, "r2_min": fit.r2_min, "nrmse_max": fit.nrmse_max,
+            "meets_goal": fit.meets_goal(), "per_current": fit.quality_dict(),
+            "_note": f"min R^2 {fit.r2_min:.5f}, max NRMSE {fit.nrmse_max:.5f}"}
 
 
 # ------------------------------------------------------------------------------ driver
@@ -455,28 +516,43 @@ def run_paper(opts: Options, say: Say = print) -> dict:
     from hil import report
 
     opts.out.mkdir(parents=True, exist_ok=True)
+    n_extra = 1 + (0 if opts.skip_fig4 else 1) + (0 if opts.skip_mr_rig else 1)
+    progress = Progress(len(plan(opts, True)) + n_extra, say)
+    say(f"experiment paper -> {opts.out}")
+    mr_rig_result = None
+    if not opts.skip_mr_rig or not mr_available():
+        from ecu.mr_model import DEFAULT_PATH
+
+        # the ECU's coefficient file is written only when it is missing (a fresh checkout)
+        target = None if mr_available() else Path(DEFAULT_PATH)
+        mr_rig_result = progress.run("Figs. 7-8: MR damper characterization and fit",
+                                     lambda: run_mr_rig(opts.out / "mr_rig", target))
     mr = mr_available()
     subs = plan(opts, mr)
-    n_extra = (0 if opts.skip_fig4 else 1) + (0 if opts.skip_mr_rig else 1) + 1
-    progress = Progress(len(subs) + n_extra, say)
+    progress.total = len(subs) + n_extra
     hil_damper, hil_sensors = hil_setting(mr)
-    say(f"experiment paper -> {opts.out}  ({len(subs)} bench runs; MR coefficient file "
-        f"{'found' if mr else 'absent: MR column skipped, HIL uses the ideal damper'})")
+    say(f"{len(subs)} bench runs; MR coefficient file "
+        f"{'found' if mr else 'absent: MR columns skipped, HIL uses the ideal damper'}")
     results: dict = {
         "meta": {"started": _dt.datetime.now().isoformat(timespec="seconds"),
-                 "command": "hil-run experiment paper " + " ".join(sys.argv[3:]),
+                 "command": "hil-run experiment " + " ".join(opts.argv),
                  "options": {k: (str(v) if isinstance(v, Path) else v)
                              for k, v in vars(opts).items()},
                  "mr_coefficients": mr,
                  "hil_setting": {"damper": hil_damper, "sensors": hil_sensors},
                  "sim_for_hil": "sim_mr" if mr else "sim_ideal"},
     }
+    if mr_rig_result is not None:
+        results["mr_rig"] = mr_rig_result
     runs = run_subruns(subs, progress)
     results["runs"] = runs
-    results["reductions"] = {col: reductions(runs[col]) for col in ("sim_ideal", "sim_mr", "hil")
-                             if col in runs}
+    results["reductions"] = {col: reductions(runs[col]) for col in runs
+                             if col.startswith(("sim_", "hil", "seed_"))}
+    results["seeds"] = seed_study(results["reductions"], opts)
     results["flutter"] = flutter_table(runs, opts)
-    results["peak"] = peak_analysis(runs.get("sim_ideal") or {})
+    base = ((runs.get("sim_ideal") or {}).get("bump") or {}).get("passive")
+    results["peak"] = {col: peak_analysis(runs[col], base)
+                       for col in ("sim_ideal", "sim_mr_true", "sim_mr") if col in runs}
     results["sensitivity"] = sensitivity(runs)
     if "hil" in runs:
         results["sim_vs_hil"] = sim_vs_hil(runs, results["meta"]["sim_for_hil"])
@@ -495,9 +571,6 @@ def run_paper(opts: Options, say: Say = print) -> dict:
 
         results["fig4"] = progress.run(f"Fig. 4: sine road, {opts.fig4_points} frequencies "
                                        "0.5-20 Hz, 5 laws", fig4)
-    if not opts.skip_mr_rig:
-        results["mr_rig"] = progress.run("Figs. 7-8: MR damper characterization and fit",
-                                         lambda: run_mr_rig(opts.out / "mr_rig"))
     results["meta"]["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
     path = report.write_report(results, opts.out)
     say(f"report: {path}")
@@ -542,6 +615,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_publish:
         publish = args.publish or Path(__file__).resolve().parents[1] / "docs"
     opts = Options(out=Path(out), rt_duration=args.rt_duration, c_duration=args.c_duration,
+                   argv=list(argv if argv is not None else sys.argv[1:]),
                    quick=args.quick, skip_realtime=args.skip_realtime, seed=args.seed,
                    processes=max(1, args.processes), skip_fig4=args.skip_fig4,
                    skip_mr_rig=args.skip_mr_rig, publish=publish, rt_extra=extra)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import can
 
 from hil.errors import ConfigError
+from hil.rt_setup import child_setup
 
 DIRECTIONS = ("both", "to-ecu", "to-bench")
 
@@ -122,9 +123,13 @@ def frame_faults(plan: FaultPlan) -> tuple[FrameFaults | None, FrameFaults | Non
 
 
 def start_cpu_hog(cpu: int | None) -> subprocess.Popen:
-    """A process that keeps one CPU busy (the bench's, when pinned) until killed."""
+    """A process that keeps one CPU busy (the bench's, when pinned) until killed.
+
+    It runs at normal priority (SCHED_OTHER): a busy child that inherited the bench's
+    SCHED_FIFO would never give the CPU back.
+    """
     code = "import os\n"
     if cpu is not None:
         code += f"os.sched_setaffinity(0, {{{cpu}}})\n"
     code += "while True:\n    pass\n"
-    return subprocess.Popen([sys.executable, "-c", code])
+    return subprocess.Popen([sys.executable, "-c", code], preexec_fn=child_setup)

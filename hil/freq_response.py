@@ -12,7 +12,8 @@ the suspension working space zs - zu. The plant holds the road height over each 
 hold), which to first order in h is the continuous road delayed by h/2; the tire load is
 therefore computed as ku (zu(t) - zr(t - h/2)) from the wheel position. The FMU's own
 ``tire_load`` output, ku (zu(t + h) - zr(t)), is off by a first-order error in h
-(-4.4 % at 3 Hz and 1 kHz against the analytic gain; with zr(t + h) instead, +4.4 %). For a linear plant this is |H(j 2 pi f)|. The switching
+(-4.4 % at 3 Hz and 1 kHz against the analytic gain; with zr(t + h) instead, +4.4 %).
+For a linear plant the gain is |H(j 2 pi f)|. The switching
 laws with the idealised damper give a force c(state) (zs' - zu') whose c depends only on the
 signs and ratios of the states, so the loop is homogeneous of degree one and the RMS ratio does
 not depend on A (checked by a test); with the MR damper it would.

@@ -17,6 +17,9 @@ A mapping file is TOML (format in docs/third-party-fmu.md)::
 The unit of a variable is the mapping's ``unit`` if given, else the unit the FMU declares;
 the value is converted to (or from) the role's SI unit with :mod:`hil.units`, times
 ``scale``, plus ``offset`` (in the role's unit): ``bench = scale * k_unit * fmu + offset``.
+A role the file does not mention binds to the FMU variable of the role's name, if any; a
+role mapped to ``""`` stays unbound. Without a file every role binds by name
+(:func:`default_binding`) and the binding's notes list the roles left unbound.
 """
 
 from __future__ import annotations
@@ -180,9 +183,9 @@ def resolve_role(spec: RoleSpec, kind: str, variables: Mapping[str, object],
     allowed = ("input",) if kind == "input" else ("output", "local")
     if info.causality not in allowed:
         problems.append(Problem(subject, f"has causality {info.causality}; role {spec.role} "
-                                f"needs causality {' or '.join(allowed)} (candidates: "
-                                f"{_names_of(variables, allowed)})"))
-    if kind == "input" and info.variability not in ("continuous", "discrete"):
+                                f"needs causality {' or '.join(allowed)}: map one of "
+                                f"{_names_of(variables, allowed)}"))
+    elif kind == "input" and info.variability not in ("continuous", "discrete"):
         problems.append(Problem(subject, f"has variability {info.variability}; the bench "
                                 "changes inputs every step, so it must be continuous or "
                                 "discrete"))
@@ -294,7 +297,8 @@ def load_binding(path: str | Path, variables: Mapping[str, object],
 
 def implicit_mapping(variables: Mapping[str, object]) -> MappingFile:
     """The mapping the bench assumes without a file: every role bound to its own name."""
-    ins = {r: RoleSpec(r, r) for r in DRIVEN_INPUTS if r in variables}
+    ins = {r: RoleSpec(r, r) for r in DRIVEN_INPUTS if r in variables
+           and variables[r].causality == "input"}
     outs = {r: RoleSpec(r, r) for r in OUTPUT_ROLES if r in variables
             and variables[r].causality in ("output", "local")}
     return MappingFile(None, ins, outs, {})

@@ -2,13 +2,14 @@
 :class:`~hil.fmu_plant.FmuPlant`.
 
 Solver: classic fixed-step 4th-order Runge-Kutta. Each communication step h (one bench tick)
-is cut into n = ceil(h / max_step) equal sub-steps (``max_step`` default 1e-4 s, i.e. 10
-sub-steps at 1 kHz); the inputs are held over the step (zero-order hold); time at sub-step i
-is t + i h / n, never accumulated. After each sub-step the bench calls
-completedIntegratorStep and reads the event indicators; a sign change, a time event that is
-due or a step-event request is handled at the end of that sub-step (no root finding: events
-are located to within one sub-step) by event iteration, after which the states are read
-back. An FMU that asks to terminate raises PlantStopped.
+is cut into n = ceil(h / max_step) equal sub-steps (``max_step`` default 0.5 ms, i.e. 2
+sub-steps at 1 kHz: RK4 is stable for oscillation modes up to about 900 Hz at that step, and
+each sub-step costs about 16 FMI calls, some 0.1 ms in Python). The inputs are held over the
+step (zero-order hold); time at sub-step i is t + i h / n, never accumulated. After each
+sub-step the bench calls completedIntegratorStep and reads the event indicators; a sign
+change, a time event that is due or a step-event request is handled at the end of that
+sub-step by event iteration (no root finding: events are located to within one sub-step),
+after which the states are read back. An FMU that asks to terminate raises PlantStopped.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from fmpy.fmi1 import FMICallException
 from hil.errors import ConfigError, PlantDiverged, PlantStopped
 from hil.fmu_plant import FmuPlant, VariableInfo, _describe_fmu_problem
 
-DEFAULT_MAX_STEP = 1e-4
+DEFAULT_MAX_STEP = 5e-4
 
 
 def _axpy(x: list[float], a: float, k: list[float]) -> list[float]:
@@ -88,6 +89,7 @@ class MePlant(FmuPlant):
         self._z = (ctypes.c_double * max(self.nz, 1))()
         self._z_prev = [0.0] * self.nz
         self._next_event: float | None = None
+        self._raw()
 
     def _instantiate_me(self, instance_name: str) -> None:
         md = self.model_description
@@ -170,13 +172,24 @@ class MePlant(FmuPlant):
             fmu.getContinuousStates(self._x, self.nx)
 
     # -- stepping --------------------------------------------------------------------------
+    def _raw(self) -> None:
+        """The ctypes functions of the RK4 stages, called without fmpy's wrapper."""
+        fns = self._fmu._functions
+        p = "fmi2" if self.fmi_version == 2 else "fmi3"
+        der = "fmi2GetDerivatives" if self.fmi_version == 2 else \
+            "fmi3GetContinuousStateDerivatives"
+        self._set_time = fns[f"{p}SetTime"]
+        self._set_states = fns[f"{p}SetContinuousStates"]
+        self._get_der = fns[der]
+
     def _f(self, t: float, x: list[float]) -> list[float]:
-        nx = self.nx
-        for i in range(nx):
-            self._x[i] = x[i]
-        self._fmu.setTime(t)
-        self._fmu.setContinuousStates(self._x, nx)
-        self._derivatives(self._dx, nx)
+        """State derivatives at (t, x): three FMI calls, status checked."""
+        nx, comp, xs = self.nx, self._fmu.component, self._x
+        xs[0:nx] = x
+        if (self._set_time(comp, t) > 1 or self._set_states(comp, xs, nx) > 1
+                or self._get_der(comp, self._dx, nx) > 1):
+            raise FMICallException(function=f"an RK4 stage at t = {t:.6g} s (setTime, "
+                                   "setContinuousStates, getDerivatives)", status=3)
         return self._dx[:nx]
 
     def do_step(self, t: float, h: float) -> None:
@@ -198,8 +211,7 @@ class MePlant(FmuPlant):
                     k4 = self._f(t1, _axpy(x, hs, k3))
                     x = [a + hs / 6.0 * (b + 2.0 * c + 2.0 * d + e)
                          for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
-                    for j in range(nx):
-                        self._x[j] = x[j]
+                    self._x[0:nx] = x
                 self._fmu.setTime(t1)
                 if nx:
                     self._fmu.setContinuousStates(self._x, nx)

@@ -28,8 +28,9 @@ def is_system_file(path: str | Path) -> bool:
     return Path(path).suffix.lower() == ".toml"
 
 
-def open_fmu(path: str | Path, instance_name: str = "plant"):
-    """One FMU as a plant: co-simulation if it offers it, else Model Exchange."""
+def open_fmu(path: str | Path, instance_name: str = "plant", me_max_step: float | None = None):
+    """One FMU as a plant: co-simulation if it offers it, else Model Exchange (integrated
+    by the bench with RK4 sub-steps of at most ``me_max_step`` seconds)."""
     path = Path(path)
     problem = _describe_fmu_problem(path)
     if problem:
@@ -39,9 +40,10 @@ def open_fmu(path: str | Path, instance_name: str = "plant"):
     except Exception as exc:  # fmpy raises bare exceptions for broken archives
         raise ConfigError(f"cannot read the model description of '{path}': {exc}") from exc
     if md.coSimulation is None and md.modelExchange is not None:
-        from hil.me_plant import MePlant
+        from hil.me_plant import DEFAULT_MAX_STEP, MePlant
 
-        return MePlant(path, instance_name=instance_name)
+        return MePlant(path, instance_name=instance_name,
+                       max_step=me_max_step or DEFAULT_MAX_STEP)
     return FmuPlant(path, instance_name=instance_name)
 
 
@@ -76,6 +78,25 @@ def open_plant(fmu: Path, mapping: Path | None = None,
         plant.close()
         raise
     return plant, binding
+
+
+def binding_for(fmu: str | Path, mapping: str | Path | None = None) -> Binding:
+    """The binding ``open_plant`` would return, from the model description(s) only (an FMU
+    is not instantiated; a system file is, to wire it). For checks before a run starts."""
+    if is_system_file(fmu):
+        plant, binding = open_plant(Path(fmu), Path(mapping) if mapping else None, "probe")
+        plant.close()
+        return binding
+    problem = _describe_fmu_problem(Path(fmu))
+    if problem:
+        raise ConfigError(problem)
+    from hil.check import variables_of
+
+    md = fmpy.read_model_description(str(fmu), validate=False)
+    variables, defs = variables_of(md), definitions_of(md)
+    if mapping is not None:
+        return load_binding(mapping, variables, defs)
+    return default_binding(variables, defs)
 
 
 def start_values_for(plant: object, values: Mapping[str, object],

@@ -11,8 +11,10 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import signal
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
+PR_SET_PDEATHSIG = 1
 
 
 def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = True,
@@ -53,3 +55,20 @@ def release_realtime() -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     gc.enable()
     gc.unfreeze()
+
+
+def child_setup() -> None:
+    """In a child of the bench: normal scheduling, and SIGTERM when the bench dies.
+
+    A child forked from the real-time loop would inherit SCHED_FIFO; one that outlived a
+    killed bench would stay on the bus forever.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass

@@ -16,6 +16,8 @@ The system is described by a small TOML file (format in docs/third-party-fmu.md)
     parameters = { BodyMass = 317.5 }
     [fmus.damper]
     path = "builtin:mr_damper_rig"       # one of our FMUs (plant_fmu.fmu_path)
+    fmi = 2                              # FMI version of a built-in FMU (2 or 3)
+    # max_step = 1e-4                    # RK4 sub-step if the FMU is Model Exchange [s]
 
     [inputs]                             # the system's inputs: name = "fmu.variable"
     zr = "vehicle.zr"
@@ -64,6 +66,7 @@ class Component:
     name: str
     path: Path
     parameters: dict[str, object] = field(default_factory=dict)
+    max_step: float | None = None  # RK4 sub-step of a Model Exchange FMU [s]
 
 
 @dataclass(frozen=True)
@@ -166,8 +169,16 @@ def read_system(path: str | Path) -> SystemSpec:
         params = t.get("parameters", {})
         if not isinstance(params, dict):
             raise ConfigError(f"{where}: [fmus.{name}] parameters must be a table")
+        unknown = set(t) - {"path", "fmi", "parameters", "max_step"}
+        if unknown:
+            raise ConfigError(f"{where}: [fmus.{name}] has unknown key(s) "
+                              f"{', '.join(sorted(unknown))}; use path, fmi, parameters, "
+                              "max_step")
+        max_step = t.get("max_step")
+        if max_step is not None and not (isinstance(max_step, int | float) and max_step > 0):
+            raise ConfigError(f"{where}: [fmus.{name}] max_step must be > 0 s")
         fmus.append(Component(name, _resolve_path(t["path"], path.parent, int(t.get("fmi", 2))),
-                              dict(params)))
+                              dict(params), max_step))
     names = [c.name for c in fmus]
     order = list(sysd.get("order", names))
     if sorted(order) != sorted(names):
@@ -205,7 +216,8 @@ class SystemPlant:
         self.components: dict[str, object] = {}
         try:
             for comp in self.spec.fmus:
-                self.components[comp.name] = open_fmu(comp.path, f"{instance_name}.{comp.name}")
+                self.components[comp.name] = open_fmu(comp.path, f"{instance_name}.{comp.name}",
+                                                      comp.max_step)
             self.connections = [self._check_connection(c) for c in self.spec.connections]
             self.variables, self._where = self._build_variables()
         except BaseException:
