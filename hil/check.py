@@ -225,7 +225,9 @@ def check_fmu(path: str | Path, mapping: str | Path | None = None,
         variables, unit_defs = variables_of(md), definitions_of(md)
     if variables is None:
         return problems
-    out.append(describe_variables(variables))
+    # a system lists its exposed variables and the parameters of its FMUs
+    out.append(describe_variables({n: v for n, v in variables.items()
+                                   if "." not in n or v.causality == "parameter"}))
     binding, named, found = _binding_problems(variables, mapping, unit_defs)
     problems += found
     if binding is not None:
@@ -260,8 +262,7 @@ def _check_system(path: Path, out: list[str]):
         return None, {}, problems
     try:
         with SystemPlant(path, instance_name="check") as plant:
-            variables = {n: v for n, v in plant.variables.items() if "." not in n or
-                         v.causality == "parameter"}
+            variables = dict(plant.variables)
             unit_defs = plant.unit_definitions
             out.append(f"system: {len(spec.fmus)} FMUs, {len(plant.connections)} connections, "
                        f"{plant.algorithm} master")

@@ -196,8 +196,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.check:
             from hil.check import main as check_main
 
-            return check_main([str(args.fmu or "")] + (["--map", str(args.mapping)]
-                                                       if args.mapping else []))
+            extra = ["--map", str(args.mapping)] if args.mapping else []
+            return check_main([str(args.fmu or ""), *extra, "--controller", args.controller,
+                               "--sensors", args.sensors, "--damper", args.damper])
         from hil.run import execute
 
         summary = execute(config_from_args(args))

@@ -311,17 +311,6 @@ class FmuPlant:
             return True
 
 
-def start_values(path: str | Path, names: Iterable[str]) -> dict[str, float]:
-    """Start values of the named real variables, read from the model description only."""
-    problem = _describe_fmu_problem(Path(path))
-    if problem:
-        raise ConfigError(problem)
-    md = fmpy.read_model_description(str(path), validate=False)
-    by_name = {v.name: v for v in md.modelVariables}
-    return {n: float(by_name[n].start) for n in names
-            if n in by_name and by_name[n].start is not None}
-
-
 def check_finite(names: Sequence[str], values: Sequence[float], t: float) -> None:
     """Raise PlantDiverged naming the first output that is NaN or Inf."""
     for name, v in zip(names, values, strict=True):

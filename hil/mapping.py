@@ -283,7 +283,7 @@ def raise_first(problems: list[Problem], source: str) -> None:
     if errors:
         more = (f" (and {len(errors) - 1} more problem(s); run `hil-run check` to list them)"
                 if len(errors) > 1 else "")
-        raise ConfigError(f"{source}: {errors[0].subject} {errors[0].message}{more}")
+        raise ConfigError(f"{source}: {errors[0].subject}: {errors[0].message}{more}")
 
 
 def load_binding(path: str | Path, variables: Mapping[str, object],

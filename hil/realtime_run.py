@@ -25,7 +25,7 @@ from hil.ecu_process import EcuProcess
 from hil.errors import ConfigError, FmuError, RealtimeAbort
 from hil.faults import start_cpu_hog
 from hil.links import TRUE_VEL_SIGNALS, BusLink
-from hil.plant_factory import open_plant
+from hil.plant_factory import open_plant, start_values_for
 from hil.plant_loop import PlantLoop, channel_layout
 from hil.recording import ChannelRecorder, TraceRecorder
 from hil.roads import Road
@@ -120,7 +120,9 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
             say(f"waiting for an external ECU on {choice.interface} '{choice.channel}' ...")
         plant, binding = open_plant(fmu, config.mapping)
         with plant:
-            plant.initialize(0.0, {**binding.parameters, **start_values}, stop_time=n_ticks * h)
+            plant.initialize(0.0, {**binding.parameters,
+                                   **start_values_for(plant, start_values, binding.notes)},
+                             stop_time=n_ticks * h)
             link = BusLink(bus, codec, trace, config.sensors == "ideal",
                            config.failsafe_current, fmu_params.get("c_passive", 1600.0),
                            config.watchdog_s, config.faults)

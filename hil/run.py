@@ -19,10 +19,10 @@ import numpy as np
 
 from hil.config import DAMPERS, RunConfig
 from hil.errors import ConfigError, FmuError, PlantStopped
-from hil.fmu_plant import FmuPlant, start_values
+from hil.fmu_plant import FmuPlant
 from hil.links import Applied, InProcessLink
 from hil.metrics import percent_changes, summarize
-from hil.plant_factory import open_plant
+from hil.plant_factory import binding_for, open_plant, parameter_values, start_values_for
 from hil.plant_loop import ConstantLink, PlantLoop, channel_layout
 from hil.recording import ChannelRecorder
 from hil.roads import Road, make_road
@@ -76,7 +76,7 @@ PARAMETER_NAMES = ("ms", "mu", "ks", "ku", "c_passive", "c_min", "c_max", "I_max
 
 def plant_parameters(fmu: Path, set_values: dict) -> dict[str, float]:
     """The plant's vehicle parameters: model-description start values, then ``--set``."""
-    values = start_values(fmu, PARAMETER_NAMES)
+    values = parameter_values(fmu, PARAMETER_NAMES)
     values.update({k: float(v) for k, v in set_values.items() if k in PARAMETER_NAMES})
     return values
 
@@ -90,7 +90,8 @@ def run_plant_offline(fmu: Path, road: Road, h: float, n_ticks: int, folder: Pat
     recorder = ChannelRecorder(folder, names, units, n_ticks)
     plant, binding = open_plant(fmu, mapping)
     with plant:
-        plant.initialize(0.0, {**binding.parameters, **start_values})
+        plant.initialize(0.0, {**binding.parameters,
+                              **start_values_for(plant, start_values, binding.notes)})
         link = link_factory(plant)
         loop = PlantLoop(plant, road.height, link, recorder, h, n_ticks, binding=binding,
                          needs=needs)
@@ -105,6 +106,7 @@ def run_plant_offline(fmu: Path, road: Road, h: float, n_ticks: int, folder: Pat
             recorder.close()
     data = {n: recorder.column(n) for n in names}
     data["_stop_reason"] = stop_reason
+    data["_notes"] = binding.notes
     return data
 
 
@@ -146,6 +148,10 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
         raise ConfigError(f"--duration {duration:g} s is shorter than one step at "
                           f"{config.rate_hz:g} Hz")
     fmu = Path(config.fmu) if config.fmu else default_fmu(config.fmi_version)
+    from hil.check import require_roles
+
+    require_roles(binding_for(fmu, config.mapping), config.controller, config.sensors,
+                  config.damper)
     folder = prepare_folder(config.out, config.road, config.controller)
     say(f"run folder: {folder}")
     summary: dict = {
@@ -192,6 +198,10 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
         summary["status"] = "completed" if data["_stop_reason"] is None else "stopped"
         if data["_stop_reason"]:
             summary["stop_reason"] = data["_stop_reason"]
+        if data["_notes"]:
+            summary["plant_notes"] = data["_notes"]
+            for note in data["_notes"]:
+                say(f"note: {note}")
     else:
         from hil.realtime_run import run_realtime
 

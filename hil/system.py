@@ -229,7 +229,7 @@ class SystemPlant:
             if md is not None:
                 self.unit_definitions.update(definitions_of(md))
         self.messages = []
-        self._steppers: list[tuple[str, object, list[tuple[Callable, Callable, list]]]] = []
+        self._steppers: list[tuple[str, object, list]] = []  # (name, plant, feeds)
 
     # -- wiring ----------------------------------------------------------------------------
     def _info(self, comp: str, var: str, where: str) -> VariableInfo:

@@ -76,11 +76,11 @@ class ThirdPartyCar(Fmi2Slave):
         x = self.x
         for _ in range(n):
             k1 = self._deriv(x)
-            k2 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k1)])
-            k3 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k2)])
-            k4 = self._deriv([a + h * b for a, b in zip(x, k3)])
+            k2 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k1, strict=True)])
+            k3 = self._deriv([a + 0.5 * h * b for a, b in zip(x, k2, strict=True)])
+            k4 = self._deriv([a + h * b for a, b in zip(x, k3, strict=True)])
             x = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e)
-                 for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+                 for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)]
         self.x = x
         t_end = current_time + step_size
         if self.FailAt >= 0.0 and t_end >= self.FailAt - 1e-12:
@@ -88,4 +88,5 @@ class ThirdPartyCar(Fmi2Slave):
                 self.failed = True
             elif self.FailMode == 2:
                 return False
+
         return True
