@@ -3,7 +3,9 @@
 python-can's ``udp_multicast`` bus joins its group on the interface of the default route and
 sends there too, so the traffic of a bench on one machine would go out on the network. On
 this machine's loopback instead it stays local (and a send costs about half). Call
-:func:`keep_on_loopback` right after opening such a bus; other buses are left alone.
+:func:`keep_on_loopback` right after opening such a bus; other buses are left alone. It also
+enlarges the socket's receive buffer, so that a reader that stalls for a while (a loaded
+machine) loses no frames.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import struct
 import can
 
 LOOPBACK = "127.0.0.1"
+RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes: about 10,000 frames, some seconds of a stalled reader
 
 
 def keep_on_loopback(bus: can.BusABC) -> bool:
@@ -35,4 +38,21 @@ def keep_on_loopback(bus: can.BusABC) -> bool:
     except OSError:
         pass  # not joined on the default interface (no default route): nothing to drop
     sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, g + lo)
+    _enlarge_receive_buffer(sock)
     return True
+
+
+def _enlarge_receive_buffer(sock: socket.socket) -> None:
+    """A UDP socket drops datagrams when its reader stalls and the buffer is full; a CAN
+    controller would not. Ask for a large buffer (beyond rmem_max only when root)."""
+    force = getattr(socket, "SO_RCVBUFFORCE", None)
+    try:
+        if force is not None:
+            sock.setsockopt(socket.SOL_SOCKET, force, RECEIVE_BUFFER)
+            return
+    except OSError:
+        pass
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+    except OSError:
+        pass

@@ -22,6 +22,7 @@ import argparse
 import datetime as _dt
 import importlib.util
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -276,13 +277,16 @@ def run_subruns(subs: list[SubRun], progress: Progress) -> dict:
     return out
 
 
-def reductions(column: dict) -> dict:
-    """Percent change vs passive of every metric, ``{road: {controller: {key: %}}}``."""
+def reductions(column: dict, passive: dict | None = None) -> dict:
+    """Percent change vs passive of every metric, ``{road: {controller: {key: %}}}``.
+
+    ``passive`` (``{road: result}``) is the baseline for a column without passive runs.
+    """
     from hil.metrics import percent_changes
 
     out: dict = {}
     for road, by_ctl in column.items():
-        base = (by_ctl.get("passive") or {}).get("metrics")
+        base = ((by_ctl.get("passive") or (passive or {}).get(road) or {}).get("metrics"))
         if not base:
             continue
         for ctl, res in by_ctl.items():
@@ -322,6 +326,8 @@ def sim_vs_hil(runs: dict, sim_column: str) -> dict:
                                              "sws_rms")}}
             row["error_percent"] = {k: 100.0 * (row["hil"][k] - row["sim"][k]) / row["sim"][k]
                                     for k in row["sim"]}
+            rt = res.get("realtime") or {}
+            row["overruns"], row["failsafe_ticks"] = rt.get("overruns"), rt.get("failsafe_ticks")
             out.setdefault(road, {})[ctl] = row
     return out
 
@@ -511,6 +517,13 @@ def run_mr_rig(folder: Path, coefficients: Path | None = None) -> dict:
 # ------------------------------------------------------------------------------ driver
 
 
+def _loadavg() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
 def run_paper(opts: Options, say: Say = print) -> dict:
     """Run everything, write the report; return the results dict (also results.json)."""
     from hil import report
@@ -538,7 +551,8 @@ def run_paper(opts: Options, say: Say = print) -> dict:
                  "command": "hil-run experiment " + " ".join(opts.argv),
                  "options": {k: (str(v) if isinstance(v, Path) else v)
                              for k, v in vars(opts).items()},
-                 "mr_coefficients": mr,
+                 "mr_coefficients": mr, "cpus": os.cpu_count(),
+                 "load_average_start": _loadavg(),
                  "hil_setting": {"damper": hil_damper, "sensors": hil_sensors},
                  "sim_for_hil": "sim_mr" if mr else "sim_ideal"},
     }
@@ -546,7 +560,9 @@ def run_paper(opts: Options, say: Say = print) -> dict:
         results["mr_rig"] = mr_rig_result
     runs = run_subruns(subs, progress)
     results["runs"] = runs
-    results["reductions"] = {col: reductions(runs[col]) for col in runs
+    passive = {road: r["passive"] for road, r in (runs.get("sim_ideal") or {}).items()
+               if "passive" in r}
+    results["reductions"] = {col: reductions(runs[col], passive) for col in runs
                              if col.startswith(("sim_", "hil", "seed_"))}
     results["seeds"] = seed_study(results["reductions"], opts)
     results["flutter"] = flutter_table(runs, opts)
@@ -572,6 +588,7 @@ def run_paper(opts: Options, say: Say = print) -> dict:
         results["fig4"] = progress.run(f"Fig. 4: sine road, {opts.fig4_points} frequencies "
                                        "0.5-20 Hz, 5 laws", fig4)
     results["meta"]["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
+    results["meta"]["load_average_end"] = _loadavg()
     path = report.write_report(results, opts.out)
     say(f"report: {path}")
     if opts.publish is not None:
