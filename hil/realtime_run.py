@@ -24,6 +24,7 @@ from hil.config import RunConfig
 from hil.ecu_process import EcuProcess
 from hil.errors import ConfigError, FmuError, RealtimeAbort
 from hil.faults import start_cpu_hog
+from hil.interrupts import Interrupts
 from hil.links import TRUE_VEL_SIGNALS, BusLink
 from hil.plant_factory import open_plant, start_values_for
 from hil.plant_loop import PlantLoop, channel_layout
@@ -140,9 +141,7 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                 hog = start_cpu_hog(bench_cpu)
                 events.append({"t": 0.0, "fault": "cpu hog started", "pid": hog.pid})
             task = _make_task(loop, link, sched, config, n_ticks, h, say, ecus, events)
-            from hil.run import _Interrupts
-
-            with _Interrupts() as interrupts:
+            with Interrupts() as interrupts:
                 interrupts.stop = lambda: setattr(sched, "stop_requested", True)
                 try:
                     sched.run(n_ticks, task)

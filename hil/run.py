@@ -10,7 +10,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
-import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -108,33 +107,6 @@ def run_plant_offline(fmu: Path, road: Road, h: float, n_ticks: int, folder: Pat
     data["_stop_reason"] = stop_reason
     data["_notes"] = binding.notes
     return data
-
-
-class _Interrupts:
-    """First SIGINT/SIGTERM asks the loop to stop after the tick; a second one stops at once."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self.at_wall: float | None = None
-        self.stop: Callable[[], None] = lambda: None
-        self._old: dict = {}
-
-    def __enter__(self) -> _Interrupts:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: object) -> None:
-        self.count += 1
-        if self.count == 1:
-            self.at_wall = time.time()
-            self.stop()
-        else:
-            raise KeyboardInterrupt
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
