@@ -24,7 +24,8 @@ from pathlib import Path
 import can
 
 ANSWER_XOR = 0x400  # answer ID = request ID ^ 0x400 (both 11-bit and 29-bit requests)
-TIMEOUT_S = 5.0
+TIMEOUT_S = 5.0  # per answer [s]
+DEADLINE_S = 120.0  # for the whole exchange and for the ready file [s]; TCG is slow
 
 
 def request(i: int) -> can.Message:
@@ -47,7 +48,7 @@ def respond(count: int, ready: Path, report: Path) -> int:
     seen = []
     with _bus() as bus:
         ready.write_text("ready\n")
-        deadline = time.monotonic() + 60.0
+        deadline = time.monotonic() + DEADLINE_S
         while len(seen) < count and time.monotonic() < deadline:
             msg = bus.recv(timeout=1.0)
             if msg is None:
@@ -63,7 +64,7 @@ def respond(count: int, ready: Path, report: Path) -> int:
 
 
 def send(count: int, ready: Path, report: Path) -> int:
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + DEADLINE_S
     while not ready.exists():
         if time.monotonic() > deadline:
             print("sender: the responder never became ready", file=sys.stderr)

@@ -10,14 +10,19 @@ from __future__ import annotations
 import os
 import sys
 import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import pytest
 from qemu_guest import (
     GuestImage,
+    GuestResult,
     GuestUnavailable,
     default_cache_dir,
     ensure_guest_image,
     qemu_available,
+    run_in_guest,
+    run_project_command_in_guest,
 )
 
 REQUIRE_ENV = "SUSPENSION_HIL_REQUIRE_GUEST"
@@ -49,6 +54,50 @@ def guest_image() -> GuestImage:
     if image.build_s:
         print(f"guest image built in {image.build_s:.1f} s: {image.kernel.parent}")
     return image
+
+
+@pytest.fixture
+def guest_project(guest_image: GuestImage, tmp_path: Path) -> Callable[..., GuestResult]:
+    """``run(cmd, **options) -> GuestResult``: a project command on vcan0 in the guest.
+
+    A thin wrapper of :func:`qemu_guest.run_project_command_in_guest` bound to the cached
+    image, with ``out_dir`` defaulting to ``tmp_path / "guest"`` (``/run/out`` in the guest)::
+
+        def test_hil_run_on_socketcan(guest_project):
+            result = guest_project(
+                ["hil-run", "--interface", "socketcan", "--channel", "vcan0", "--rate", "100",
+                 "--duration", "2", "--ecu", "external", "--out", "/run/out/run"],
+                background=[["ecu-run", "--interface", "socketcan", "--channel", "vcan0"]],
+                timeout_s=240).check()
+            frames = result.candump_frames()
+    """
+
+    def run(cmd: Sequence[str], out_dir: Path | None = None, **options) -> GuestResult:
+        return _booted(run_project_command_in_guest(cmd, out_dir or tmp_path / "guest",
+                                                    image=guest_image, **options))
+
+    return run
+
+
+@pytest.fixture
+def guest_script(guest_image: GuestImage, tmp_path: Path) -> Callable[..., GuestResult]:
+    """``run(script, **options) -> GuestResult``: :func:`qemu_guest.run_in_guest` bound to
+    the cached image, ``out_dir`` defaulting to ``tmp_path / "guest"``."""
+
+    def run(script: str, out_dir: Path | None = None, **options) -> GuestResult:
+        return _booted(run_in_guest(script, out_dir or tmp_path / "guest", image=guest_image,
+                                    **options))
+
+    return run
+
+
+def _booted(result: GuestResult) -> GuestResult:
+    """Skip loudly when QEMU never got the guest to its wrapper (QEMU cannot run here)."""
+    if result.boot_s is None:
+        tail = " | ".join(result.console.strip().splitlines()[-5:])
+        guest_unavailable(f"QEMU did not boot the guest (rc {result.qemu_returncode}, "
+                          f"timed out: {result.timed_out}): {tail or 'no console output'}")
+    return result
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:

@@ -18,8 +18,9 @@ Exceptions::
      +-- GuestUnavailable   QEMU or an ingredient is missing here: callers should skip
      +-- GuestRunError      the guest ran but the payload failed or never reported
 
-Timings on the development machine (see docs/socketcan-guest.md): boot to the wrapper
-about 3 s, Python about 20 times slower than on the host.
+Timings on the development machine (docs/socketcan-guest.md): boot to the wrapper 3.7 to
+5.6 s when the host is quiet (much more under load), CPU-bound Python about 20 times slower
+than on the host, imports read over 9p slower still.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import gzip
 import hashlib
 import json
 import lzma
+import math
 import os
 import re
 import shlex
@@ -61,7 +63,11 @@ __all__ = [
 #: The repository this harness belongs to (``tests/guest/`` is two levels below it).
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
-QEMU = "qemu-system-x86_64"
+def _qemu() -> str:
+    """The QEMU binary: ``$SUSPENSION_HIL_QEMU`` or ``qemu-system-x86_64``."""
+    return os.environ.get("SUSPENSION_HIL_QEMU") or "qemu-system-x86_64"
+
+
 #: Bumped whenever the initramfs recipe changes, so cached images are rebuilt.
 RECIPE_VERSION = 2
 #: Modules to load in the initramfs; their dependencies are found from each ``.modinfo``.
@@ -196,7 +202,7 @@ def _find_busybox() -> Path | None:
 def qemu_available() -> tuple[bool, str]:
     """Whether a guest can be built and booted here, and if not, why (one line)."""
     missing = []
-    for tool, pkg in ((QEMU, "qemu-system-x86"), ("timeout", "coreutils"),
+    for tool, pkg in ((_qemu(), "qemu-system-x86"), ("timeout", "coreutils"),
                       ("candump", "can-utils"), ("ip", "iproute2"), ("cpio", "cpio")):
         if _which(tool) is None:
             missing.append(f"{tool} (Debian package {pkg})")
@@ -211,7 +217,7 @@ def qemu_available() -> tuple[bool, str]:
         for tool in ("apt-get", "apt-cache", "dpkg"):
             if _which(tool) is None:
                 return False, f"no cached guest kernel and no {tool} to fetch one"
-    return True, f"{QEMU} at {_which(QEMU)}"
+    return True, f"{_qemu()} at {_which(_qemu())}"
 
 
 # ---------------------------------------------------------------------------------------
@@ -532,8 +538,8 @@ def run_in_guest(script: str, out_dir: Path, timeout_s: float = 60.0, *,
     for stale in ("exit_status", "setup_error", "candump.log", "candump_status",
                   "uptime_at_start", "console.log", "cmd_uptime"):
         (out_dir / stale).unlink(missing_ok=True)
-    if re.search(r"\s", str(out_dir)):
-        raise GuestError(f"out_dir must not contain white space: {out_dir}")
+    if re.search(r"[\s,]", str(out_dir)):
+        raise GuestError(f"out_dir must not contain white space or commas: {out_dir}")
     image = image or ensure_guest_image()
     (out_dir / "payload.sh").write_text(script)
     wrapper = out_dir / "guest-wrapper.sh"
@@ -542,7 +548,7 @@ def run_in_guest(script: str, out_dir: Path, timeout_s: float = 60.0, *,
     wrapper.write_text(_wrapper_script(guest_env))
     wrapper.chmod(0o755)
     qemu = [
-        "timeout", "--kill-after=5", f"{timeout_s:.0f}", QEMU,
+        "timeout", "--kill-after=5", str(max(1, math.ceil(timeout_s))), _qemu(),
         "-accel", accel, "-m", str(memory_mb), "-smp", str(smp), "-cpu", cpu,
         "-nodefaults", "-no-user-config", "-display", "none", "-serial", "stdio",
         "-no-reboot", "-kernel", str(image.kernel), "-initrd", str(image.initrd),

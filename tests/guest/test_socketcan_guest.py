@@ -20,8 +20,6 @@ from qemu_guest import (
     GuestError,
     GuestRunError,
     project_command,
-    run_in_guest,
-    run_project_command_in_guest,
 )
 
 PAYLOAD = Path(__file__).with_name("can_echo_payload.py")
@@ -46,17 +44,16 @@ def as_tuple(frame: dict) -> tuple[int, bool, bytes]:
 
 @pytest.mark.guest
 @pytest.mark.slow
-def test_two_processes_ping_pong_over_vcan0(guest_image, tmp_path, record_property):
-    out = tmp_path / "out"
+def test_two_processes_ping_pong_over_vcan0(guest_project, record_property):
     role = [sys.executable, str(PAYLOAD)]
     common = ["--count", str(COUNT), "--ready", "/run/ready"]
-    result = run_project_command_in_guest(
-        [*role, "send", *common, "--report", "/run/out/sender.json"], out, timeout_s=120,
+    result = guest_project(
+        [*role, "send", *common, "--report", "/run/out/sender.json"], timeout_s=300,
         background=[[*role, "respond", *common, "--report", "/run/out/responder.json"]],
-        image=guest_image).check()
-    sender = json.loads((out / "sender.json").read_text())
-    responder = json.loads((out / "responder.json").read_text())
-    assert (out / "bg0.status").read_text().strip() == "0", result.console
+    ).check()
+    sender = json.loads((result.out_dir / "sender.json").read_text())
+    responder = json.loads((result.out_dir / "responder.json").read_text())
+    assert result.background_status(0) == 0, result.console
 
     # Both ends really used the kernel's SocketCAN on vcan0.
     for report in (sender, responder):
@@ -73,6 +70,7 @@ def test_two_processes_ping_pong_over_vcan0(guest_image, tmp_path, record_proper
     # is in socket-arrival order, which on an SMP guest may swap a request and its answer
     # (seen); the kernel's timestamps give the wire order.
     logged = sorted(can.LogReader(result.candump_log), key=lambda m: m.timestamp)
+    assert all(a.equals(b) for a, b in zip(logged, result.candump_frames(), strict=True))
     assert len(logged) == len(sender["sent"]) + len(sender["answers"]) == 2 * COUNT
     assert {m.channel for m in logged} == {"vcan0"}
     wire = [(m.arbitration_id, m.is_extended_id, bytes(m.data)) for m in logged]
@@ -96,9 +94,9 @@ def test_two_processes_ping_pong_over_vcan0(guest_image, tmp_path, record_proper
 
 
 @pytest.mark.guest
-def test_guest_reports_exit_status_console_and_trace(guest_image, tmp_path):
+def test_guest_reports_exit_status_console_and_trace(guest_script):
     script = "echo marker-from-guest\ncansend vcan0 1AB#C0FFEE\necho kept > kept.txt\nexit 3\n"
-    result = run_in_guest(script, tmp_path / "out", timeout_s=60, image=guest_image)
+    result = guest_script(script, timeout_s=120)
     assert result.exit_status == 3
     assert not result.timed_out and result.setup_error is None
     assert "marker-from-guest" in result.console
@@ -120,3 +118,20 @@ def test_project_command_runs_console_scripts_from_the_repo():
         assert argv[3:] == ["--rate", "200"]
     with pytest.raises(GuestError, match="not in"):
         project_command("no-such-tool")
+
+
+@pytest.mark.guest
+def test_image_kernel_boots_directly_and_busybox_is_static(guest_image):
+    import qemu_guest
+
+    manifest = json.loads((guest_image.kernel.parent / "manifest.json").read_text())
+    head = guest_image.kernel.read_bytes()[:4]
+    assert manifest["pvh_elf"] == (head == b"\x7fELF")
+    if manifest["pvh_elf"]:
+        assert qemu_guest._has_pvh_note(guest_image.kernel.read_bytes())
+    assert not qemu_guest._has_pvh_note(Path(sys.executable).resolve().read_bytes())
+    assert qemu_guest._find_busybox() is not None
+    assert not qemu_guest._elf_is_static(Path(sys.executable).resolve())
+    assert guest_image.modules[-1] == "vcan" and "can-raw" in guest_image.modules
+    assert guest_image.modules.index("can-dev") < guest_image.modules.index("vcan")
+    assert guest_image.modules.index("9pnet") < guest_image.modules.index("9p")
