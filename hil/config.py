@@ -49,6 +49,7 @@ class RunConfig:
     faults: FaultPlan = field(default_factory=FaultPlan)
     coefficients: Path | None = None
     dbc: Path | None = None
+    ecu_start_timeout_s: float = 30.0
 
     def validate(self) -> None:
         """Raise ConfigError (one line, naming the option and the fix) on a bad value."""

@@ -52,9 +52,10 @@ class EcuProcess:
         sel.close()
         self._log.flush()
         tail = self.log_path.read_text().strip().splitlines()[-3:]
-        raise EcuError("the ECU process did not come up"
+        raise EcuError(f"the ECU process did not come up within {timeout_s:g} s"
                        + (f": {' | '.join(tail)}" if tail else "")
-                       + f" (full log: {self.log_path})")
+                       + f" (full log: {self.log_path}; a slow machine may need "
+                       "--ecu-start-timeout)")
 
     def alive(self) -> bool:
         return self.proc.poll() is None

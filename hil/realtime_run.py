@@ -116,7 +116,7 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
     try:
         if config.ecu == "spawn":
             ecu = ecus.spawn()
-            say(f"ECU process {ecu.proc.pid}: {ecu.wait_ready()}")
+            say(f"ECU process {ecu.proc.pid}: {ecu.wait_ready(config.ecu_start_timeout_s)}")
         else:
             say(f"waiting for an external ECU on {choice.interface} '{choice.channel}' ...")
         plant, binding = open_plant(fmu, config.mapping)

@@ -1,0 +1,66 @@
+"""hil-run on real SocketCAN: vcan0 in a Linux guest, the ECU as its own process, candump.
+
+The guest runs the host's own interpreter and repository (Python about 20 times slower), so
+the run is short and slow (100 Hz, 2 s) and the checks are about the traffic, not timing.
+"""
+
+import json
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from can_protocol import FrameCodec, load_database
+from hil.recording import load_channels
+
+pytestmark = pytest.mark.guest
+
+
+def test_hil_run_on_vcan0_matches_candump(guest_project):
+    import plant_fmu
+
+    plant_fmu.fmu_path("quarter_car", 2)  # built on the host: the guest's root is read-only
+    result = guest_project(
+        ["hil-run", "--interface", "socketcan", "--channel", "vcan0", "--rate", "100",
+         "--duration", "2", "--compare", "none", "--no-plots", "--quiet",
+         "--ecu-start-timeout", "400", "--out", "/run/out/run"],
+        timeout_s=600, wait_for_can=False).check()
+    run = result.out_dir / "run"
+    s = json.loads((run / "summary.json").read_text())
+    assert s["status"] == "completed" and s["mode"] == "realtime"
+    assert s["can"]["interface"] == "socketcan" and s["can"]["channel"] == "vcan0"
+    assert "SocketCAN vcan0 exists" not in s["can"].get("reason", "")  # given, not guessed
+
+    db = load_database()
+    candump = result.candump_frames()
+    for msg in candump:  # candump's own file decodes with the DBC, frame by frame
+        db.decode_message(msg.arbitration_id, msg.data)
+    bench = list(__import__("can").LogReader(run / "candump.log"))
+    assert len(bench) == s["can"]["trace_frames"] > 200
+    # the bench saw exactly what crossed vcan0 while it ran (after it, the ECU still sends
+    # its failsafe commands and a last status until it is stopped)
+    t_end = max(m.timestamp for m in bench) + 0.005
+    on_bus = [m for m in candump if m.timestamp <= t_end]
+    key = lambda m: (m.arbitration_id, bytes(m.data))  # noqa: E731
+    assert Counter(map(key, on_bus)) == Counter(map(key, bench))
+    assert len(on_bus) == len(bench)
+
+    # decoded sensor values equal the recorded channels (to the DBC's resolution)
+    codec = FrameCodec()
+    sensors = [codec.decode_payload("Sensors", m.data) for m in on_bus
+               if m.arbitration_id == codec.frame_id("Sensors")]
+    ch = load_channels(run)
+    n = ch["t"].size
+    assert n == 200
+    tail = sensors[-n:]  # the first ones are the start-up handshake
+    for name, resolution in (("body_acc", 0.002), ("wheel_acc", 0.02), ("susp_defl", 1e-5)):
+        sent = np.array([f[name] for f in tail])
+        assert np.max(np.abs(sent - ch[name])) <= resolution / 2 + 1e-9, name
+
+    # no E2E errors on either side
+    for name, counts in s["can"]["e2e"].items():
+        assert counts.get("wrong_crc", 0) == 0, name
+    ecu_counts = s["ecu"]["counters"]
+    assert all(c.get("wrong_crc", 0) == 0 and c.get("repeated", 0) == 0
+               for c in ecu_counts.values())
+    assert ecu_counts["Sensors"]["lost_frames"] == 0
