@@ -2,7 +2,10 @@
 
 python-can's ``udp_multicast`` bus joins its group on the interface of the default route and
 sends there too, so the traffic of a bench on one machine would go out on the network. On
-this machine's loopback instead it stays local (and a send costs about half). Call
+this machine's loopback instead it stays local (and a send costs about half). On Linux a
+socket bound to python-can's port also receives every other group that any socket on the
+machine joined (``IP_MULTICAST_ALL``), so two benches on different groups would hear each
+other; this turns that off, so that the group is the bus. Call
 :func:`keep_on_loopback` right after opening such a bus; other buses are left alone. It also
 enlarges the socket's receive buffer, so that a reader that stalls for a while (a loaded
 machine) loses no frames.
@@ -16,6 +19,7 @@ import struct
 import can
 
 LOOPBACK = "127.0.0.1"
+IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux, <linux/in.h>
 RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes: about 10,000 frames, some seconds of a stalled reader
 
 
@@ -38,6 +42,10 @@ def keep_on_loopback(bus: can.BusABC) -> bool:
     except OSError:
         pass  # not joined on the default interface (no default route): nothing to drop
     sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, g + lo)
+    try:  # Linux delivers every group joined by any socket on the port unless told not to
+        sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
+    except OSError:
+        pass
     _enlarge_receive_buffer(sock)
     return True
 
