@@ -78,6 +78,7 @@ class Options:
     fig4_rate_hz: float = 2000.0
     processes: int = 2
     extra_seeds: tuple[int, ...] = (1, 2, 3, 4)  # more class C roads, simulation (ideal)
+    rt_retries: int = 2                # repeats of a real-time run that saw cross-talk
     skip_fig4: bool = False
     skip_mr_rig: bool = False
     publish: Path | None = None         # docs folder to copy the report to
@@ -200,9 +201,10 @@ class Progress:
         self.t0 = time.perf_counter()
         self.i = 0
 
-    def run(self, label: str, fn: Callable[[], dict]) -> dict:
-        """Run ``fn`` under a progress line; return its result (or {"error": ...})."""
-        self.i += 1
+    def run(self, label: str, fn: Callable[[], dict], again: bool = False) -> dict:
+        """Run ``fn`` under a progress line; return its result (or {"error": ...}).
+        ``again``: a repeat of the previous sub-run (same number)."""
+        self.i += 0 if again else 1
         width = len(str(self.total))
         head = f"[{self.i:>{width}d}/{self.total}] {label}"
         print(f"{head} ...", end="", flush=True) if self.say is print else None
@@ -246,7 +248,10 @@ def _execute(sub: SubRun) -> dict:
                            "failsafe_ticks": can_part.get("failsafe_ticks"),
                            "commands_used": can_part.get("commands_used"),
                            "interface": can_part.get("interface"),
-                           "turnaround_us": can_part.get("turnaround_us")}
+                           "turnaround_us": can_part.get("turnaround_us"),
+                           "frames_received": can_part.get("frames_received"),
+                           "lost_command_frames": ((can_part.get("e2e") or {}).get(
+                               "CurrentCommand") or {}).get("lost_frames")}
     note = f"body acc RMS {m['body_acc_rms']:.4f} m/s2" if m.get("body_acc_rms") else ""
     if rt:
         note += f", overruns {rt.get('overruns')}"
@@ -268,11 +273,32 @@ def _tire_load_mid(config: RunConfig) -> float:
     return float(np.sqrt(np.mean(x * x)))
 
 
-def run_subruns(subs: list[SubRun], progress: Progress) -> dict:
-    """Run the sub-runs; results as ``{column: {road: {controller: result}}}``."""
+def _crosstalk(res: dict) -> int:
+    """Command frames the bench counted as lost: frames of another bench on the bus."""
+    return int((res.get("realtime") or {}).get("lost_command_frames") or 0)
+
+
+def run_subruns(subs: list[SubRun], progress: Progress, rt_retries: int = 2,
+                retry_pause_s: float = 10.0) -> dict:
+    """Run the sub-runs; results as ``{column: {road: {controller: result}}}``.
+
+    A real-time run that received foreign command frames (another bench on the same
+    machine: python-can's udp_multicast shares one port) is repeated up to ``rt_retries``
+    times; the discarded attempts are kept under "discarded_attempts".
+    """
     out: dict = {}
     for sub in subs:
         res = progress.run(sub.label, lambda sub=sub: _execute(sub))
+        discarded = []
+        while not sub.config.offline and _crosstalk(res) and len(discarded) < rt_retries:
+            discarded.append({"lost_command_frames": _crosstalk(res),
+                              "metrics": res.get("metrics"),
+                              "overruns": (res.get("realtime") or {}).get("overruns")})
+            time.sleep(retry_pause_s)
+            res = progress.run(f"{sub.label} (retry {len(discarded)}: cross-talk)",
+                               lambda sub=sub: _execute(sub), again=True)
+        if discarded:
+            res["discarded_attempts"] = discarded
         out.setdefault(sub.column, {}).setdefault(sub.road, {})[sub.controller] = res
     return out
 
@@ -328,6 +354,7 @@ def sim_vs_hil(runs: dict, sim_column: str) -> dict:
                                     for k in row["sim"]}
             rt = res.get("realtime") or {}
             row["overruns"], row["failsafe_ticks"] = rt.get("overruns"), rt.get("failsafe_ticks")
+            row["lost_command_frames"] = rt.get("lost_command_frames")
             out.setdefault(road, {})[ctl] = row
     return out
 
@@ -558,7 +585,7 @@ def run_paper(opts: Options, say: Say = print) -> dict:
     }
     if mr_rig_result is not None:
         results["mr_rig"] = mr_rig_result
-    runs = run_subruns(subs, progress)
+    runs = run_subruns(subs, progress, opts.rt_retries)
     results["runs"] = runs
     passive = {road: r["passive"] for road, r in (runs.get("sim_ideal") or {}).items()
                if "passive" in r}

@@ -101,7 +101,9 @@ class FmuPlant:
             ) from exc
 
     # -- life cycle ------------------------------------------------------------------------
-    def _instantiate(self, instance_name: str, log_calls: bool) -> None:
+    def _instantiate(self, instance_name: str, log_calls: bool,
+                     interface: str = "cs") -> None:
+        """Load the binary and instantiate it for ``interface`` "cs" or "me", with our logger."""
         md = self.model_description
         platform_dir = Path(self._unzip_dir, "binaries", fmpy.platform_tuple if self.fmi_version
                             == 3 else fmpy.platform)
@@ -110,10 +112,11 @@ class FmuPlant:
                 f"'{self.path}' has no binary for this platform ({platform_dir.name}); "
                 "rebuild or re-export the FMU for it"
             )
+        kind = md.coSimulation if interface == "cs" else md.modelExchange
         kwargs = dict(
             guid=md.guid if self.fmi_version == 2 else md.instantiationToken,
             unzipDirectory=self._unzip_dir,
-            modelIdentifier=md.coSimulation.modelIdentifier,
+            modelIdentifier=kind.modelIdentifier,
             instanceName=instance_name,
         )
         if log_calls:
@@ -121,7 +124,7 @@ class FmuPlant:
         if self.fmi_version == 2:
             from fmpy import fmi2
 
-            self._fmu = fmi2.FMU2Slave(**kwargs)
+            self._fmu = (fmi2.FMU2Slave if interface == "cs" else fmi2.FMU2Model)(**kwargs)
 
             def logger(env, name, status, category, message):  # noqa: ARG001
                 self._record_log(status, category, message)
@@ -135,7 +138,7 @@ class FmuPlant:
         else:
             from fmpy import fmi3
 
-            self._fmu = fmi3.FMU3Slave(**kwargs)
+            self._fmu = (fmi3.FMU3Slave if interface == "cs" else fmi3.FMU3Model)(**kwargs)
 
             def log_message(env, status, category, message):  # noqa: ARG001
                 self._record_log(status, category, message)

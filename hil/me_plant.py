@@ -92,40 +92,9 @@ class MePlant(FmuPlant):
         self._raw()
 
     def _instantiate_me(self, instance_name: str) -> None:
-        md = self.model_description
-        platform = fmpy.platform_tuple if self.fmi_version == 3 else fmpy.platform
-        if not Path(self._unzip_dir, "binaries", platform).is_dir():
-            raise ConfigError(f"'{self.path}' has no binary for this platform ({platform}); "
-                              "rebuild or re-export the FMU for it")
-        kwargs = dict(guid=md.guid if self.fmi_version == 2 else md.instantiationToken,
-                      unzipDirectory=self._unzip_dir,
-                      modelIdentifier=md.modelExchange.modelIdentifier,
-                      instanceName=instance_name)
-        if self.fmi_version == 2:
-            from fmpy import fmi2
-
-            self._fmu = fmi2.FMU2Model(**kwargs)
-
-            def logger(env, name, status, category, message):  # noqa: ARG001
-                self._record_log(status, category, message)
-
-            callbacks = fmi2.fmi2CallbackFunctions()
-            callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(logger)
-            callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmi2.calloc)
-            callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmi2.free)
-            self._callbacks = callbacks
-            self._fmu.instantiate(callbacks=callbacks, loggingOn=True)
-            self._derivatives = self._fmu.getDerivatives
-        else:
-            from fmpy import fmi3
-
-            self._fmu = fmi3.FMU3Model(**kwargs)
-
-            def log_message(env, status, category, message):  # noqa: ARG001
-                self._record_log(status, category, message)
-
-            self._fmu.instantiate(loggingOn=True, logMessage=log_message)
-            self._derivatives = self._fmu.getContinuousStateDerivatives
+        self._instantiate(instance_name, log_calls=False, interface="me")
+        self._derivatives = (self._fmu.getDerivatives if self.fmi_version == 2
+                             else self._fmu.getContinuousStateDerivatives)
 
     # -- life cycle ------------------------------------------------------------------------
     def initialize(self, start_time: float = 0.0, start_values: Mapping[str, object] | None = None,

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PAPER_REDUCTIONS", "PAPER_SIM_HIL_ERROR", "PAPER_TABLE3", "checks", "publish",
-           "write_report"]
+__all__ = ["PAPER_REDUCTIONS", "PAPER_SIM_HIL_ERROR", "PAPER_TABLE3", "checks", "main",
+           "notes", "publish", "write_report"]
 
 #: Table 3: (body acc RMS [m/s2], tire dynamic load RMS [N], working space RMS [m]).
 PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float]]] = {
@@ -354,10 +354,13 @@ def _markdown(results: dict, figs: dict[str, str | None]) -> str:
                     lat = rt.get("lateness_us") or {}
                     q.append(f"| {road} | {CTL_TITLES[ctl]} | {r.get('duration_s'):g} | "
                              f"{rt.get('overruns')} | {lat.get('p99')} | "
-                             f"{rt.get('failsafe_ticks')} | {r.get('status')} |")
-            L += ["Real-time quality of the HIL runs:", "",
+                             f"{rt.get('failsafe_ticks')} | {rt.get('lost_command_frames')} | "
+                             f"{len(r.get('discarded_attempts') or [])} | {r.get('status')} |")
+            L += ["Real-time quality of the HIL runs (lost command frames: frames of another "
+                  "bench on the machine; such attempts are repeated up to twice):", "",
                   "| road | controller | duration [s] | overruns | lateness p99 [us] | "
-                  "failsafe ticks | status |", "|---|---|---|---|---|---|---|", *q, ""]
+                  "failsafe ticks | lost command frames | discarded attempts | status |",
+                  "|---|---|---|---|---|---|---|---|---|", *q, ""]
     L += ["## Percent change vs passive", "",
           "Negative is a reduction. The paper's text gives RMS and peak body acceleration; "
           "its tire load and working space changes are derived from Table 3 (rounded values).",
@@ -370,8 +373,8 @@ def _markdown(results: dict, figs: dict[str, str | None]) -> str:
               f"column `{meta['sim_for_hil']}`. Paper: 5.05 % (bump) and 4.26 % (class C), "
               "controller not stated (Fig. 10 shows the mixed control).", "",
               "| road | controller | window [s] | RMS body acc sim | HIL | error | tire load "
-              "error | working space error | overruns | failsafe ticks |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "error | working space error | overruns | failsafe ticks | lost command frames |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
         for road, by_ctl in svh.items():
             for ctl, row in by_ctl.items():
                 e = row["error_percent"]
@@ -379,7 +382,7 @@ def _markdown(results: dict, figs: dict[str, str | None]) -> str:
                          f"{row['sim']['body_acc_rms']:.4f} | {row['hil']['body_acc_rms']:.4f} "
                          f"| {_pct(e['body_acc_rms'])} | {_pct(e['tire_load_rms'])} | "
                          f"{_pct(e['sws_rms'])} | {row.get('overruns')} | "
-                         f"{row.get('failsafe_ticks')} |")
+                         f"{row.get('failsafe_ticks')} | {row.get('lost_command_frames')} |")
         L.append("")
     else:
         L += ["## Simulation vs HIL (Fig. 10)", "", "Not run (`--skip-realtime`).", ""]
@@ -527,7 +530,7 @@ def write_report(results: dict, folder: Path) -> Path:
     folder = Path(folder)
     img = folder / IMG
     img.mkdir(parents=True, exist_ok=True)
-    results.setdefault("checks", checks(results))
+    results["checks"] = checks(results)
     (folder / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
     figs = {"fig4": _fig4(results, img), "fig6": _fig6(results, img),
             "fig10": _fig10(results, img), "fig11": _fig_bars(results, img, "bump", 11),
@@ -725,7 +728,12 @@ def notes(results: dict) -> list[str]:
               "is not affected by the wall clock. The paper's HIL adds ADC noise and a real "
               "ECU, so its 5.05 % / 4.26 % and our errors measure different things. Our errors "
               "grow with the real-time quality of the run (overruns and failsafe ticks, tabled "
-              "above): this 2-core machine is shared with other work (load average "
+              "above) and with cross-talk: python-can's `udp_multicast` binds every bus to "
+              "port 43113 on all addresses, so on Linux a bench receives the frames of every "
+              "other bench on the machine whatever its group; the E2E check counts them as "
+              "lost frames (column \"lost command frames\", 0 on a clean run) and accepts "
+              "them. Runs with lost frames are not valid HIL results. This 2-core machine is "
+              "shared with other work (load average "
               f"{_get(results, 'meta', 'load_average_start')} at the start, "
               f"{_get(results, 'meta', 'load_average_end')} at the end)."]
     L += ["- **Control flutter.** The mixed law (eq. 3.9) switches on velocities and the "
@@ -740,3 +748,23 @@ def notes(results: dict) -> list[str]:
           f"{_fmt(_get(fl, '10000', 'C', 'mixed', 'flutter_per_s'), 1)} /s): the paper's "
           "qualitative argument holds.", ""]
     return L
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hil.report RUN_FOLDER [--publish DOCS]``: rebuild a report from its
+    results.json (e.g. after a change of this module) without running anything."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m hil.report", description=main.__doc__)
+    p.add_argument("folder", type=Path, help="run folder of `hil-run experiment paper`")
+    p.add_argument("--publish", type=Path, help="docs folder to copy the report to")
+    args = p.parse_args(argv)
+    results = json.loads((args.folder / "results.json").read_text())
+    print(write_report(results, args.folder))
+    if args.publish:
+        print(publish(args.folder, args.publish))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
