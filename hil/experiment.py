@@ -290,7 +290,9 @@ def run_subruns(subs: list[SubRun], progress: Progress, rt_retries: int = 2,
     for sub in subs:
         res = progress.run(sub.label, lambda sub=sub: _execute(sub))
         discarded = []
-        while not sub.config.offline and _crosstalk(res) and len(discarded) < rt_retries:
+        # the passive damper ignores commands: foreign frames cannot change its run
+        while (not sub.config.offline and sub.config.damper != "passive" and _crosstalk(res)
+               and len(discarded) < rt_retries):
             discarded.append({"lost_command_frames": _crosstalk(res),
                               "metrics": res.get("metrics"),
                               "overruns": (res.get("realtime") or {}).get("overruns")})

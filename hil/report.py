@@ -88,7 +88,8 @@ def _channels(results: dict, column: str, road: str, ctl: str) -> dict | None:
 def checks(results: dict) -> list[dict]:
     """The issue's acceptance points, each {"name", "passed" (bool|None), "detail"}."""
     out: list[dict] = []
-    for col, tag in (("sim_ideal", "simulation (ideal damper)"), ("hil", "HIL")):
+    for col, tag in (("sim_ideal", "simulation (ideal damper)"),
+                     ("sim_mr", "simulation (MR damper, estimated velocities)"), ("hil", "HIL")):
         for road in ("bump", "C"):
             ms = [_m(results, col, road, c) for c in ("mixed", "sh-add", "passive")]
             if not all(ms):
@@ -147,6 +148,28 @@ def fig4_checks(fig4: dict) -> list[dict]:
                 "passed": bool(np.all(ratio <= 1.02)),
                 "detail": f"ratio min {ratio.min():.3f}, max {ratio.max():.3f} "
                           f"(at {f[int(np.argmax(ratio))]:.2f} Hz)"})
+    gains = fig4["gains"]
+    if "sh-add" not in gains:
+        return out
+
+    def ratio_of(law: str, key: str, band: np.ndarray) -> np.ndarray:
+        return np.asarray(gains[law][key])[band] / np.asarray(gains["passive"][key])[band]
+
+    lo, hi = (f <= 5.0), (f >= 9.0)
+    r_lo, r_hi = ratio_of("mixed", "tire_load", lo), ratio_of("mixed", "tire_load", hi)
+    out.append({"name": "Fig. 4b: mixed tire load below passive at low/middle frequency "
+                        "(<= 5 Hz), above at high (>= 9 Hz)",
+                "passed": bool(np.all(r_lo < 1.0) and np.all(r_hi > 1.0)),
+                "detail": f"ratio <= 5 Hz max {r_lo.max():.3f}, >= 9 Hz min {r_hi.min():.3f}"})
+    lo, hi = (f <= 3.2), (f >= 5.0)
+    parts, ok = [], True
+    for law in ("mixed", "sh-add"):
+        a, b = ratio_of(law, "susp_defl", lo), ratio_of(law, "susp_defl", hi)
+        ok &= bool(np.all(a < 1.0) and np.all(b > 1.0))
+        parts.append(f"{CTL_TITLES[law]} <= 3.2 Hz max {a.max():.3f}, >= 5 Hz min {b.min():.3f}")
+    out.append({"name": "Fig. 4c: mixed and SH-ADD working space below passive at low "
+                        "frequency (<= 3.2 Hz), above at high (>= 5 Hz)",
+                "passed": ok, "detail": "; ".join(parts)})
     return out
 
 
@@ -319,7 +342,7 @@ def _markdown(results: dict, figs: dict[str, str | None]) -> str:
           f"({meta.get('started')} to {meta.get('finished')}). Every number below comes from "
           "that run; the JSON is `results.json` beside this file. Paper values are in "
           "parentheses or in their own column. To regenerate: `hil-run experiment paper` "
-          "(about 10 minutes, 6.5 of them real time); `--quick` (20 s class C, 9 Fig. 4 "
+          "(5 to 10 minutes, about 3.5 of them in real time); `--quick` (20 s class C, 9 Fig. 4 "
           "points, real-time runs of at most 10 s) or `--skip-realtime` for a shorter run.",
           "",
           f"- MR coefficient file (ecu/data/mr_coefficients.json): "
@@ -641,9 +664,10 @@ def notes(results: dict) -> list[str]:
               f"c_max, and an ideal damper pulls the body down with c_max (zs' - zu') "
               f"({_get(pi, 'sh-add', 'damper_force_at_peak_N') or 0:.0f} N for SH-ADD, "
               f"{_get(pi, 'passive', 'damper_force_at_peak_N') or 0:.0f} N for passive). "
-              "No definition of the peak (tabled above) and no window gives the paper's "
-              "figures, and the peak grows with c_max (sensitivity table), so the peak is set by "
-              "the damper's largest force, which the idealised model does not bound."]
+              "None of the peak definitions tabled above gives the paper's figures (every "
+              "peak falls within the first 0.5 s, so the window does not matter), and the peak "
+              "grows with c_max (sensitivity table): it is set by the damper's largest force, "
+              "which the idealised model does not bound."]
     pt = _get(pk, "sim_mr_true")
     if pm:
         L += [f"- **Peak with the MR damper.** With the MR damper, the inverse model and the "
@@ -736,6 +760,20 @@ def notes(results: dict) -> list[str]:
               "shared with other work (load average "
               f"{_get(results, 'meta', 'load_average_start')} at the start, "
               f"{_get(results, 'meta', 'load_average_end')} at the end)."]
+    gaps = []
+    for road in ("bump", "C"):
+        a, b = _m(results, "sim_mr", road, "mixed"), _m(results, "sim_mr", road, "sh-add")
+        if a and b:
+            gaps.append(f"{100 * (a['body_acc_rms'] / b['body_acc_rms'] - 1):+.2f} % on the "
+                        f"{'bump' if road == 'bump' else 'class C road'}")
+    if gaps and svh:
+        L += ["- **Mixed vs SH-ADD with the MR damper.** In the HIL configuration (MR damper, "
+              "inverse model, estimated velocities) the mixed law's RMS body acceleration is "
+              f"only {' and '.join(gaps)} against SH-ADD's in simulation, smaller than the "
+              "sim-vs-HIL errors of a loaded real-time run, so the HIL order of the two is not "
+              "resolved by our bench; the paper's HIL gap (-18.19 % vs -13.50 % on the bump) is "
+              "much larger than ours. With the idealised damper the gap is clear (see the "
+              "simulation rows)."]
     L += ["- **Control flutter.** The mixed law (eq. 3.9) switches on velocities and the "
           "deflection only; SH-ADD's rule contains the body acceleration (zs''² against "
           "alpha² zs'², and the sign of zs'' (zs' - zu')), which jumps whenever the damping "

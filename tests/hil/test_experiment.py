@@ -187,3 +187,34 @@ def test_experiment_writes_and_publishes_the_report(tmp_path):
     links = [line.split("](")[1].rstrip(")") for line in text.splitlines()
              if line.startswith("![")]
     assert links and all((docs / link).is_file() for link in links)
+
+
+@pytest.mark.slow
+@pytest.mark.realtime
+def test_hil_bump_keeps_the_order_and_agrees_with_simulation(tmp_path):
+    """Real time over the bus (udp_multicast unless vcan0 exists), idealised damper.
+
+    With the MR damper and estimated velocities mixed and SH-ADD differ by only ~0.1 % in
+    simulation (see docs/paper-comparison.md), below the bench's timing noise; with the
+    idealised damper they differ by ~1.6 %, so the order can be checked in real time.
+    """
+    from hil.experiment import sim_vs_hil
+
+    damper, sensors = "ideal", "ideal"
+    runs: dict = {"hil": {"bump": {}}, "sim": {"bump": {}}}
+    for ctl in ("passive", "sh-add", "mixed"):
+        for col, offline in (("sim", True), ("hil", False)):
+            cfg = _config("bump", ctl, damper, sensors, 5.0, tmp_path / f"{col}_{ctl}",
+                          offline=offline)
+            runs[col]["bump"][ctl] = _execute(SubRun(col, "bump", ctl, cfg))
+    # frames of another bench on the machine (udp_multicast shares port 43113); the passive
+    # damper ignores commands, so only the controlled runs can be spoiled by them
+    lost = {c: r["realtime"]["lost_command_frames"] for c, r in runs["hil"]["bump"].items()
+            if c != "passive"}
+    if any(lost.values()):
+        pytest.skip(f"cross-talk on the bus: lost command frames {lost}")
+    rms = {c: r["metrics"]["body_acc_rms"] for c, r in runs["hil"]["bump"].items()}
+    assert rms["mixed"] < rms["sh-add"] < rms["passive"]
+    errors = sim_vs_hil(runs, "sim")["bump"]
+    for ctl, row in errors.items():
+        assert abs(row["error_percent"]["body_acc_rms"]) < 5.0, ctl
