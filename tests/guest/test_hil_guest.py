@@ -37,13 +37,21 @@ def test_hil_run_on_vcan0_matches_candump(guest_project):
         db.decode_message(msg.arbitration_id, msg.data)
     bench = list(__import__("can").LogReader(run / "candump.log"))
     assert len(bench) == s["can"]["trace_frames"] > 200
-    # the bench saw exactly what crossed vcan0 while it ran (after it, the ECU still sends
-    # its failsafe commands and a last status until it is stopped)
-    t_end = max(m.timestamp for m in bench) + 0.005
-    on_bus = [m for m in candump if m.timestamp <= t_end]
+    # the bench's trace is exactly what crossed vcan0 while it ran: every frame it logged is
+    # in candump's file, and the only frames it did not log are the ECU's after the run
+    # (its failsafe commands and last status until it is stopped)
     key = lambda m: (m.arbitration_id, bytes(m.data))  # noqa: E731
-    assert Counter(map(key, on_bus)) == Counter(map(key, bench))
-    assert len(on_bus) == len(bench)
+    wire, logged = Counter(map(key, candump)), Counter(map(key, bench))
+    assert not logged - wire
+    extra = wire - logged
+    sensors_id = FrameCodec().frame_id("Sensors")
+    t_last_sensor = max(m.timestamp for m in candump if m.arbitration_id == sensors_id)
+    ecu_ids = {FrameCodec().frame_id(n) for n in ("CurrentCommand", "EcuStatus")}
+    late = [m for m in candump if key(m) in extra and m.timestamp > t_last_sensor]
+    assert all(k[0] in ecu_ids for k in extra)
+    assert len(late) >= sum(extra.values())
+    assert len(candump) - sum(extra.values()) == len(bench)
+    on_bus = [m for m in candump if m.timestamp <= t_last_sensor]
 
     # decoded sensor values equal the recorded channels (to the DBC's resolution)
     codec = FrameCodec()

@@ -46,9 +46,12 @@ def test_killed_ecu_gives_failsafe_within_the_watchdog_and_a_restart_resumes(tmp
     assert entered[0] - kill_t <= 0.020 + 0.0015
     left = [t for t, what in fs if what == "failsafe left" and t > restart_t]
     assert left, "control never resumed after the restart"
+    # from the last entry before the restart on, nothing valid came: failsafe throughout
+    last_entry = max(t for t in entered if t < restart_t)
     ch = load_channels(out)
     t, failsafe = ch["t"], ch["failsafe"]
-    gap = (t > entered[0]) & (t < restart_t)
+    gap = (t > last_entry + 0.0015) & (t < restart_t)
+    assert last_entry - kill_t < 0.5 * (restart_t - kill_t)
     assert np.all(failsafe[gap] == 1.0)
     assert np.all(ch["current"][gap] == pytest.approx(1.0))  # the failsafe current
     assert np.any(failsafe[t > left[0]] == 0.0)

@@ -1,0 +1,146 @@
+"""Smoke tests of the benchmark scripts on tiny sizes: each runs for real and prints figures.
+
+Figures are checked for consistency (counts add up, percentiles ordered, ticks = duration x
+rate), never against machine-dependent values.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from bench import (  # noqa: E402
+    bus_latency,
+    fmu_cost,
+    offline_breakdown,
+    peers,
+    realtime_quality,
+    report,
+    soak,
+)
+from bench.common import ProcSampler, hist_log_us, machine_info  # noqa: E402
+
+pytestmark = pytest.mark.realtime
+RESULTS: dict = {}
+
+
+def ordered(stats: dict) -> bool:
+    return stats["p50"] <= stats["p99"] <= stats["p999"] <= stats["max"]
+
+
+def test_sustainable_rate_is_the_highest_rate_within_the_overrun_limit():
+    runs = [{"rate_hz": r, "cpu_hog": False, "status": "completed", "overruns_per_10k": o}
+            for r, o in ((1000, 0.0), (2000, 1.0), (5000, 1.2), (10000, 0.5))]
+    runs[3]["status"] = "aborted"
+    assert realtime_quality.sustainable_rate(runs) == 2000
+    assert realtime_quality.sustainable_rate(runs, hog=True) is None
+
+
+def test_log_histogram_keeps_every_value():
+    h = hist_log_us([0, 500, 5_000, 10**12], bins=10)  # ns: below, inside, above the range
+    assert sum(h["counts"]) == 4 and len(h["edges_us"]) == 11
+    assert h["counts"][0] == 1 and h["counts"][-1] == 1
+
+
+def test_proc_sampler_sees_this_process_cpu_and_memory():
+    import os
+
+    s = ProcSampler(os.getpid())
+    s.sample()
+    sum(i * i for i in range(300_000))
+    s.sample()
+    track = s.tracks[os.getpid()]
+    assert track.role == "bench" and track.rss[-1] > 1_000_000
+    assert track.cpu[-1] >= track.cpu[0]
+
+
+def test_realtime_quality_one_short_run(tmp_path, capsys):
+    out = tmp_path / "rt.json"
+    assert realtime_quality.main(["--rates", "1000", "--duration", "0.3", "--hog", "off",
+                                  "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    (run,) = res["runs"]
+    assert run["status"] == "completed" and run["ticks"] == 300
+    assert ordered(run["lateness_us"]) and 0 <= run["overruns"] <= run["ticks"]
+    assert run["cmd_age_us"]["p50"] <= run["cmd_age_us"]["p99"]
+    assert sum(run["lateness_hist"]["counts"]) == run["ticks"]
+    assert "sustainable rate" in capsys.readouterr().out
+    RESULTS["realtime_quality"] = res
+
+
+def test_realtime_quality_with_own_cpu_hog(tmp_path):
+    r = realtime_quality.measure_run(1000, 0.3, True, tmp_path / "hog")
+    assert r["status"] == "completed" and r["ticks"] == 300 and r["hog_mode"] == "own"
+
+
+@pytest.mark.slow
+def test_peers_tiny(tmp_path):
+    res = peers.measure(1000.0, 0.3, 0.5, tmp_path, repeats=1, say=print)
+    plain = res["realtime"]["fmpy loop, plain"]
+    assert plain["ticks"] == 300 and ordered(plain["lateness_us"])
+    assert res["offline"]["fmpy.simulate_fmu (open loop)"]["rows"] == 501
+    assert res["offline"]["hil-run --offline (closed loop)"]["steps_per_s"] > 0
+    cosim = res["realtime"]["libcosim real-time"]
+    if "skipped" in cosim:
+        assert "libcosim" in cosim["skipped"]
+    else:
+        assert cosim["ticks"] == 300 and cosim["lateness_us"]["p50"] >= 0
+    ratio = res["ratios"]["ours / fmpy.simulate_fmu (open loop)"]
+    assert res["goal_offline_met"] == (ratio >= 1)
+    RESULTS["peers"] = res
+
+
+def test_bus_round_trip_udp():
+    res = bus_latency.measure_udp(count=40, period_s=0.002)
+    assert res["answered"] + res["lost"] == 40 and res["answered"] >= 30
+    assert 0 < res["rtt_us"]["min"] <= res["rtt_us"]["p50"] <= res["rtt_us"]["max"]
+    RESULTS["bus_latency"] = {"udp_multicast": res}
+
+
+@pytest.mark.slow
+def test_soak_tiny():
+    res = soak.measure(duration=2.0, settle_s=0.5)
+    assert res["status"] == "completed" and res["realtime"]["ticks"] == 2000
+    assert res["frames"]["Sensors"]["sent"] >= 2000
+    assert set(res["memory"]) == {"bench", "ecu"}
+    RESULTS["soak"] = res
+
+
+def test_fmu_cost_tiny():
+    res = fmu_cost.measure(steps=500, fmpy_steps=200)
+    assert set(res["modes"]) == {"passive", "ideal", "mr"}
+    assert all(m["c_cpu_us"] > 0 and m["fmpy_us"] > 0 for m in res["modes"].values())
+    RESULTS["fmu_cost"] = res
+
+
+def test_offline_breakdown_parts_are_cheaper_than_the_whole_tick():
+    res = offline_breakdown.measure(steps=300)
+    whole = res["PlantLoop.tick with the in-process ECU (hil-run --offline)"]
+    assert 0 < res["ECU core step (estimation + mixed + inverse MR)"] < whole
+    assert 0 < res["hil FmuPlant write/do_step/read, FMU logging off"] < whole
+    RESULTS["offline_breakdown"] = res
+
+
+def test_report_renders_what_the_runs_measured(tmp_path):
+    if "realtime_quality" not in RESULTS:
+        pytest.skip("needs the real-time smoke run")
+    res = dict(RESULTS, machine=machine_info(), mode="smoke")
+    text = report.render(res, tmp_path)
+    assert "## Real-time quality" in text and "## Machine" in text
+    assert (tmp_path / "bench_lateness.png").stat().st_size > 1000
+    if "peers" in res:
+        assert (tmp_path / "bench_throughput.png").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.guest
+def test_bus_round_trip_in_guest():
+    res = bus_latency.measure_guest(count=10, period_s=0.02, timeout_s=300)
+    if "skipped" in res:
+        pytest.skip(res["skipped"])
+    assert res["emulated"] and res["answered"] + res["lost"] == 10
