@@ -144,6 +144,23 @@ class FmuPlant:
                 self._record_log(status, category, message)
 
             self._fmu.instantiate(loggingOn=True, logMessage=log_message)
+        if not log_calls:
+            self._quiet_call_logging()
+
+    def _quiet_call_logging(self) -> None:
+        """Keep the FMU's warning, error and event categories, drop per-call traces.
+
+        An FMU that formats a message and calls back into Python on every FMI call costs
+        microseconds per call in the real-time tick; ``log_calls`` keeps everything.
+        """
+        names = [c.name for c in getattr(self.model_description, "logCategories", [])]
+        keep = [n for n in names if "call" not in n.lower() and n.lower() not in
+                ("logall", "all")]
+        if names and keep and len(keep) < len(names):
+            try:
+                self._fmu.setDebugLogging(True, keep)
+            except FMICallException:
+                pass  # an FMU that rejects its own categories keeps logging everything
 
     def _record_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import can
+import numpy as np
 
 from can_protocol import E2EStatus, FrameCodec
 from hil.errors import EcuError
@@ -78,7 +79,9 @@ class BusLinkStats:
     commands_used: int = 0
     watchdog_trips: int = 0
     failsafe_ticks: int = 0
-    turnaround_s: list[float] = field(default_factory=list)  # sensor sent -> command received
+    # sensor frame sent -> its command received [s], preallocated (mlockall: no growth)
+    turnaround_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    turnaround_n: int = 0
     ecu_status: dict | None = None
     failsafe_events: list[tuple[float, str]] = field(default_factory=list)  # (t [s], what)
 
@@ -88,14 +91,15 @@ class BusLink:
 
     def __init__(self, bus: can.BusABC, codec: FrameCodec, trace: TraceRecorder | None,
                  ideal_sensors: bool, failsafe_current: float, failsafe_c: float,
-                 watchdog_s: float = 0.02, faults: FaultPlan | None = None):
+                 watchdog_s: float = 0.02, faults: FaultPlan | None = None,
+                 capacity: int = 100_000):
         self.bus = bus
         self.codec = codec
         self.trace = trace
         self.ideal_sensors = ideal_sensors
         self.failsafe = Applied(failsafe_current, failsafe_c, float("inf"), True)
         self.watchdog_s = watchdog_s
-        self.stats = BusLinkStats()
+        self.stats = BusLinkStats(turnaround_s=np.zeros(capacity))
         self._cmd_id = codec.frame_id("CurrentCommand")
         self._status_id = codec.frame_id("EcuStatus")
         self._own_ids = {codec.frame_id(n) for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
@@ -179,8 +183,10 @@ class BusLink:
             self._fresh = True
             # turnaround: the bus's receive timestamp minus our send time (both wall clock)
             sent = self._sent_at.pop(int(v["sensor_counter"]), None)
-            if sent is not None and len(self.stats.turnaround_s) < 2_000_000:
-                self.stats.turnaround_s.append(msg.timestamp - sent)
+            st = self.stats
+            if sent is not None and st.turnaround_n < st.turnaround_s.size:
+                st.turnaround_s[st.turnaround_n] = msg.timestamp - sent
+                st.turnaround_n += 1
         elif msg.arbitration_id == self._status_id:
             dec = self.codec.decode(msg)
             if dec.status is E2EStatus.OK:

@@ -126,7 +126,7 @@ def run_realtime(config: RunConfig, fmu: Path, road: Road, h: float, n_ticks: in
                              stop_time=n_ticks * h)
             link = BusLink(bus, codec, trace, config.sensors == "ideal",
                            config.failsafe_current, fmu_params.get("c_passive", 1600.0),
-                           config.watchdog_s, config.faults)
+                           config.watchdog_s, config.faults, capacity=n_ticks + 64)
             needs = frozenset(TRUE_VEL_SIGNALS) if config.sensors == "ideal" else frozenset()
             loop = PlantLoop(plant, road.height, link, recorder, h,
                              flush_every=max(1, round(0.1 / h)), on_flush=trace.flush,
@@ -245,7 +245,7 @@ def _fill_summary(summary: dict, status: str, interrupts: object, rec: TickRecor
     can_part = summary.setdefault("can", {})
     if link is not None:
         st = link.stats
-        ta = np.asarray(st.turnaround_s, float) * 1e6
+        ta = st.turnaround_s[: st.turnaround_n] * 1e6
         can_part.update({
             "frames_sent": st.frames_sent, "frames_received": st.frames_received,
             "commands_used": st.commands_used, "watchdog_trips": st.watchdog_trips,
