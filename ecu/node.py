@@ -22,14 +22,13 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
 from __future__ import annotations
 
 import math
-import statistics
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import can
+import numpy as np
 
 from can_protocol import CONTROLLER_IDS, ECU_STATES, EcuFault, FrameCodec, SignalRangeError
 from ecu.core import EcuCore
@@ -114,7 +113,10 @@ class EcuNode:
         self.core_errors = 0
         self.send_errors = 0
         self.last_sensor_counter = 0
-        self.turnaround: deque[float] = deque(maxlen=_TURNAROUND_SAMPLES)  # [s]
+        # frame in -> command out [s]: the newest samples in a preallocated ring, so that a
+        # long run's memory stays flat
+        self._turnaround = np.zeros(_TURNAROUND_SAMPLES)
+        self._turnaround_n = 0
         self._armed = False
         self._pending: tuple[dict[str, float], int, float, float] | None = None
         self._last_vel: dict[str, float] | None = None
@@ -187,7 +189,8 @@ class EcuNode:
             current, c_demand = self.config.failsafe_current, self.failsafe_c
         msg = self._send_command(current, c_demand, counter)
         if msg is not None:
-            self.turnaround.append(time.perf_counter() - t0)
+            self._turnaround[self._turnaround_n % _TURNAROUND_SAMPLES] = time.perf_counter() - t0
+            self._turnaround_n += 1
         return msg
 
     def _send_command(self, current: float, c_demand: float, counter: int) -> can.Message | None:
@@ -314,9 +317,14 @@ class EcuNode:
         """Send a last EcuStatus."""
         self.send_status()
 
+    @property
+    def turnaround(self) -> np.ndarray:
+        """The newest turnaround samples [s] (up to the ring's size)."""
+        return self._turnaround[: min(self._turnaround_n, _TURNAROUND_SAMPLES)]
+
     def summary(self) -> dict[str, Any]:
         """Counts and timing of the run (JSON-ready)."""
-        ta = list(self.turnaround)
+        ta = self.turnaround
         e2e = self._e2e_counts()
         return {
             "controller": getattr(self.core.law, "name", "?"),
@@ -338,10 +346,10 @@ class EcuNode:
             "core_errors": self.core_errors,
             "send_errors": self.send_errors,
             "turnaround_ms": {
-                "n": len(ta),
-                "median": 1e3 * statistics.median(ta) if ta else None,
-                "p99": 1e3 * sorted(ta)[int(0.99 * (len(ta) - 1))] if ta else None,
-                "max": 1e3 * max(ta) if ta else None,
+                "n": int(ta.size),
+                "median": 1e3 * float(np.median(ta)) if ta.size else None,
+                "p99": 1e3 * float(np.percentile(ta, 99)) if ta.size else None,
+                "max": 1e3 * float(ta.max()) if ta.size else None,
             },
             "counters": self.codec.counters,
         }

@@ -19,6 +19,7 @@ from bench import (  # noqa: E402
     fmu_cost,
     offline_breakdown,
     peers,
+    platform_latency,
     realtime_quality,
     report,
     soak,
@@ -124,6 +125,14 @@ def test_offline_breakdown_parts_are_cheaper_than_the_whole_tick():
     assert 0 < res["ECU core step (estimation + mixed + inverse MR)"] < whole
     assert 0 < res["hil FmuPlant write/do_step/read, FMU logging off"] < whole
     RESULTS["offline_breakdown"] = res
+
+
+def test_platform_latency_bare_loop():
+    res = platform_latency.measure(rate=1000.0, duration=0.3)
+    if "skipped" in res:
+        pytest.skip(res["skipped"])
+    assert res["ticks"] == 300 and ordered(res["lateness_us"])
+    assert res["lateness_us"]["p50"] >= 0 and 0 <= res["overruns"] <= 300
 
 
 def test_report_renders_what_the_runs_measured(tmp_path):

@@ -1,0 +1,185 @@
+"""Round trip of one sensor frame and its answer, per transport, with the real ECU answering.
+
+    python -m bench.bus_latency [--count 2000] [--guest]
+
+The client sends one ``Sensors`` frame, waits for the ``CurrentCommand`` that echoes its
+counter, and records the time between (user space to user space, ``perf_counter``: two bus
+hops plus the ECU's decode, estimation, control law, inverse model and encode). Frames go
+out on a fixed period, one in flight at a time. Transports: python-can UDP multicast on
+loopback here (``ecu-run`` spawned as its own process); SocketCAN ``vcan0`` in the QEMU guest
+of ``tests/guest/qemu_guest.py`` (software-emulated CPU: figures are EMULATED, not this
+machine's). ``client`` runs only the sending side on a given bus (what the guest runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.common import REPO, pct  # noqa: E402
+
+
+def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
+              timeout_s: float = 0.05, warmup: int = 20) -> dict:
+    """Send ``count`` Sensors frames, one per period; round-trip times of their answers."""
+    from can_protocol import FrameCodec
+
+    tx, rx = FrameCodec(), FrameCodec()
+    cmd_id = rx.frame_id("CurrentCommand")
+    rtt: list[float] = []
+    lost = 0
+    clock = time.perf_counter
+    t_next = clock()
+    for i in range(count + warmup):
+        t_next += period_s
+        counter = i % 16
+        phase = 2e-3 * np.sin(0.01 * i)
+        msg = tx.encode("Sensors", {"body_acc": 10 * phase, "wheel_acc": 100 * phase,
+                                    "susp_defl": phase}, counter=counter)
+        t0 = clock()
+        bus.send(msg)
+        got = None
+        while got is None:
+            left = t0 + timeout_s - clock()
+            if left <= 0:
+                break
+            m = bus.recv(timeout=left)
+            if m is None or m.arbitration_id != cmd_id or m.is_extended_id:
+                continue
+            dec = rx.decode(m)
+            if dec.values.get("sensor_counter") == counter:
+                got = clock() - t0
+        if i >= warmup:
+            if got is None:
+                lost += 1
+            else:
+                rtt.append(got)
+        pause = t_next - clock()
+        if pause > 0:
+            time.sleep(pause)
+    us = np.asarray(rtt) * 1e6
+    p50, p99, p999 = pct(us)
+    return {"count": count, "answered": int(us.size), "lost": lost, "period_s": period_s,
+            "rtt_us": {"p50": round(p50, 1), "p99": round(p99, 1), "p999": round(p999, 1),
+                       "max": round(float(us.max()), 1) if us.size else None,
+                       "min": round(float(us.min()), 1) if us.size else None}}
+
+
+def measure_udp(count: int = 2000, period_s: float = 0.002) -> dict:
+    """UDP multicast on loopback, ``ecu-run`` spawned as its own process."""
+    from hil.bus import choose_bus, open_bus
+    from hil.ecu_process import EcuProcess
+
+    choice = choose_bus("udp_multicast", None, private_group=True)
+    with tempfile.TemporaryDirectory(prefix="bench-bus-") as tmp:
+        ecu = EcuProcess(choice, controller="mixed", sensors="estimated",
+                         rate_hz=1.0 / period_s, log_path=Path(tmp) / "ecu.log",
+                         summary_path=Path(tmp) / "ecu.json",
+                         extra_args=["--watchdog-ms", "1000"])
+        try:
+            ecu.wait_ready()
+            bus = open_bus(choice)
+            try:
+                res = ping_pong(bus, count, period_s)
+            finally:
+                bus.shutdown()
+        finally:
+            ecu.stop()
+    return res | {"transport": f"UDP multicast {choice.channel} on loopback (python-can)",
+                  "emulated": False}
+
+
+def measure_guest(count: int = 300, period_s: float = 0.02, timeout_s: float = 600.0) -> dict:
+    """SocketCAN vcan0 in the QEMU guest (emulated CPU); ``{"skipped": why}`` if unavailable."""
+    sys.path.insert(0, str(REPO / "tests" / "guest"))
+    try:
+        import qemu_guest
+    except ImportError as exc:
+        return {"skipped": f"guest harness not importable ({exc})"}
+    ok, why = qemu_guest.qemu_available()
+    if not ok:
+        return {"skipped": f"no QEMU guest here: {why}"}
+    with tempfile.TemporaryDirectory(prefix="bench-guest-") as tmp:
+        out = Path(tmp)
+        try:
+            res = qemu_guest.run_project_command_in_guest(
+                [sys.executable, "-m", "bench.bus_latency", "client", "--interface",
+                 "socketcan", "--channel", "vcan0", "--count", str(count), "--period",
+                 str(period_s), "--json", "/run/out/rtt.json"],
+                out, timeout_s=timeout_s,
+                background=[["ecu-run", "--interface", "socketcan", "--channel", "vcan0",
+                             "--rate", f"{1.0 / period_s:g}", "--watchdog-ms", "1000"]])
+        except qemu_guest.GuestError as exc:
+            return {"skipped": f"guest failed: {str(exc).splitlines()[0]}"}
+        path = out / "rtt.json"
+        if not path.exists():
+            return {"skipped": f"the guest wrote no result (exit {res.exit_status}, "
+                               f"timed out {res.timed_out})"}
+        data = json.loads(path.read_text())
+    return data | {"transport": "SocketCAN vcan0 in a QEMU guest (TCG: EMULATED CPU)",
+                   "emulated": True, "guest_wall_s": round(res.wall_s, 1)}
+
+
+def measure(count: int = 2000, guest: bool = False, guest_count: int = 300,
+            say=print) -> dict:
+    """Round trips per transport."""
+    say(f"bus_latency: UDP multicast, {count} frames ...")
+    res = {"udp_multicast": measure_udp(count)}
+    say("  " + _text(res["udp_multicast"]))
+    if guest:
+        say(f"bus_latency: SocketCAN in the QEMU guest, {guest_count} frames (slow) ...")
+        res["socketcan_guest"] = measure_guest(guest_count)
+        say("  " + _text(res["socketcan_guest"]))
+    return res
+
+
+def _text(r: dict) -> str:
+    if "skipped" in r:
+        return f"skipped: {r['skipped']}"
+    q = r["rtt_us"]
+    return (f"{r['transport']}: round trip p50/p99/p99.9/max {q['p50']}/{q['p99']}/"
+            f"{q['p999']}/{q['max']} us, {r['answered']} answered, {r['lost']} lost")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``bus_latency [--guest]`` or ``bus_latency client --interface I --channel C``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "client":
+        ap = argparse.ArgumentParser(prog="bus_latency client")
+        ap.add_argument("--interface", required=True)
+        ap.add_argument("--channel", required=True)
+        ap.add_argument("--count", type=int, default=300)
+        ap.add_argument("--period", type=float, default=0.02)
+        ap.add_argument("--json", type=Path, required=True)
+        a = ap.parse_args(argv[1:])
+        bus = can.Bus(interface=a.interface, channel=a.channel)
+        try:
+            res = ping_pong(bus, a.count, a.period, timeout_s=max(0.05, 5 * a.period))
+        finally:
+            bus.shutdown()
+        a.json.write_text(json.dumps(res))
+        print(json.dumps(res))
+        return 0
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--count", type=int, default=2000, help="frames over UDP multicast")
+    ap.add_argument("--guest", action="store_true", help="also SocketCAN in the QEMU guest")
+    ap.add_argument("--guest-count", type=int, default=300)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    res = measure(a.count, a.guest, a.guest_count)
+    if a.json:
+        a.json.write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

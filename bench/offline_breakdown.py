@@ -1,0 +1,135 @@
+"""Where the offline closed loop spends its time: microseconds per 1 ms step, per part.
+
+    python -m bench.offline_breakdown [--steps 20000]
+
+Parts, each timed alone in this process (best of 3 blocks): fmpy's FMU2Slave set/doStep/get
+with no logger (what ``simulate_fmu`` pays per step, roughly); the same through hil's
+``FmuPlant`` adapter (which instantiates with ``loggingOn`` and a Python logger callback);
+the ECU core (complementary estimation + mixed law + inverse MR model) alone; and the whole
+``PlantLoop.tick`` with the in-process ECU, as ``hil-run --offline`` runs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.peer_workers import DAMPER_MR, OUTPUTS, _fmpy_slave, _fmu, _road
+
+
+def _best_us(fn, steps: int, blocks: int = 3) -> float:
+    best = float("inf")
+    for b in range(blocks):
+        t = time.perf_counter()
+        fn(b * steps, steps)
+        best = min(best, time.perf_counter() - t)
+    return round(best / steps * 1e6, 2)
+
+
+def measure(steps: int = 20_000) -> dict:
+    """Microseconds per step of each part."""
+    from hil.cli import build_parser, config_from_args
+    from hil.ecu_factory import build_core
+    from hil.fmu_plant import FmuPlant
+    from hil.links import InProcessLink
+    from hil.plant_loop import PlantLoop, channel_layout
+    from hil.recording import ChannelRecorder
+    from hil.run import plant_parameters
+
+    h = 1e-3
+    zr = _road(6 * steps * h + 1.0, h)
+    path = _fmu()
+    res: dict = {"steps": steps}
+
+    fmu, vr = _fmpy_slave(path)
+    ins, outs = [vr["zr"], vr["current"], vr["c_cmd"]], [vr[o] for o in OUTPUTS]
+
+    def raw(k0: int, n: int) -> None:
+        for k in range(k0, k0 + n):
+            fmu.setReal(ins, [float(zr[k]), 1.5, 2000.0])
+            fmu.doStep(k * h, h)
+            fmu.getReal(outs)
+
+    res["fmpy FMU2Slave set/doStep/get, no logger"] = _best_us(raw, steps)
+    fmu.terminate()
+    fmu.freeInstance()
+
+    plant = FmuPlant(path)
+    plant.initialize(0.0, {"damper_mode": DAMPER_MR})
+    write = plant.real_writer(["zr", "current", "c_cmd"])
+    read = plant.real_reader(list(OUTPUTS))
+
+    base = [0]  # the second measurement continues in time where the first ended
+
+    def adapter(k0: int, n: int) -> None:
+        for k in range(base[0] + k0, base[0] + k0 + n):
+            write([float(zr[k]), 1.5, 2000.0])
+            plant.do_step(k * h, h)
+            read()
+
+    res["hil FmuPlant write/do_step/read (logging on)"] = _best_us(adapter, steps)
+    plant._fmu.setDebugLogging(False, [])  # what the FMU's per-call log messages cost
+    base[0] = 3 * steps
+    res["hil FmuPlant write/do_step/read, FMU logging off"] = _best_us(adapter, steps)
+    plant.close()
+
+    config = config_from_args(build_parser().parse_args(["--offline"]))
+    params = plant_parameters(path, {})
+    core = build_core(config, params)
+    rng = np.random.default_rng(0)
+    meas = [{"body_acc": float(a), "wheel_acc": float(b), "susp_defl": float(c)}
+            for a, b, c in rng.normal(0, [1.0, 20.0, 0.01], (steps, 3))]
+
+    def ecu(k0: int, n: int) -> None:
+        for k in range(n):
+            core.step(meas[k], h)
+
+    res["ECU core step (estimation + mixed + inverse MR)"] = _best_us(ecu, steps)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        names, units = channel_layout()
+        recorder = ChannelRecorder(Path(tmp), names, units, 3 * steps)
+        plant2 = FmuPlant(path)
+        plant2.initialize(0.0, {"damper_mode": DAMPER_MR})
+        link = InProcessLink(build_core(config, params), h, False)
+        loop = PlantLoop(plant2, lambda t: float(zr[int(round(t / h))]), link, recorder, h,
+                         3 * steps)
+        link.start(loop.initial_outputs(), 0.0)
+
+        def whole(k0: int, n: int) -> None:
+            for k in range(k0, k0 + n):
+                loop.tick(k)
+
+        res["PlantLoop.tick with the in-process ECU (hil-run --offline)"] = _best_us(
+            whole, steps)
+        t = time.perf_counter()
+        recorder.close()
+        res["channels.csv written at the end, per step"] = round(
+            (time.perf_counter() - t) / (3 * steps) * 1e6, 2)
+        plant2.close()
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the per-part cost table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    res = measure(a.steps)
+    for k, v in res.items():
+        if k != "steps":
+            print(f"{v:8.2f} us/step  {k}")
+    if a.json:
+        a.json.write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

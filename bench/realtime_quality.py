@@ -1,0 +1,209 @@
+"""Real-time quality of ``hil-run`` per loop rate, with and without a CPU hog.
+
+    python -m bench.realtime_quality [--rates 1000,2000,5000,10000] [--duration 60]
+
+Each run is a real ``hil-run`` (plant FMU stepped by fmpy, the ECU its own process over UDP
+multicast on loopback, ISO 8608 class C road, MR damper, estimated sensors). Per run: tick
+lateness p50/p99/p99.9/max [us], overruns per 10,000 ticks, task execution time p50/p99 [us],
+ECU turnaround inside the ECU and the bus round trip seen by the bench (sensor frame sent ->
+command received) p50/p99 [us], age of the command at use p50/p99 [us], CPU use of the bench
+and ECU processes [% of one core]. The sustainable rate is the highest rate with at most one
+overrun per 10,000 ticks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import (
+    bench_cpu,
+    cpu_times,
+    hist_log_us,
+    load_average,
+    pct,
+    run_hil,
+    stalls,
+    start_hog,
+)
+
+GOAL_OVERRUNS_PER_10K = 1.0
+GOAL_P99_US_AT_1K = 100.0
+BITRATE = 1_000_000  # UDP multicast has no bit rate; this keeps the bus-load check quiet
+
+
+def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
+             road: str = "iso8608") -> list[str]:
+    """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``)."""
+    args = ["--road", road, "--duration", f"{duration:g}", "--rate", f"{rate:g}",
+            "--damper", damper, "--sensors", sensors, "--bitrate", str(BITRATE),
+            "--force-bus-load", "--compare", "none", "--no-plots", "--quiet"]
+    return args + (["--cpu-hog"] if hog else [])
+
+
+def measure_run(rate: float, duration: float, hog: bool, folder: Path, damper: str = "mr",
+                sensors: str = "estimated", hog_mode: str = "own") -> dict:
+    """One ``hil-run``; its figures as a flat dict.
+
+    ``hog_mode`` ``own``: the benchmark starts a busy SCHED_OTHER process on the bench's CPU
+    before the run; ``hil``: hil-run's ``--cpu-hog`` (see the note in docs/benchmarks.md).
+    """
+    la = load_average()
+    cpu = bench_cpu()
+    before = cpu_times(cpu)
+    own = start_hog(cpu) if hog and hog_mode == "own" else None
+    try:
+        run = run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors),
+                      folder, timeout_s=max(120.0, 6 * duration + 60))
+    finally:
+        if own is not None:
+            own.kill()
+            own.wait()
+    after = cpu_times(cpu)
+    s = run.summary
+    rt = s.get("realtime") or {}
+    can_part = s.get("can") or {}
+    ecu = s.get("ecu") if isinstance(s.get("ecu"), dict) else {}
+    ta_ecu = (ecu or {}).get("turnaround_ms") or {}
+    ta_bus = can_part.get("turnaround_us") or {}
+    out: dict = {"rate_hz": rate, "cpu_hog": hog, "hog_mode": hog_mode if hog else None,
+                 "duration_s": duration,
+                 "status": s.get("status"), "load_before": round(la[0], 2),
+                 "ticks": rt.get("ticks"), "overruns": rt.get("overruns"),
+                 "overruns_per_10k": rt.get("overruns_per_10k"),
+                 "lateness_us": rt.get("lateness_us"), "exec_us": rt.get("exec_us"),
+                 "ecu_turnaround_us": {
+                     "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
+                 "bus_round_trip_us": ta_bus or None,
+                 "frames_sent": can_part.get("frames_sent"),
+                 "frames_received": can_part.get("frames_received"),
+                 "cpu_percent": {"bench": run.cpu_percent("bench"),
+                                 "ecu": run.cpu_percent("ecu")},
+                 "setup": s.get("realtime_setup")}
+    try:
+        age = run.channel("cmd_age") * 1e6
+        age = age[np.isfinite(age)]
+        p50, p99 = pct(age, (50, 99))
+        out["cmd_age_us"] = {"p50": round(p50, 1), "p99": round(p99, 1)}
+    except (OSError, KeyError, ValueError):
+        out["cmd_age_us"] = None
+    try:
+        timing = run.timing()
+        out["lateness_hist"] = hist_log_us(timing["lateness_ns"])
+        out["stalls"] = stalls(timing["lateness_ns"], timing["exec_ns"], round(1e9 / rate))
+    except (OSError, KeyError):
+        out["lateness_hist"] = out["stalls"] = None
+    if before and after:  # over the whole hil-run process, start-up included
+        out["bench_cpu_times_s"] = {k: round(after[k] - before[k], 2)
+                                    for k in ("steal", "softirq", "irq", "idle")}
+    return out
+
+
+def _ms_to_us(v: float | None) -> float | None:
+    return None if v is None else round(1e3 * v, 1)
+
+
+def sustainable_rate(runs: list[dict], hog: bool = False) -> float | None:
+    """Highest rate whose run completed with <= 1 overrun per 10,000 ticks."""
+    ok = [r["rate_hz"] for r in runs if r["cpu_hog"] == hog and r["status"] == "completed"
+          and r["overruns_per_10k"] is not None
+          and r["overruns_per_10k"] <= GOAL_OVERRUNS_PER_10K]
+    return max(ok) if ok else None
+
+
+def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False, True),
+            workdir: Path | None = None, damper: str = "mr", sensors: str = "estimated",
+            hog_mode: str = "own", before_run=None, say=print) -> dict:
+    """Every (rate, hog) run; the sustainable rates and the 1 kHz goals.
+
+    ``before_run()`` (e.g. a wait for a calm machine) runs before each run; what it returns
+    is kept with the run as ``calm``.
+    """
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bench-rt-")
+        workdir = Path(tmp.name)
+    runs = []
+    try:
+        for hog in hogs:
+            for rate in rates:
+                calm = before_run() if before_run else None
+                say(f"realtime_quality: {rate:g} Hz, {duration:g} s"
+                    + (", CPU hog" if hog else "") + " ...")
+                r = measure_run(rate, duration, hog, Path(workdir) / f"r{rate:g}_{int(hog)}",
+                                damper, sensors, hog_mode)
+                r["calm"] = calm
+                say("  " + row_text(r))
+                runs.append(r)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    res = {"runs": runs, "damper": damper, "sensors": sensors,
+           "sustainable_rate_hz": sustainable_rate(runs, False),
+           "sustainable_rate_hz_hog": sustainable_rate(runs, True) if True in hogs else None}
+    one_k = [r for r in runs if r["rate_hz"] == 1000 and not r["cpu_hog"]]
+    if one_k:
+        r = one_k[0]
+        res["goal_1k"] = {
+            "p99_us": r["lateness_us"]["p99"],
+            "p99_met": r["lateness_us"]["p99"] <= GOAL_P99_US_AT_1K,
+            "overruns_per_10k": r["overruns_per_10k"],
+            "overruns_met": r["overruns_per_10k"] <= GOAL_OVERRUNS_PER_10K}
+    return res
+
+
+def row_text(r: dict) -> str:
+    """One line of figures of a run."""
+    lat, ex = r["lateness_us"] or {}, r["exec_us"] or {}
+    ta, age, cpu = r["ecu_turnaround_us"], r["cmd_age_us"] or {}, r["cpu_percent"]
+    bus = r["bus_round_trip_us"] or {}
+    return (f"{r['rate_hz']:>6g} Hz{' hog' if r['cpu_hog'] else '    '} "
+            f"lateness p50/p99/p99.9/max {lat.get('p50')}/{lat.get('p99')}/{lat.get('p999')}/"
+            f"{lat.get('max')} us, overruns {r['overruns']} ({r['overruns_per_10k']}/10k), "
+            f"exec p50/p99 {ex.get('p50')}/{ex.get('p99')} us, ECU turnaround p50/p99 "
+            f"{ta['p50']}/{ta['p99']} us, bus round trip p50/p99 {bus.get('p50')}/"
+            f"{bus.get('p99')} us, cmd age p50/p99 {age.get('p50')}/{age.get('p99')} us, "
+            f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, {r['status']}, "
+            f"load {r['load_before']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the real-time quality matrix and print it (``--json`` also writes it)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rates", default="1000,2000,5000,10000",
+                    help="comma-separated loop rates [Hz]")
+    ap.add_argument("--duration", type=float, default=60.0, help="seconds per run")
+    ap.add_argument("--hog", choices=("both", "off", "only"), default="both",
+                    help="runs with the CPU hog: both (default), off, only")
+    ap.add_argument("--hog-mode", choices=("own", "hil"), default="own",
+                    help="own: a SCHED_OTHER busy process on the bench CPU started by this "
+                         "script (default); hil: hil-run --cpu-hog")
+    ap.add_argument("--damper", default="mr", choices=("mr", "ideal", "passive"))
+    ap.add_argument("--sensors", default="estimated", choices=("estimated", "ideal"))
+    ap.add_argument("--workdir", type=Path, help="keep the run folders here")
+    ap.add_argument("--json", type=Path, help="write the figures to this file")
+    args = ap.parse_args(argv)
+    rates = [float(r) for r in args.rates.split(",") if r]
+    hogs = {"both": (False, True), "off": (False,), "only": (True,)}[args.hog]
+    res = measure(rates, args.duration, hogs, args.workdir, args.damper, args.sensors,
+                  args.hog_mode)
+    print(f"sustainable rate (<= 1 overrun per 10,000 ticks): {res['sustainable_rate_hz']} Hz"
+          + (f"; with the CPU hog: {res['sustainable_rate_hz_hog']} Hz"
+             if res.get("sustainable_rate_hz_hog") is not None or True in hogs else ""))
+    if "goal_1k" in res:
+        g = res["goal_1k"]
+        print(f"goal at 1 kHz: p99 {g['p99_us']} us <= 100 us "
+              f"{'met' if g['p99_met'] else 'NOT met'}; overruns {g['overruns_per_10k']}/10k "
+              f"<= 1 {'met' if g['overruns_met'] else 'NOT met'}")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
