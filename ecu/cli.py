@@ -101,6 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="ideal damper: command 0 A, only c_demand is meaningful",
     )
     ecu.add_argument(
+        "--realtime", type=int, default=0, metavar="PRIORITY",
+        help="SCHED_FIFO at this priority, mlockall, frozen GC (0: off, the default)",
+    )
+    ecu.add_argument(
         "--summary", type=Path, default=None, metavar="FILE", help="also write the summary as JSON"
     )
     ecu.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -168,6 +172,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     node = EcuNode(bus, codec, core, config)
+    if args.realtime > 0:
+        from rt_process import prepare_realtime
+
+        for note in prepare_realtime(cpu=None, priority=args.realtime):
+            print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)
     try:
         print(f"{PROG}: ready on {where}", flush=True)
         try:

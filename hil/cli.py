@@ -78,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="spawn the ECU process (default) or wait for one on the bus")
     rt.add_argument("--ecu-start-timeout", type=float, default=30.0,
                     help="how long to wait for the spawned ECU to come up [s] (default 30)")
+    rt.add_argument("--catch-up", default="wait", choices=("wait", "race"),
+                    help="a late tick waits (up to the watchdog time) for the ECU's answer to "
+                         "the previous one (wait, default), or runs at once (race)")
     rt.add_argument("--max-overruns", type=int,
                     help="abort after this many overruns (default: continue and report)")
     rt.add_argument("--watchdog-ms", type=float, default=20.0,
@@ -143,7 +146,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         failsafe_current=args.failsafe_current, trace_format=args.trace_format,
         realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
         coefficients=args.coefficients, dbc=args.dbc,
-        ecu_start_timeout_s=args.ecu_start_timeout,
+        ecu_start_timeout_s=args.ecu_start_timeout, catch_up=args.catch_up,
         faults=FaultPlan(drop=args.drop, corrupt=args.corrupt, duplicate=args.duplicate,
                          delay=args.delay, delay_s=args.delay_ms / 1e3,
                          direction=args.fault_direction, kill_ecu_at=args.kill_ecu_at,

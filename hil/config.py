@@ -50,6 +50,7 @@ class RunConfig:
     coefficients: Path | None = None
     dbc: Path | None = None
     ecu_start_timeout_s: float = 30.0
+    catch_up: str = "wait"
 
     def validate(self) -> None:
         """Raise ConfigError (one line, naming the option and the fix) on a bad value."""
@@ -74,6 +75,8 @@ class RunConfig:
             raise ConfigError(f"--compare takes 'passive' or 'none' (got '{self.compare}')")
         if self.trace_format not in (None, "asc", "blf"):
             raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose asc or blf")
+        if self.catch_up not in ("wait", "race"):
+            raise ConfigError(f"unknown --catch-up '{self.catch_up}'; choose wait or race")
         if not self.watchdog_s > 0:
             raise ConfigError("--watchdog-ms must be > 0")
         self.faults.validate()

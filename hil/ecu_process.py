@@ -13,7 +13,7 @@ from pathlib import Path
 
 from hil.bus import BusChoice
 from hil.errors import EcuError
-from hil.rt_setup import child_setup
+from rt_process import child_setup
 
 
 class EcuProcess:

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import can
 
 from hil.errors import ConfigError
-from hil.rt_setup import child_setup
+from rt_process import child_setup
 
 DIRECTIONS = ("both", "to-ecu", "to-bench")
 

@@ -110,6 +110,8 @@ class BusLink:
         self._in_failsafe = False
         self._sent_at: dict[int, float] = {}
         self._fresh = False
+        self._awaited: int | None = None  # counter of the last Sensors frame not yet answered
+        self._gave_up = False  # a wait for an answer timed out; no waiting until one comes
         self.faults = faults or FaultPlan()
         self.tx_faults, self.rx_faults = frame_faults(self.faults)
         self._frozen: dict[str, float] | None = None
@@ -121,6 +123,7 @@ class BusLink:
         self._transmit(msg)
         counter = (int.from_bytes(msg.data, "little") >> self._counter_shift) & 0xF
         self._sent_at[counter] = msg.timestamp
+        self._awaited = counter
         if self.ideal_sensors:
             self._transmit(self.codec.encode(
                 "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
@@ -181,6 +184,9 @@ class BusLink:
             self._held = Applied(float(v["current"]), float(v["c_demand"]))
             self._held_rx_ns = now
             self._fresh = True
+            if int(v["sensor_counter"]) == self._awaited:
+                self._awaited = None
+            self._gave_up = False
             # turnaround: the bus's receive timestamp minus our send time (both wall clock)
             sent = self._sent_at.pop(int(v["sensor_counter"]), None)
             st = self.stats
@@ -222,12 +228,31 @@ class BusLink:
         raise EcuError(f"no answer from the ECU within {timeout_s:.0f} s on the bus; "
                        "is ecu-run started on the same interface and channel?")
 
+    def wait_for_answer(self, timeout_s: float) -> bool:
+        """Block until the last Sensors frame is answered, at most ``timeout_s`` [s] of wall
+        clock; True if it was. Used by a late tick, so that a stall of the platform does
+        not make the bench race ahead of the ECU (see docs/hil.md, "catch-up")."""
+        if self._gave_up:  # the ECU did not answer last time: do not stall every tick
+            self._drain()
+            if self._gave_up:
+                return False
+        deadline = time.monotonic() + timeout_s
+        while self._awaited is not None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self._gave_up = True
+                return False
+            msg = self.bus.recv(remaining)
+            if msg is not None:
+                self._receive(msg)
+        return True
+
     def command(self, t: float) -> Applied:
         """The newest valid command (sample and hold), or the failsafe after the watchdog."""
-        self._fresh = False
         self._drain()
-        if self._fresh:
+        if self._fresh:  # a valid command came since the last tick (drained or awaited)
             self._last_valid_t = t
+            self._fresh = False
         if self._held is None or t - self._last_valid_t > self.watchdog_s + 1e-12:
             if not self._in_failsafe:
                 self.stats.watchdog_trips += 1

@@ -30,8 +30,10 @@ from hil.plant_factory import open_plant, start_values_for
 from hil.plant_loop import PlantLoop, channel_layout
 from hil.recording import ChannelRecorder, TraceRecorder
 from hil.roads import Road
-from hil.rt_setup import prepare_realtime, release_realtime
 from hil.scheduler import RealtimeScheduler, TickRecord
+from rt_process import prepare_realtime, release_realtime
+
+ECU_PRIORITY = 70  # SCHED_FIFO priority of a spawned ECU, below the bench's 80
 
 
 def _cpus() -> list[int]:
@@ -55,6 +57,7 @@ class EcuSupervisor:
         args += [] if c.damper == "mr" else ["--no-mr-model"]
         args += ["--coefficients", str(c.coefficients)] if c.coefficients else []
         args += ["--dbc", str(c.dbc)] if c.dbc else []
+        args += ["--realtime", str(ECU_PRIORITY)] if c.realtime_setup else []
         proc = EcuProcess(self.choice, controller=c.controller, sensors=c.sensors,
                           rate_hz=c.rate_hz, log_path=self.folder / f"ecu{suffix}.log",
                           summary_path=self.folder / f"ecu_summary{suffix}.json",
@@ -194,7 +197,12 @@ def _make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config:
     restart_tick = (None if kill_tick is None or plan.restart_ecu_after is None
                     else kill_tick + round(plan.restart_ecu_after / h))
 
+    period_ns = sched.period_ns
+    lockstep = config.catch_up == "wait"
+
     def task(k: int) -> None:
+        if lockstep and sched.late_ns >= period_ns:
+            link.wait_for_answer(config.watchdog_s)
         loop.tick(k)
         if k == kill_tick:
             ecus.kill()

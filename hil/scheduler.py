@@ -66,6 +66,7 @@ class RealtimeScheduler:
         self._sleep = sleep
         self.record: TickRecord | None = None
         self.stop_requested = False
+        self.late_ns = 0  # lateness of the tick being run, for tasks that adapt to it
 
     def run(self, n_ticks: int, task: Callable[[int], bool | None],
             start_delay_ns: int = 2_000_000) -> TickRecord:
@@ -83,6 +84,7 @@ class RealtimeScheduler:
             while clock() < deadline:
                 pass
             start = clock()
+            self.late_ns = start - deadline
             keep_going = task(k)
             end = clock()
             late = start - deadline

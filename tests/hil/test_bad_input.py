@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 import plant_fmu
-from hil import rt_setup
+import rt_process as rt_setup
 
 REPO = Path(__file__).resolve().parents[2]
 

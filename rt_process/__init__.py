@@ -1,5 +1,8 @@
 """Best-effort real-time process setup: SCHED_FIFO, mlockall, CPU pinning, a frozen GC.
 
+Shared by the bench (``hil``) and the ECU process (``ecu``), which import nothing else of
+each other.
+
 Each step that the process is not allowed to take is reported as a note, never an error:
 the run still works, only with less deterministic timing.
 """
