@@ -752,11 +752,10 @@ def notes(results: dict) -> list[str]:
               "is not affected by the wall clock. The paper's HIL adds ADC noise and a real "
               "ECU, so its 5.05 % / 4.26 % and our errors measure different things. Our errors "
               "grow with the real-time quality of the run (overruns and failsafe ticks, tabled "
-              "above) and with cross-talk: python-can's `udp_multicast` binds every bus to "
-              "port 43113 on all addresses, so on Linux a bench receives the frames of every "
-              "other bench on the machine whatever its group; the E2E check counts them as "
-              "lost frames (column \"lost command frames\", 0 on a clean run) and accepts "
-              "them. Runs with lost frames are not valid HIL results. This 2-core machine is "
+              "above): a late tick waits for the ECU's answer (`--catch-up wait`), so the "
+              "platform's stalls become overruns rather than failsafe ticks. Frames of another "
+              "bench on the machine would show as lost command frames (0 on a clean run; "
+              "can_protocol/transport.py keeps each UDP group to itself). This 2-core machine is "
               "shared with other work (load average "
               f"{_get(results, 'meta', 'load_average_start')} at the start, "
               f"{_get(results, 'meta', 'load_average_end')} at the end)."]
@@ -769,11 +768,11 @@ def notes(results: dict) -> list[str]:
     if gaps and svh:
         L += ["- **Mixed vs SH-ADD with the MR damper.** In the HIL configuration (MR damper, "
               "inverse model, estimated velocities) the mixed law's RMS body acceleration is "
-              f"only {' and '.join(gaps)} against SH-ADD's in simulation, smaller than the "
-              "sim-vs-HIL errors of a loaded real-time run, so the HIL order of the two is not "
-              "resolved by our bench; the paper's HIL gap (-18.19 % vs -13.50 % on the bump) is "
-              "much larger than ours. With the idealised damper the gap is clear (see the "
-              "simulation rows)."]
+              f"only {' and '.join(gaps)} against SH-ADD's in simulation, of the order of the "
+              "sim-vs-HIL errors of a real-time run on this machine, so the HIL order of the "
+              "two (see the verdicts) rests on a small margin; the paper's HIL gap (-18.19 % vs "
+              "-13.50 % on the bump) is much larger than ours. With the idealised damper the gap "
+              "is clear (see the simulation rows)."]
     L += ["- **Control flutter.** The mixed law (eq. 3.9) switches on velocities and the "
           "deflection only; SH-ADD's rule contains the body acceleration (zs''² against "
           "alpha² zs'², and the sign of zs'' (zs' - zu')), which jumps whenever the damping "
