@@ -94,7 +94,7 @@ def fmpy_loop(rate: float, duration: float, paced: bool = True, rt_setup: bool =
     outs = [vr[o] for o in OUTPUTS]
     notes: list[str] = []
     if rt_setup:
-        from hil.rt_setup import prepare_realtime
+        from rt_process import prepare_realtime
 
         cpus = sorted(os.sched_getaffinity(0))
         notes = prepare_realtime(cpus[-1] if len(cpus) > 1 else None)
@@ -118,7 +118,7 @@ def fmpy_loop(rate: float, duration: float, paced: bool = True, rt_setup: bool =
         exe[k] = end - start
     wall = time.perf_counter() - t_wall
     if rt_setup:
-        from hil.rt_setup import release_realtime
+        from rt_process import release_realtime
 
         release_realtime()
     fmu.terminate()
