@@ -108,6 +108,17 @@ class Decoded(NamedTuple):
     timestamp: float = 0.0
 
 
+def _physical(layout: MessageLayout, word: int) -> dict[str, float | int]:
+    """The application signals' physical values of a payload read as one integer."""
+    out: dict[str, float | int] = {}
+    for sig in layout.signals:
+        raw = (word >> sig.start) & ((1 << sig.length) - 1)
+        if sig.signed and raw >> (sig.length - 1):
+            raw -= 1 << sig.length
+        out[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
+    return out
+
+
 def _compile_signal(message: Any, signal: Any) -> SignalLayout:
     where = f"{message.name}.{signal.name}"
     if signal.byte_order != "little_endian":
@@ -280,15 +291,7 @@ class FrameCodec:
     # ------------------------------------------------------------------ decode
     def decode_payload(self, name: str, data: bytes | bytearray) -> dict[str, float | int]:
         """Physical values of a payload (no E2E check, no counts)."""
-        layout = self.layout(name)
-        word = int.from_bytes(data, "little")
-        out: dict[str, float | int] = {}
-        for sig in layout.signals:
-            raw = (word >> sig.start) & ((1 << sig.length) - 1)
-            if sig.signed and raw >> (sig.length - 1):
-                raw -= 1 << sig.length
-            out[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
-        return out
+        return _physical(self.layout(name), int.from_bytes(data, "little"))
 
     def decode(self, msg: can.Message, now: float | None = None) -> Decoded:
         """Decode ``msg``, check its CRC and counter, and count the result.
@@ -311,13 +314,8 @@ class FrameCodec:
         counter = (word >> layout.counter_start) & 0xF
         crc_ok = data[layout.crc_byte] == e2e_crc(layout.frame_id, data, layout.crc_byte)
         status = checker.check(counter, crc_ok, t)
-        values: dict[str, float | int] = {}
-        for sig in layout.signals:
-            raw = (word >> sig.start) & ((1 << sig.length) - 1)
-            if sig.signed and raw >> (sig.length - 1):
-                raw -= 1 << sig.length
-            values[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
-        return Decoded(layout.name, values, status, counter, checker.lost_in_last, t)
+        return Decoded(layout.name, _physical(layout, word), status, counter,
+                       checker.lost_in_last, t)
 
     # ------------------------------------------------------------ supervision
     def poll(self, name: str, now: float) -> E2EStatus:

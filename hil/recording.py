@@ -103,3 +103,12 @@ class TraceRecorder:
         """Flush and close every writer."""
         for w in self._writers:
             w.stop()
+
+
+def json_default(obj: object) -> object:
+    """``json.dumps(default=...)`` for numpy values and anything else (as text)."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.recording import json_default
+
 __all__ = ["PAPER_REDUCTIONS", "PAPER_SIM_HIL_ERROR", "PAPER_TABLE3", "checks", "main",
            "notes", "publish", "write_report"]
 
@@ -540,12 +542,6 @@ def _markdown(results: dict, figs: dict[str, str | None]) -> str:
     return "\n".join(L)
 
 
-def _json_default(obj: object) -> object:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
 
 
 def write_report(results: dict, folder: Path) -> Path:
@@ -554,7 +550,7 @@ def write_report(results: dict, folder: Path) -> Path:
     img = folder / IMG
     img.mkdir(parents=True, exist_ok=True)
     results["checks"] = checks(results)
-    (folder / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+    (folder / "results.json").write_text(json.dumps(results, indent=1, default=json_default))
     figs = {"fig4": _fig4(results, img), "fig6": _fig6(results, img),
             "fig10": _fig10(results, img), "fig11": _fig_bars(results, img, "bump", 11),
             "fig12": _fig_bars(results, img, "C", 12)}

@@ -14,8 +14,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from hil.config import DAMPERS, RunConfig
 from hil.errors import ConfigError, FmuError, PlantStopped
 from hil.fmu_plant import FmuPlant
@@ -23,7 +21,7 @@ from hil.links import Applied, InProcessLink
 from hil.metrics import percent_changes, summarize
 from hil.plant_factory import binding_for, open_plant, parameter_values, start_values_for
 from hil.plant_loop import ConstantLink, PlantLoop, channel_layout
-from hil.recording import ChannelRecorder
+from hil.recording import ChannelRecorder, json_default
 from hil.roads import Road, make_road
 
 FLUSH_PERIOD_S = 0.1
@@ -204,13 +202,7 @@ def execute(config: RunConfig, say: Callable[[str], None] = print) -> dict:
 
 def _write_summary(folder: Path, summary: dict) -> None:
     tmp = folder / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=_json_default))
+    tmp.write_text(json.dumps(summary, indent=2, default=json_default))
     os.replace(tmp, folder / "summary.json")
 
 
-def _json_default(obj: object) -> object:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
