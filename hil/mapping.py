@@ -83,16 +83,20 @@ class MappingFile:
                            dict(self.parameters))
 
 
+def read_toml(path: Path, what: str) -> dict:
+    """A TOML file as a dict; ConfigError naming ``what`` and the file when it is unreadable."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read the {what} '{path}': {exc.strerror or exc}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{what} '{path}' is not valid TOML: {exc}") from exc
+
+
 def read_mapping(path: str | Path) -> MappingFile:
     """Parse a mapping file; ConfigError (naming the file and key) on a malformed one."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read the mapping file '{path}': {exc.strerror or exc}") \
-            from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"mapping file '{path}' is not valid TOML: {exc}") from exc
+    data = read_toml(path, "mapping file")
     return parse_mapping(data, path)
 
 

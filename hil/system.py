@@ -46,13 +46,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hil.errors import ConfigError, FmuError, PlantDiverged
 from hil.fmu_plant import VariableInfo
+from hil.mapping import read_toml
 from hil.units import Unit, compatible, definitions_of, parse_unit
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -140,13 +140,7 @@ def _connection(item: object, where: str, names: Sequence[str]) -> Connection:
 def read_system(path: str | Path) -> SystemSpec:
     """Parse a system file; ConfigError naming the file and the entry on a malformed one."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"cannot read the system file '{path}': {exc.strerror or exc}") \
-            from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"system file '{path}' is not valid TOML: {exc}") from exc
+    data = read_toml(path, "system file")
     where = f"system file '{path}'"
     extra = set(data) - {"system", "fmus", "inputs", "outputs"}
     if extra:

@@ -81,8 +81,8 @@ def test_dropped_and_corrupted_frames_are_counted_and_metrics_hold(tmp_path):
     assert b == pytest.approx(a, rel=0.10)
 
 
-def test_sigint_leaves_a_complete_folder_up_to_the_interrupt(tmp_path):
-    out = tmp_path / "int"
+def _start_long_run(out):
+    """Start a 30 s real-time run; return once it has flushed its first channels."""
     proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *BASE, "--duration", "30",
                              "--compare", "none", "--out", str(out)], cwd=REPO,
                             env=dict(os.environ, PYTHONPATH=str(REPO)), stdout=subprocess.PIPE,
@@ -91,6 +91,12 @@ def test_sigint_leaves_a_complete_folder_up_to_the_interrupt(tmp_path):
     while not (out / "channels.f64").exists() or (out / "channels.f64").stat().st_size == 0:
         assert time.monotonic() < deadline and proc.poll() is None
         time.sleep(0.05)
+    return proc
+
+
+def test_sigint_leaves_a_complete_folder_up_to_the_interrupt(tmp_path):
+    out = tmp_path / "int"
+    proc = _start_long_run(out)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -107,14 +113,7 @@ def test_sigint_leaves_a_complete_folder_up_to_the_interrupt(tmp_path):
 
 def test_second_sigint_stops_at_once_and_the_folder_stays_readable(tmp_path):
     out = tmp_path / "int2"
-    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", *BASE, "--duration", "30",
-                             "--compare", "none", "--out", str(out)], cwd=REPO,
-                            env=dict(os.environ, PYTHONPATH=str(REPO)), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not (out / "channels.f64").exists() or (out / "channels.f64").stat().st_size == 0:
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.05)
+    proc = _start_long_run(out)
     proc.send_signal(signal.SIGINT)
     proc.send_signal(signal.SIGINT)
     proc.communicate(timeout=60)
