@@ -20,14 +20,12 @@ class EcuProcess:
     """A spawned ``ecu-run`` process; its stdout and stderr go to ``log_path``."""
 
     def __init__(self, bus: BusChoice, *, controller: str, sensors: str, rate_hz: float,
-                 log_path: Path, summary_path: Path, cpu: int | None = None,
+                 log_path: Path, summary_path: Path,
                  extra_args: list[str] | None = None):
         self.summary_path = Path(summary_path)
         self.log_path = Path(log_path)
         cmd = [sys.executable, "-m", "ecu.cli", *bus.args(), "--controller", controller,
                "--sensors", sensors, "--rate", str(rate_hz), "--summary", str(summary_path)]
-        if cpu is not None:
-            cmd += ["--cpu", str(cpu)]
         cmd += extra_args or []
         self.cmd = cmd
         env = dict(os.environ, PYTHONUNBUFFERED="1")
