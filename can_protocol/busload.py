@@ -7,6 +7,15 @@ intermission). Stuffing adds at most ``floor((g + 8 s - 1) / 4)`` bits. For an 8
 standard frame: 47 + 64 = 111 bits plus 24 stuff bits = 135 bits (the worst case published by
 Davis, Burns, Bril and Lukkien, "Controller Area Network (CAN) schedulability analysis:
 refuted, revisited and revised", Real-Time Systems 35, 2007).
+
+A CAN FD frame with bit rate switch (ISO 11898-1:2015 frame format) spends part of its bits
+at the nominal rate and part at the data rate. Nominal: SOF, 11-bit ID, RRS, IDE, FDF, res,
+BRS (17 bits, 36 with a 29-bit ID) with worst-case dynamic stuffing ``floor((17 - 1) / 4)``,
+then CRC delimiter, ACK slot and delimiter, EOF and intermission (13 bits). Data rate: ESI,
+DLC and the data (``5 + 8 s`` bits) with worst-case dynamic stuffing ``floor((5 + 8 s) / 4)``,
+the stuff count (4 bits), the CRC (17 bits up to 16 data bytes, 21 above) and the fixed stuff
+bits of those fields (one before the stuff count and one after every fourth bit:
+``1 + floor((4 + crc - 1) / 4)``). A 20-byte frame: 34 nominal + 238 data bits.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ from dataclasses import dataclass, field
 
 from can_protocol.codec import load_database
 from can_protocol.errors import BusOverloadError
+from can_protocol.secoc import SECURED_LENGTH
 
 __all__ = [
     "DEFAULT_BITRATE",
@@ -26,9 +36,13 @@ __all__ = [
     "BusLoadWarning",
     "bus_load",
     "check_bus_load",
+    "fd_frame_bits",
     "frame_bits",
     "loop_bus_load",
 ]
+
+FD_DATA_BITRATE = 2_000_000  # bit/s, a common CAN FD data phase
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 DEFAULT_BITRATE = 500_000  # bit/s
 WARN_LOAD = 0.80
@@ -52,6 +66,19 @@ def frame_bits(dlc: int, *, extended: bool = False, stuffing: bool = True) -> in
     return bits
 
 
+def fd_frame_bits(length: int, *, extended: bool = False) -> tuple[int, int]:
+    """(nominal-rate bits, data-rate bits) on the wire of one CAN FD data frame of ``length``
+    bytes with bit rate switch, worst-case stuffing, intermission included."""
+    if length not in FD_LENGTHS:
+        raise ValueError(f"a CAN FD frame holds one of {FD_LENGTHS} bytes, got {length}")
+    head = 36 if extended else 17
+    nominal = head + (head - 1) // 4 + 13
+    dynamic = 5 + 8 * length
+    crc = 17 if length <= 16 else 21
+    data = dynamic + dynamic // 4 + 4 + crc + 1 + (4 + crc - 1) // 4
+    return nominal, data
+
+
 @dataclass(frozen=True)
 class BusLoad:
     """Result of a bus-load computation."""
@@ -60,12 +87,15 @@ class BusLoad:
     bits_per_second: float
     bitrate: int
     per_message: dict[str, float] = field(default_factory=dict)  # bit/s per message
+    data_bitrate: int | None = None  # CAN FD data phase; bit/s are then nominal-bit equivalents
 
     def summary(self) -> str:
         """One line, e.g. ``bus load 54.5 % of 500 kbit/s (272700 bit/s, worst-case stuffing)``."""
+        fd = (f", CAN FD data phase {self.data_bitrate / 1e6:g} Mbit/s"
+              if self.data_bitrate else "")
         return (
             f"bus load {100 * self.load:.1f} % of {self.bitrate / 1000:g} kbit/s "
-            f"({self.bits_per_second:.0f} bit/s, worst-case stuffing)"
+            f"({self.bits_per_second:.0f} bit/s, worst-case stuffing{fd})"
         )
 
 
@@ -92,11 +122,15 @@ def loop_bus_load(
     sensors: str = "estimated",
     bitrate: int = DEFAULT_BITRATE,
     db: object | None = None,
+    secured: bool = False,
+    data_bitrate: int = FD_DATA_BITRATE,
 ) -> BusLoad:
     """Load of this project's traffic: Sensors and CurrentCommand every tick (plus
     SensorsTrueVel with ``sensors="ideal"``), EcuStatus and BenchStatus at 10 Hz.
 
     Frame lengths are read from the DBC (``db``, a cantools database; the shipped one if None).
+    ``secured``: every frame is a SecOC CAN FD frame (20 bytes), its data phase at
+    ``data_bitrate`` [bit/s].
     """
     if sensors not in ("estimated", "ideal"):
         raise ValueError(f"sensors must be 'estimated' or 'ideal', got {sensors!r}")
@@ -108,7 +142,14 @@ def loop_bus_load(
         msg = db.get_message_by_name(name)  # type: ignore[attr-defined]
         rate = loop_rate if name in per_tick else STATUS_RATE
         entries.append((name, msg.length, rate, msg.is_extended_frame))
-    return bus_load(entries, bitrate)
+    if not secured:
+        return bus_load(entries, bitrate)
+    per: dict[str, float] = {}
+    for name, _, rate, extended in entries:
+        nominal, data = fd_frame_bits(SECURED_LENGTH, extended=extended)
+        per[name] = (nominal + data * bitrate / data_bitrate) * rate  # nominal-bit equivalents
+    total = sum(per.values())
+    return BusLoad(total / bitrate, total, int(bitrate), per, int(data_bitrate))
 
 
 def check_bus_load(load: BusLoad, *, force: bool = False) -> BusLoad:

@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import can
 import cantools
 
-from can_protocol.e2e import COUNTER_MODULO, E2EChecker, E2EStatus, e2e_crc
+from can_protocol.e2e import COUNTER_MODULO, DEFAULT_MAX_DELTA, E2EChecker, E2EStatus, e2e_crc
 from can_protocol.errors import DatabaseLayoutError, SignalRangeError, UnknownMessageError
 
 __all__ = [
@@ -106,6 +106,7 @@ class Decoded(NamedTuple):
     counter: int = -1
     lost: int = 0  # frames lost before this one (status LOST)
     timestamp: float = 0.0
+    crc: int = -1  # the frame's CRC byte (what an answer echoes)
 
 
 def _physical(layout: MessageLayout, word: int) -> dict[str, float | int]:
@@ -186,12 +187,15 @@ class FrameCodec:
         A cantools database; the shipped DBC when None.
     timeouts:
         STALE timeout [s] per message name; default ``max(0.02, 3 * cycle time)``.
+    max_delta:
+        Largest counter step the E2E checkers accept (15: any, for reading traces).
     """
 
     def __init__(
         self,
         db: cantools.database.can.Database | None = None,
         timeouts: dict[str, float] | None = None,
+        max_delta: int = DEFAULT_MAX_DELTA,
     ) -> None:
         self.db = db if db is not None else load_database()
         self.layouts: dict[str, MessageLayout] = {}
@@ -204,7 +208,7 @@ class FrameCodec:
         self.checkers: dict[str, E2EChecker] = {}
         for name, layout in self.layouts.items():
             default = max(_DEFAULT_MIN_TIMEOUT, _TIMEOUT_CYCLES * (layout.cycle_time or 0.0))
-            self.checkers[name] = E2EChecker(timeouts.get(name, default))
+            self.checkers[name] = E2EChecker(timeouts.get(name, default), max_delta)
         self._tx_counter = dict.fromkeys(self.layouts, 0)
         self._tx_count = dict.fromkeys(self.layouts, 0)
         self._unknown = 0
@@ -225,6 +229,13 @@ class FrameCodec:
         """Message name of an ID, None when the DBC does not define it."""
         layout = self._by_id.get((arbitration_id, is_extended))
         return layout.name if layout else None
+
+    def crc_of(self, msg: can.Message) -> int:
+        """The E2E CRC byte carried by ``msg`` (one of the DBC's messages)."""
+        layout = self._by_id.get((msg.arbitration_id, msg.is_extended_id))
+        if layout is None:
+            raise UnknownMessageError(f"ID 0x{msg.arbitration_id:X} is not in the DBC")
+        return msg.data[layout.crc_byte]
 
     def counter_of(self, msg: can.Message) -> int:
         """The E2E counter carried by ``msg`` (one of the DBC's messages)."""
@@ -300,12 +311,14 @@ class FrameCodec:
         """Physical values of a payload (no E2E check, no counts)."""
         return _physical(self.layout(name), int.from_bytes(data, "little"))
 
-    def decode(self, msg: can.Message, now: float | None = None) -> Decoded:
-        """Decode ``msg``, check its CRC and counter, and count the result.
+    def decode(self, msg: can.Message, now: float | None = None, commit: bool = True) -> Decoded:
+        """Decode ``msg``, check its length, CRC and counter, and count the result.
 
         ``now`` [s] is the receive time used for STALE supervision (default: the message's
-        timestamp). A frame of wrong length is classified WRONG_CRC; an ID absent from the
-        DBC gives ``Decoded(None, {}, UNKNOWN_ID)``.
+        timestamp). With ``commit`` a usable frame moves its message's counter sequence on;
+        without, the caller does so with :meth:`accept` once it has decided to use the frame.
+        A frame of wrong length is WRONG_LENGTH (no values); an ID absent from the DBC gives
+        ``Decoded(None, {}, UNKNOWN_ID)``.
         """
         layout = self._by_id.get((msg.arbitration_id, msg.is_extended_id))
         t = msg.timestamp if now is None else now
@@ -315,14 +328,18 @@ class FrameCodec:
         checker = self.checkers[layout.name]
         data = msg.data
         if len(data) != layout.length:
-            status = checker.check(-1, False, t)
-            return Decoded(layout.name, {}, status, -1, 0, t)
+            return Decoded(layout.name, {}, checker.wrong_length(), -1, 0, t)
         word = int.from_bytes(data, "little")
         counter = (word >> layout.counter_start) & 0xF
         crc_ok = data[layout.crc_byte] == e2e_crc(layout.frame_id, data, layout.crc_byte)
-        status = checker.check(counter, crc_ok, t)
+        status = checker.check(counter, crc_ok, t, commit)
         return Decoded(layout.name, _physical(layout, word), status, counter,
-                       checker.lost_in_last, t)
+                       checker.lost_in_last, t, data[layout.crc_byte])
+
+    def accept(self, decoded: Decoded) -> None:
+        """Use a frame decoded with ``commit=False``: its message's sequence moves on."""
+        if decoded.name is not None and decoded.status.usable:
+            self.checkers[decoded.name].accept(decoded.counter, decoded.timestamp)
 
     # ------------------------------------------------------------ supervision
     def poll(self, name: str, now: float) -> E2EStatus:
@@ -335,7 +352,8 @@ class FrameCodec:
     @property
     def counters(self) -> dict[str, dict[str, int]]:
         """Per-message counts (JSON-ready): tx, rx, ok, lost_events, lost_frames,
-        repeated, wrong_crc, stale; plus ``"unknown_id": {"rx": n}``."""
+        repeated, wrong_sequence, resyncs, wrong_crc, wrong_length, stale; plus
+        ``"unknown_id": {"rx": n}``."""
         out: dict[str, dict[str, int]] = {}
         for name in self.layouts:
             entry = {"tx": self._tx_count[name]}
@@ -345,10 +363,8 @@ class FrameCodec:
         return out
 
     def e2e_errors(self, name: str | None = None) -> int:
-        """Sum of wrong_crc + repeated + lost_frames (one message, or all)."""
+        """Frames E2E refused plus frames lost before usable ones: wrong_crc + wrong_length
+        + repeated + wrong_sequence + lost_frames (one message, or all)."""
         names = [name] if name else list(self.layouts)
-        total = 0
-        for n in names:
-            c = self.checkers[n].counts
-            total += c["wrong_crc"] + c["repeated"] + c["lost_frames"]
-        return total
+        keys = ("wrong_crc", "wrong_length", "repeated", "wrong_sequence", "lost_frames")
+        return sum(self.checkers[n].counts[k] for n in names for k in keys)

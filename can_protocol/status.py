@@ -36,3 +36,6 @@ class EcuFault(enum.IntFlag):
     REPEATED_FRAME = 0x08  # a repeated counter in the last status period
     TRUEVEL_MISSING = 0x10  # ideal sensors: no usable SensorsTrueVel for the last Sensors
     DECODE_ERROR = 0x20  # a command could not be encoded (value out of range) or similar
+    IMPLAUSIBLE = 0x40  # a Sensors frame with values outside the physical range, refused
+    UNTRUSTED_FRAME = 0x80  # refused by SecOC, a counter jump, a wrong length, or a frame
+    # someone else sent on the ECU's own IDs

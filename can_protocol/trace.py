@@ -3,7 +3,9 @@
 Reading uses python-can's readers (``can.LogReader``: candump ``.log``, ``.asc``, ``.blf``,
 ``.csv``, ``.trc`` by suffix; any other suffix is read as a candump log), decoding uses
 cantools, and the E2E classification uses :class:`can_protocol.FrameCodec`. What is written
-here is only what those tools lack: E2E status per frame, cycle-time and counter statistics.
+here is only what those tools lack: E2E status per frame, cycle-time and counter statistics,
+SecOC frames (their authentic part, and with the key their MAC and freshness), and the
+refusals a bench logged beside its trace (``<log>.rejected.csv``).
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ import can
 import cantools
 
 from can_protocol.codec import FrameCodec, load_database
-from can_protocol.e2e import E2EStatus
+from can_protocol.e2e import COUNTER_MODULO, E2EStatus
 from can_protocol.errors import TraceError
+from can_protocol.secoc import AUTHENTIC_LENGTH, SECURED_LENGTH, SecOc
 
 __all__ = [
     "IdStats",
@@ -28,7 +31,9 @@ __all__ = [
     "decode_trace",
     "iter_table",
     "plot_signals",
+    "read_rejects",
     "read_trace",
+    "rejects_path",
     "resolve_signal",
     "trace_stats",
     "write_csv",
@@ -65,6 +70,49 @@ def read_trace(path: str | Path) -> list[can.Message]:
     return out
 
 
+def rejects_path(log: str | Path) -> Path:
+    """The refusals logged beside a trace: ``candump.log`` -> ``candump.rejected.csv``."""
+    return Path(log).with_suffix(".rejected.csv")
+
+
+def read_rejects(path: str | Path) -> list[tuple[int, str]]:
+    """``(ID, reason)`` of every refusal in a rejection log (empty when there is none)."""
+    p = Path(path)
+    if not p.is_file():
+        return []
+    out = []
+    with open(p, newline="") as fh:
+        for row in csv.DictReader(fh):
+            try:
+                out.append((int(row["id"].rstrip("x"), 16), row["reason"]))
+            except (KeyError, ValueError, AttributeError):
+                raise TraceError(f"{p}: not a rejection log (timestamp,id,message,reason)"
+                                 ) from None
+    return out
+
+
+class _Authentic:
+    """The authentic part of secured (SecOC) frames; with a key, their verdict too, judged
+    against the frame's own timestamp."""
+
+    def __init__(self, key: bytes | None):
+        self._now_us = 0
+        self.secoc = SecOc(key, clock_us=lambda: self._now_us) if key is not None else None
+
+    def split(self, msg: can.Message) -> tuple[can.Message, str | None]:
+        """(the classic frame to check, the SecOC verdict: None for a classic frame,
+        ``"unverified"`` without a key)."""
+        if not (msg.is_fd and len(msg.data) == SECURED_LENGTH):
+            return msg, None
+        classic = can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
+                              is_extended_id=msg.is_extended_id, channel=msg.channel,
+                              data=bytes(msg.data[:AUTHENTIC_LENGTH]), check=False)
+        if self.secoc is None:
+            return classic, "unverified"
+        self._now_us = int(msg.timestamp * 1e6)
+        return classic, self.secoc.verify(msg).status.value
+
+
 @dataclass
 class TraceRow:
     """One decoded frame."""
@@ -76,14 +124,18 @@ class TraceRow:
     name: str | None
     status: str  # an E2EStatus value, or "ERROR_FRAME"/"REMOTE"
     values: dict[str, float | int] = field(default_factory=dict)  # cantools' decoding
+    secoc: str | None = None  # SecOC verdict of a secured frame (None: a classic frame)
 
 
 def decode_trace(
-    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None
+    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None,
+    key: bytes | None = None,
 ) -> list[TraceRow]:
-    """Physical values (cantools) and E2E status (FrameCodec) of every frame."""
+    """Physical values (cantools) and E2E status (FrameCodec) of every frame; a secured
+    frame is read from its authentic part, and with the SecOC ``key`` verified."""
     db = db if db is not None else load_database()
-    codec = FrameCodec(db)
+    codec = FrameCodec(db, max_delta=COUNTER_MODULO - 1)  # a reader: every step is a loss
+    authentic = _Authentic(key)
     rows: list[TraceRow] = []
     t0: float | None = None
     for msg in messages:
@@ -96,6 +148,7 @@ def decode_trace(
         elif msg.is_remote_frame:
             row.status = "REMOTE"
         else:
+            msg, row.secoc = authentic.split(msg)
             dec = codec.decode(msg)
             row.name, row.status = dec.name, dec.status.value
             if dec.name is not None:
@@ -124,29 +177,45 @@ class IdStats:
     lost_frames: int = 0
     repeated: int = 0
     crc_errors: int = 0
+    wrong_length: int = 0
     nominal_cycle: float | None = None  # s, GenMsgCycleTime of the DBC
+    secured: int = 0  # SecOC frames
+    secoc_failures: int = 0  # of those, refused by the key (bad MAC, replayed, untimely)
+    rejected: dict[str, int] = field(default_factory=dict)  # reason -> count, from the log
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
 
+def _stats_of(stats: dict[int, IdStats], can_id: int, codec: FrameCodec) -> IdStats:
+    st = stats.get(can_id)
+    if st is None:
+        name = codec.name_of(can_id)
+        st = stats[can_id] = IdStats(can_id, name)
+        st.nominal_cycle = codec.layouts[name].cycle_time if name else None
+    return st
+
+
 def trace_stats(
-    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None
+    messages: Iterable[can.Message], db: cantools.database.can.Database | None = None,
+    key: bytes | None = None, rejects: Iterable[tuple[int, str]] = (),
 ) -> dict[int, IdStats]:
-    """Per-ID count, cycle time (mean, std, min, max), counter gaps, repeats, CRC errors."""
+    """Per-ID count, cycle time (mean, std, min, max), counter gaps, repeats, CRC and length
+    errors, SecOC frames (verified with ``key`` when given), and the refusals of ``rejects``
+    (``(ID, reason)``, see :func:`read_rejects`)."""
     db = db if db is not None else load_database()
-    codec = FrameCodec(db)
+    codec = FrameCodec(db, max_delta=COUNTER_MODULO - 1)  # a reader: every step is a loss
+    authentic = _Authentic(key)
     stats: dict[int, IdStats] = {}
     times: dict[int, list[float]] = {}
     for msg in messages:
         if msg.is_error_frame or msg.is_remote_frame:
             continue
+        st = _stats_of(stats, msg.arbitration_id, codec)
+        msg, verdict = authentic.split(msg)
+        st.secured += verdict is not None
+        st.secoc_failures += verdict not in (None, "unverified", "authentic")
         dec = codec.decode(msg)
-        st = stats.get(msg.arbitration_id)
-        if st is None:
-            nominal = codec.layouts[dec.name].cycle_time if dec.name else None
-            st = stats[msg.arbitration_id] = IdStats(msg.arbitration_id, dec.name)
-            st.nominal_cycle = nominal
         st.count += 1
         times.setdefault(msg.arbitration_id, []).append(msg.timestamp)
         if dec.status is E2EStatus.LOST:
@@ -156,6 +225,11 @@ def trace_stats(
             st.repeated += 1
         elif dec.status is E2EStatus.WRONG_CRC:
             st.crc_errors += 1
+        elif dec.status is E2EStatus.WRONG_LENGTH:
+            st.wrong_length += 1
+    for can_id, reason in rejects:
+        st = _stats_of(stats, can_id, codec)
+        st.rejected[reason] = st.rejected.get(reason, 0) + 1
     for can_id, ts in times.items():
         dts = [b - a for a, b in zip(ts[:-1], ts[1:], strict=True)]
         if dts:

@@ -5,8 +5,12 @@
     can-trace decode LOG [--csv out.csv]     table of physical values and E2E status per frame
     can-trace stats LOG [--json]             per-ID count, cycle time mean/jitter, E2E errors
     can-trace plot LOG SIGNAL... -o out.png  plot signals (Message.signal or a unique name)
+    can-trace secoc-dbc OUT.dbc              the DBC of the SecOC CAN FD frames, for tools
 
 ``--dbc FILE`` selects another database (default: the shipped ``suspension.dbc``).
+``--secoc KEYFILE`` verifies the MAC and freshness of secured frames (without it they are read
+from their authentic part, unverified). ``stats`` also counts the refusals a bench logged
+beside the trace (``LOG`` with the suffix ``.rejected.csv``), per ID and reason.
 Errors end as one line ``can-trace: error: ...`` and exit status 1 (``--debug``: traceback).
 """
 
@@ -20,11 +24,14 @@ from collections.abc import Sequence
 
 from can_protocol.codec import load_database
 from can_protocol.errors import CanProtocolError
+from can_protocol.secoc import load_key, secured_database
 from can_protocol.trace import (
     decode_trace,
     iter_table,
     plot_signals,
+    read_rejects,
     read_trace,
+    rejects_path,
     trace_stats,
     write_csv,
 )
@@ -41,9 +48,13 @@ def _load_db(args: argparse.Namespace):
         raise CanProtocolError(f"cannot load DBC {args.dbc}: {exc}") from None
 
 
+def _key(args: argparse.Namespace) -> bytes | None:
+    return load_key(args.secoc) if args.secoc else None
+
+
 def _cmd_decode(args: argparse.Namespace) -> int:
     db = _load_db(args)
-    rows = decode_trace(read_trace(args.log), db)
+    rows = decode_trace(read_trace(args.log), db, _key(args))
     if args.csv:
         write_csv(rows, args.csv)
         print(f"{PROG}: wrote {len(rows)} frames to {args.csv}")
@@ -60,14 +71,15 @@ def _ms(x: float) -> str:
 def _cmd_stats(args: argparse.Namespace) -> int:
     db = _load_db(args)
     messages = read_trace(args.log)
-    stats = trace_stats(messages, db)
+    stats = trace_stats(messages, db, _key(args), read_rejects(rejects_path(args.log)))
     if args.json:
         print(json.dumps({f"{k:03X}": v.as_dict() for k, v in stats.items()}, indent=2))
         return 0
     print(f"{len(messages)} frames, {len(stats)} IDs")
     print(
         f"{'ID':>3}  {'message':<15} {'count':>7} {'nominal':>8} {'mean':>8} {'jitter':>8} "
-        f"{'min':>8} {'max':>8} {'gaps':>5} {'lost':>5} {'repeat':>6} {'crc':>5}"
+        f"{'min':>8} {'max':>8} {'gaps':>5} {'lost':>5} {'repeat':>6} {'crc':>5} {'len':>4}"
+        f" {'secoc':>6} {'bad':>4}"
     )
     print(f"{'':>3}  {'':<15} {'':>7} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8} {'[ms]':>8}")
     for can_id, st in stats.items():
@@ -76,13 +88,31 @@ def _cmd_stats(args: argparse.Namespace) -> int:
             f"{can_id:03X}  {st.name or '?':<15} {st.count:>7} {nominal:>8} {_ms(st.cycle_mean):>8}"
             f" {_ms(st.cycle_std):>8} {_ms(st.cycle_min):>8} {_ms(st.cycle_max):>8}"
             f" {st.counter_gaps:>5} {st.lost_frames:>5} {st.repeated:>6} {st.crc_errors:>5}"
+            f" {st.wrong_length:>4} {st.secured:>6} {st.secoc_failures:>4}"
         )
+    refused = {k: st.rejected for k, st in stats.items() if st.rejected}
+    if refused:
+        print(f"refused by the bench ({rejects_path(args.log).name}):")
+        for can_id, reasons in refused.items():
+            text = ", ".join(f"{r} {n}" for r, n in sorted(reasons.items()))
+            print(f"{can_id:03X}  {stats[can_id].name or '?':<15} {text}")
+    return 0
+
+
+def _cmd_secoc_dbc(args: argparse.Namespace) -> int:
+    db = secured_database(_load_db(args))
+    try:
+        with open(args.output, "w") as fh:
+            fh.write(db.as_dbc_string())
+    except OSError as exc:
+        raise CanProtocolError(f"cannot write {args.output}: {exc.strerror}") from None
+    print(f"{PROG}: wrote {len(db.messages)} CAN FD messages to {args.output}")
     return 0
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     db = _load_db(args)
-    rows = decode_trace(read_trace(args.log), db)
+    rows = decode_trace(read_trace(args.log), db, _key(args))
     out = plot_signals(rows, args.signals, args.output, db)
     print(f"{PROG}: wrote {out}")
     return 0
@@ -93,6 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--dbc", default=None, help="DBC file (default: the shipped one)")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--secoc", metavar="KEYFILE",
+                        help="verify SecOC frames with this key (32 hex digits on one line)")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("decode", help="table of physical values per frame")
@@ -110,6 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("signals", nargs="+", metavar="SIGNAL", help="Message.signal or signal")
     p.add_argument("-o", "--output", required=True, help="image file (png, pdf, svg)")
     p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("secoc-dbc", help="write the DBC of the SecOC CAN FD frames")
+    p.add_argument("output", help="DBC file to write")
+    p.set_defaults(func=_cmd_secoc_dbc)
     return parser
 
 

@@ -1,4 +1,5 @@
-"""Transport details both sides share: keeping python-can's UDP multicast on this machine.
+"""Transport details both sides share: keeping python-can's UDP multicast on this machine,
+receive filters, and what the kernel dropped.
 
 python-can's ``udp_multicast`` bus joins its group on the interface of the default route and
 sends there too, so the traffic of a bench on one machine would go out on the network. On
@@ -9,12 +10,18 @@ other; this turns that off, so that the group is the bus. Call
 :func:`keep_on_loopback` right after opening such a bus; other buses are left alone. It also
 enlarges the socket's receive buffer, so that a reader that stalls for a while (a loaded
 machine) loses no frames.
+
+Receive filters: on SocketCAN :func:`open_bus` with ``receive_ids`` sets python-can's
+``can_filters``, which the kernel applies, so a flood of other IDs never reaches the process.
+Other buses deliver every frame and the receiver filters in its own receive path
+(python-can's software filter would make ``recv(0)`` return nothing after one foreign frame).
 """
 
 from __future__ import annotations
 
 import socket
 import struct
+from collections.abc import Iterable
 from typing import Any
 
 import can
@@ -24,6 +31,8 @@ from can_protocol.errors import BusUnavailableError
 LOOPBACK = "127.0.0.1"
 IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux, <linux/in.h>
 RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes: about 10,000 frames, some seconds of a stalled reader
+SO_MEMINFO = getattr(socket, "SO_MEMINFO", 55)  # Linux, <asm-generic/socket.h>
+SK_MEMINFO_DROPS = 8  # index in the u32 array SO_MEMINFO returns (<linux/sock_diag.h>)
 
 
 def keep_on_loopback(bus: can.BusABC) -> bool:
@@ -69,8 +78,51 @@ def _enlarge_receive_buffer(sock: socket.socket) -> None:
         pass
 
 
-def open_bus(**kwargs: Any) -> can.BusABC:
-    """``can.Bus(**kwargs)``, kept on loopback when it is UDP multicast; python-can's assorted
+def _socket_of(bus: can.BusABC) -> socket.socket | None:
+    sock = getattr(bus, "socket", None)  # SocketCAN
+    if sock is None:
+        sock = getattr(getattr(bus, "_multicast", None), "_socket", None)  # UDP multicast
+    return sock if isinstance(sock, socket.socket) else None
+
+
+def is_socketcan(bus: can.BusABC) -> bool:
+    """True for python-can's SocketCAN bus (kernel filters, no own frames looped back)."""
+    return type(bus).__module__.startswith("can.interfaces.socketcan")
+
+
+def hears_own_frames(bus: can.BusABC) -> bool:
+    """True when the bus hands a process the frames it sent itself (UDP multicast)."""
+    return getattr(bus, "_multicast", None) is not None
+
+
+def set_receive_filter(bus: can.BusABC, receive_ids: Iterable[int]) -> bool:
+    """Let the kernel pass only ``receive_ids`` (11-bit) to this bus; True when it does
+    (SocketCAN), False for any other bus (nothing set: the receiver filters)."""
+    if not is_socketcan(bus):
+        return False
+    bus.set_filters([{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                     for i in sorted(set(receive_ids))])
+    return True
+
+
+def socket_drops(bus: can.BusABC) -> int | None:
+    """Frames the kernel dropped because this bus's socket buffer was full (Linux
+    ``SO_MEMINFO``), None where it cannot say."""
+    sock = _socket_of(bus)
+    if sock is None:
+        return None
+    try:
+        raw = sock.getsockopt(socket.SOL_SOCKET, SO_MEMINFO, 4 * (SK_MEMINFO_DROPS + 1))
+    except OSError:
+        return None
+    if len(raw) < 4 * (SK_MEMINFO_DROPS + 1):
+        return None
+    return struct.unpack_from("@I", raw, 4 * SK_MEMINFO_DROPS)[0]
+
+
+def open_bus(receive_ids: Iterable[int] | None = None, **kwargs: Any) -> can.BusABC:
+    """``can.Bus(**kwargs)``, kept on loopback when it is UDP multicast, with the kernel
+    filter of :func:`set_receive_filter` when ``receive_ids`` is given; python-can's assorted
     errors for a bus that will not open become one :class:`BusUnavailableError` line."""
     where = " ".join(str(kwargs[k]) for k in ("interface", "channel") if kwargs.get(k))
     try:
@@ -80,4 +132,6 @@ def open_bus(**kwargs: Any) -> can.BusABC:
         raise BusUnavailableError(f"cannot open the CAN bus {where or '(python-can config)'}: "
                                   f"{first}") from exc
     keep_on_loopback(bus)
+    if receive_ids is not None:
+        set_receive_filter(bus, receive_ids)
     return bus

@@ -25,6 +25,7 @@ import can
 from can.cli import add_bus_arguments
 
 from can_protocol import CanProtocolError, FrameCodec, load_database
+from can_protocol.secoc import SecOc, load_key
 from can_protocol.transport import open_bus
 from ecu.core import EcuCore
 from ecu.errors import EcuError
@@ -93,6 +94,11 @@ def _add_model_file_arguments(ecu: argparse._ArgumentGroup) -> None:
         help="CAN database (default: the shipped can_protocol/suspension.dbc)",
     )
     ecu.add_argument(
+        "--secoc", type=Path, default=None, metavar="KEYFILE",
+        help="authenticated CAN FD frames (AUTOSAR SecOC, AES-128 CMAC) with the key in "
+             "KEYFILE (32 hex digits on one line); frames without a valid MAC are refused",
+    )
+    ecu.add_argument(
         "--no-mr-model",
         action="store_true",
         help="ideal damper: command 0 A, only c_demand is meaningful",
@@ -128,6 +134,8 @@ def _open_bus(args: argparse.Namespace) -> tuple[can.BusABC, str]:
     for key in ("interface", "channel", "bitrate", "fd", "data_bitrate", "timing"):
         if key in args:
             kwargs[key] = getattr(args, key)
+    if args.secoc is not None:
+        kwargs["fd"] = True  # secured frames are CAN FD
     kwargs.update(getattr(args, "bus_kwargs", {}) or {})
     given = {k: kwargs[k] for k in ("interface", "channel") if k in kwargs}
     try:  # what python-can will use: arguments, then environment, then config file
@@ -168,6 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         core = _build_core(args)
         codec = FrameCodec(load_database(args.dbc)) if args.dbc else FrameCodec()
+        secoc = SecOc(load_key(args.secoc)) if args.secoc is not None else None
         bus, where = _open_bus(args)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
@@ -176,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
-    node = EcuNode(bus, codec, core, config)
+    node = EcuNode(bus, codec, core, config, secoc=secoc)
     if args.realtime > 0:
         for note in prepare_realtime(cpu=None, priority=args.realtime):
             print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)

@@ -10,19 +10,26 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
   the ``SensorsTrueVel`` frame the bench sends right after it (the pair is one tick); if that
   does not come within half a tick, or the next ``Sensors`` comes first, the pending frame is
   answered with the last true velocities (fault ``TRUEVEL_MISSING``).
-- Frames with a wrong CRC or a repeated counter are not answered; they set a fault bit.
+- Receiving (docs/can.md, "Receiving"): only the IDs the node consumes reach it (the kernel
+  filters on SocketCAN; the node itself elsewhere); others are counted per ID. A frame passes
+  SecOC (with a key), E2E (length, CRC, counter within the maximum step) and the range of
+  :class:`ecu.plausibility.SensorLimits`, or it is refused, counted by kind
+  (:mod:`can_protocol.reception`), never answered, and sets a fault bit; a refused frame
+  leaves the counter sequence as it was.
 - Watchdog: armed by the first usable ``Sensors`` frame. Without a usable one for longer than
   ``watchdog`` the node enters failsafe: it commands ``failsafe_current`` every
   ``failsafe_period``, sets ``SENSOR_TIMEOUT``, and counts the entry. The first usable frame
   ends failsafe (counted as an exit); the estimator is reset, since its state is stale.
 - ``EcuStatus`` every ``status_period`` (10 Hz), and once more at shutdown.
-- Frames of IDs the node does not consume (its own, over UDP multicast) are ignored.
+- Frames of IDs the node does not consume (its own, over UDP multicast) are ignored; frames
+  someone else sends on the node's own IDs are counted (``own_id``).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -31,14 +38,22 @@ import can
 import numpy as np
 
 from can_protocol import CONTROLLER_IDS, ECU_STATES, EcuFault, FrameCodec, SignalRangeError
+from can_protocol.codec import Decoded
+from can_protocol.e2e import E2EStatus
+from can_protocol.reception import Reject, Rejections, reject_of_status
+from can_protocol.secoc import SecOc
+from can_protocol.transport import hears_own_frames, set_receive_filter
 from ecu.core import EcuCore
 from ecu.errors import EcuError
 from ecu.factory import SENSOR_MODES
+from ecu.plausibility import SensorLimits
 
 __all__ = ["EcuNode", "NodeConfig"]
 
 _SAT8 = 255
 _TURNAROUND_SAMPLES = 200_000
+_FAULT_OF = {Reject.WRONG_CRC: EcuFault.CRC_ERROR, Reject.REPEATED: EcuFault.REPEATED_FRAME,
+             Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE}
 
 
 @dataclass(frozen=True)
@@ -74,6 +89,8 @@ class EcuNode:
         core: the ECU computation (estimation, law, inverse MR model).
         config: node settings.
         clock: monotonic clock [s] used by :meth:`run`.
+        secoc: authenticate frames (sent and received) with this key holder; None: off.
+        limits: the range of sensor values accepted.
     """
 
     def __init__(
@@ -83,6 +100,8 @@ class EcuNode:
         core: EcuCore,
         config: NodeConfig | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        secoc: SecOc | None = None,
+        limits: SensorLimits | None = None,
     ) -> None:
         self.bus = bus
         self.codec = codec
@@ -99,9 +118,15 @@ class EcuNode:
         self._id_sensors = codec.frame_id("Sensors")
         self._id_truevel = codec.frame_id("SensorsTrueVel")
         self._id_bench = codec.frame_id("BenchStatus")
-        self._consumed = {self._id_sensors, self._id_bench}
+        self._consumed = {self._id_sensors: "Sensors", self._id_bench: "BenchStatus"}
         if self.ideal:
-            self._consumed.add(self._id_truevel)
+            self._consumed[self._id_truevel] = "SensorsTrueVel"
+        self._own = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
+        self.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
+        self._echoes: deque | None = deque(maxlen=256) if hears_own_frames(bus) else None
+        self.secoc = secoc
+        self.limits = limits or SensorLimits()
+        self.rejections = Rejections()
         self.controller_id = CONTROLLER_IDS.get(getattr(core.law, "name", ""), _SAT8)
 
         self.state = "startup"
@@ -115,12 +140,14 @@ class EcuNode:
         self.core_errors = 0
         self.send_errors = 0
         self.last_sensor_counter = 0
+        self.last_sensor_crc = 0
+        self.sensor_frames = 0  # Sensors frames accepted (passed every check)
         # frame in -> command out [s]: the newest samples in a preallocated ring, so that a
         # long run's memory stays flat
         self._turnaround = np.zeros(_TURNAROUND_SAMPLES)
         self._turnaround_n = 0
         self._armed = False
-        self._pending: tuple[dict[str, float], int, float, float] | None = None
+        self._pending: tuple[dict[str, float], int, int, float, float] | None = None
         self._last_vel: dict[str, float] | None = None
         self._next_status: float | None = None
         self._next_failsafe = 0.0
@@ -130,54 +157,92 @@ class EcuNode:
     def handle(self, msg: can.Message, now: float) -> can.Message | None:
         """Process one received frame at time ``now`` [s]; returns the command sent, if any."""
         t_in = time.perf_counter()
-        can_id = msg.arbitration_id
-        if can_id not in self._consumed or msg.is_extended_id or msg.is_error_frame:
-            self.ignored += 1
-            return None
-        dec = self.codec.decode(msg, now)
-        if not dec.status.usable:
-            self._flag_bad(dec.status.value)
+        dec = self._accepted(msg, now)
+        if dec is None:
             return None
         if dec.lost:
             self.faults |= EcuFault.LOST_FRAMES
+        can_id = msg.arbitration_id
         if can_id == self._id_sensors:
+            self.sensor_frames += 1
             if self.ideal:
                 if self._pending is not None:  # its SensorsTrueVel never came
                     self._answer_pending(now, missing=True)
-                self._pending = (dec.values, dec.counter, now, t_in)
+                self._pending = (dec.values, dec.counter, dec.crc, now, t_in)
                 return None
-            return self._answer(dec.values, dec.counter, now, t_in)
+            return self._answer(dec.values, dec.counter, dec.crc, now, t_in)
         if can_id == self._id_truevel:
             self._last_vel = dec.values
             if self._pending is None:
                 return None
-            values, counter, _, t0 = self._pending
+            values, counter, crc, _, t0 = self._pending
             self._pending = None
-            return self._answer({**values, **dec.values}, counter, now, t0)
-        return None  # BenchStatus: E2E-checked and counted only
+            return self._answer({**values, **dec.values}, counter, crc, now, t0)
+        return None  # BenchStatus: checked and counted only
 
-    def _flag_bad(self, status: str) -> None:
-        if status == "WRONG_CRC":
-            self.faults |= EcuFault.CRC_ERROR
-        elif status == "REPEATED":
-            self.faults |= EcuFault.REPEATED_FRAME
+    def _accepted(self, msg: can.Message, now: float) -> Decoded | None:
+        """The decoded frame if it passes every check (and moves its sequence on), else None
+        (counted by kind)."""
+        can_id = msg.arbitration_id
+        plain = not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame)
+        name = self._consumed.get(can_id) if plain else None
+        if name is None:
+            self.ignored += 1
+            own = self._own.get(can_id) if plain else None
+            if own is None:
+                self.rejections.count_foreign(msg)
+            elif not self._is_own_echo(msg):
+                self._refuse(msg, own, Reject.OWN_ID)
+            return None
+        frame = msg
+        if self.secoc is not None:
+            verified = self.secoc.verify(msg)
+            if verified.authentic is None:
+                self._refuse(msg, name, Reject(verified.status.value))
+                return None
+            frame = verified.authentic
+        dec = self.codec.decode(frame, now, commit=False)
+        if not dec.status.usable:
+            self._refuse(msg, name, reject_of_status(dec.status))
+            return None
+        if name != "BenchStatus" and self.limits.implausible(dec.values):
+            self._refuse(msg, name, Reject.IMPLAUSIBLE)
+            return None
+        self.codec.accept(dec)
+        return dec
+
+    def _is_own_echo(self, msg: can.Message) -> bool:
+        if self._echoes is None:
+            return False
+        try:
+            self._echoes.remove((msg.arbitration_id, bytes(msg.data)))
+        except ValueError:
+            return False
+        return True
+
+    def _refuse(self, msg: can.Message, name: str, kind: Reject) -> None:
+        self.rejections.count(msg, name, kind)
+        self.faults |= _FAULT_OF.get(kind, EcuFault.UNTRUSTED_FRAME)
 
     def _answer_pending(self, now: float, missing: bool) -> can.Message | None:
         assert self._pending is not None
-        values, counter, _, t0 = self._pending
+        values, counter, crc, _, t0 = self._pending
         self._pending = None
         if missing:
             self.faults |= EcuFault.TRUEVEL_MISSING
         if self._last_vel is None:  # no velocities at all yet: cannot run the law
-            return self._send_command(self.config.failsafe_current, self.failsafe_c, counter)
-        return self._answer({**values, **self._last_vel}, counter, now, t0)
+            return self._send_command(self.config.failsafe_current, self.failsafe_c, counter,
+                                      crc)
+        return self._answer({**values, **self._last_vel}, counter, crc, now, t0)
 
     def _answer(
-        self, measurement: dict[str, float], counter: int, now: float, t0: float
+        self, measurement: dict[str, float], counter: int, crc: int, now: float, t0: float
     ) -> can.Message | None:
-        """A usable sensor sample: leave startup/failsafe, step the core, send the command."""
+        """A usable sensor sample: leave startup/failsafe, step the core, send the command
+        (it echoes the sample's counter and CRC)."""
         self._armed = True
         self.last_sensor_counter = counter
+        self.last_sensor_crc = crc
         if self.state == "failsafe":
             self.failsafe_exits += 1
             self.core.reset()
@@ -189,17 +254,19 @@ class EcuNode:
             self.core_errors += 1
             self.faults |= EcuFault.DECODE_ERROR
             current, c_demand = self.config.failsafe_current, self.failsafe_c
-        msg = self._send_command(current, c_demand, counter)
+        msg = self._send_command(current, c_demand, counter, crc)
         if msg is not None:
             self._turnaround[self._turnaround_n % _TURNAROUND_SAMPLES] = time.perf_counter() - t0
             self._turnaround_n += 1
         return msg
 
-    def _send_command(self, current: float, c_demand: float, counter: int) -> can.Message | None:
+    def _send_command(self, current: float, c_demand: float, counter: int,
+                      crc: int) -> can.Message | None:
         values = {
             "current": current,
             "c_demand": c_demand,
             "sensor_counter": counter,
+            "sensor_crc": crc,
             "ecu_state": ECU_STATES[self.state],
             "sensors_ideal": int(self.ideal),
         }
@@ -215,27 +282,32 @@ class EcuNode:
         return msg
 
     def _send(self, msg: can.Message) -> bool:
+        if self.secoc is not None:
+            msg = self.secoc.secure(msg)
         try:
             self.bus.send(msg)
         except can.CanError:
             self.send_errors += 1
             return False
+        if self._echoes is not None:
+            self._echoes.append((msg.arbitration_id, bytes(msg.data)))
         return True
 
     # -------------------------------------------------------------- supervision
     def poll(self, now: float) -> None:
         """Watchdog, failsafe commands, pending ideal pairs and the 10 Hz status, at ``now``."""
         cfg = self.config
-        if self._pending is not None and now - self._pending[2] > 0.5 * self.dt:
+        if self._pending is not None and now - self._pending[3] > 0.5 * self.dt:
             self._answer_pending(now, missing=True)
-        if self._armed and self.codec.poll("Sensors", now).value == "STALE":
+        if self._armed and self.codec.poll("Sensors", now) is E2EStatus.STALE:
             if self.state != "failsafe":
                 self.state = "failsafe"
                 self.failsafe_entries += 1
                 self._next_failsafe = now
             if now >= self._next_failsafe:
                 if self._send_command(
-                    cfg.failsafe_current, self.failsafe_c, self.last_sensor_counter
+                    cfg.failsafe_current, self.failsafe_c, self.last_sensor_counter,
+                    self.last_sensor_crc
                 ):
                     self.failsafe_commands += 1
                 self._next_failsafe += cfg.failsafe_period
@@ -259,7 +331,7 @@ class EcuNode:
             if last is not None:
                 deadlines.append(last + self.config.watchdog + 1e-4)
         if self._pending is not None:
-            deadlines.append(self._pending[2] + 0.5 * self.dt + 1e-5)
+            deadlines.append(self._pending[3] + 0.5 * self.dt + 1e-5)
         return max(0.0, min(deadlines) - now)
 
     def fault_code(self) -> int:
@@ -291,7 +363,8 @@ class EcuNode:
 
     def _e2e_counts(self) -> dict[str, int]:
         names = ["Sensors", "SensorsTrueVel"] if self.ideal else ["Sensors"]
-        out = {"rx": 0, "wrong_crc": 0, "lost_frames": 0, "repeated": 0, "stale": 0}
+        out = {"rx": 0, "wrong_crc": 0, "wrong_length": 0, "wrong_sequence": 0, "lost_frames": 0,
+               "repeated": 0, "stale": 0}
         for name in names:
             counts = self.codec.checkers[name].counts
             for key in out:
@@ -308,6 +381,9 @@ class EcuNode:
             self.waiting = True  # a signal handler may interrupt the wait (see ecu.cli)
             try:
                 msg = bus.recv(timeout=timeout)
+            except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
+                self.rejections.count_undecodable()
+                msg = None
             finally:
                 self.waiting = False
             now = clock()
@@ -332,13 +408,16 @@ class EcuNode:
             "controller": getattr(self.core.law, "name", "?"),
             "sensors": self.config.sensors,
             "state": self.state,
-            "sensor_frames": e2e["rx"],
+            "sensor_frames": self.sensor_frames,
+            "sensor_frames_received": e2e["rx"],
             "commands": self.commands_sent,
             "failsafe_commands": self.failsafe_commands,
             "status_frames": self.status_sent,
             "ignored_frames": self.ignored,
             "e2e": {
                 "wrong_crc": e2e["wrong_crc"],
+                "wrong_length": e2e["wrong_length"],
+                "wrong_sequence": e2e["wrong_sequence"],
                 "lost_frames": e2e["lost_frames"],
                 "repeated": e2e["repeated"],
                 "stale": e2e["stale"],
@@ -354,6 +433,9 @@ class EcuNode:
                 "max": 1e3 * float(ta.max()) if ta.size else None,
             },
             "counters": self.codec.counters,
+            "rejected": self.rejections.as_dict(),
+            "kernel_filter": self.kernel_filter,
+            "secoc": None if self.secoc is None else dict(self.secoc.counts),
         }
 
     def summary_line(self) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from can_protocol.secoc import SecOcKeyError, load_key
 from ecu.factory import SENSOR_MODES
 from ecu.laws import LAW_NAMES
 from hil.ecu_link.fault_injection import FaultPlan
@@ -39,6 +40,7 @@ class RunConfig:
     interface: str | None = None
     channel: str | None = None
     bitrate: int = 500_000
+    data_bitrate: int = 2_000_000  # CAN FD data phase (SecOC frames), for the bus-load check
     force_bus_load: bool = False
     ecu: str = "spawn"
     compare: str | None = "passive"
@@ -54,6 +56,10 @@ class RunConfig:
     dbc: Path | None = None
     ecu_start_timeout_s: float = 30.0
     catch_up: str = "wait"
+    secoc_key: Path | None = None  # SecOC key file (32 hex digits): authenticated CAN FD frames
+    trace_channel: str | None = None  # channel name in the trace (UDP multicast: vcan0)
+    full_trace: bool = False  # the bus monitor logs every frame it hears
+    bus_monitor: bool = True  # count every frame on the bus in a separate process
 
     def validate(self) -> None:
         """Raise ConfigError (one line, naming the option and the fix) on a bad value."""
@@ -83,8 +89,22 @@ class RunConfig:
         if not self.watchdog_s > 0:
             raise ConfigError("--watchdog-ms must be > 0")
         self.faults.validate()
+        self._validate_bus_security()
         if self.faults.active and self.offline:
             raise ConfigError("fault injection needs a real-time run; drop --offline")
         if self.controller not in LAW_NAMES:
             raise ConfigError(f"unknown --controller '{self.controller}'; choose one of "
                               f"{', '.join(LAW_NAMES)}")
+
+    def _validate_bus_security(self) -> None:
+        if self.secoc_key is not None:
+            if self.offline:
+                raise ConfigError("--secoc authenticates CAN frames; an --offline run has no "
+                                  "bus (drop one of them)")
+            try:
+                load_key(self.secoc_key)
+            except SecOcKeyError as exc:
+                raise ConfigError(f"--secoc: {exc}") from None
+        if self.full_trace and not self.bus_monitor:
+            raise ConfigError("--full-trace is written by the bus monitor; drop "
+                              "--no-bus-monitor")

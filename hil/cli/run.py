@@ -14,6 +14,8 @@ from hil.run import execute
 
 #: Bit rate assumed for the bus-load check when none is given [bit/s].
 DEFAULT_BITRATE = 500_000
+#: CAN FD data-phase bit rate assumed for SecOC frames when none is given [bit/s].
+DEFAULT_DATA_BITRATE = 2_000_000
 
 
 def _set_value(text: str) -> tuple[str, float | int | str]:
@@ -110,6 +112,9 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
                      help="CAN database for both sides (default: the shipped one)")
     bus.add_argument("--force-bus-load", action="store_true",
                      help="run even when the bus would be loaded beyond 100 %%")
+    bus.add_argument("--secoc", dest="secoc_key", type=Path, metavar="KEYFILE",
+                     help="authenticated frames (AUTOSAR SecOC, AES-128 CMAC, CAN FD) on both "
+                          "sides, key file: 32 hex digits on one line (see docs/can.md)")
 
 
 def _add_faults(p: argparse.ArgumentParser) -> None:
@@ -141,6 +146,14 @@ def _add_output(p: argparse.ArgumentParser) -> None:
     out.add_argument("--trace-format", choices=TRACE_FORMATS,
                      help="also write the CAN trace as .asc or .blf")
     out.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    out.add_argument("--trace-channel", metavar="NAME",
+                     help="channel name written in the trace (default: the SocketCAN "
+                          "channel; vcan0 for UDP multicast)")
+    out.add_argument("--full-trace", action="store_true",
+                     help="also log every frame on the bus (candump_full.log, written by the "
+                          "bus monitor, not in the tick)")
+    out.add_argument("--no-bus-monitor", action="store_true",
+                     help="do not count the bus's frames in a separate listener process")
     out.add_argument("--quiet", "-q", action="store_true", help="no progress line")
 
 
@@ -159,6 +172,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         set_values=dict(args.set_values), out=args.out,
         interface=getattr(args, "interface", None), channel=getattr(args, "channel", None),
         bitrate=getattr(args, "bitrate", None) or DEFAULT_BITRATE,
+        data_bitrate=getattr(args, "data_bitrate", None) or DEFAULT_DATA_BITRATE,
         force_bus_load=args.force_bus_load,
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
         max_overruns=args.max_overruns, watchdog_s=args.watchdog_ms / 1e3,
@@ -166,7 +180,9 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
         coefficients=args.coefficients, dbc=args.dbc,
         ecu_start_timeout_s=args.ecu_start_timeout, catch_up=args.catch_up,
-        faults=fault_plan_from_args(args))
+        faults=fault_plan_from_args(args), secoc_key=args.secoc_key,
+        trace_channel=args.trace_channel, full_trace=args.full_trace,
+        bus_monitor=not args.no_bus_monitor)
 
 
 def fault_plan_from_args(args: argparse.Namespace) -> FaultPlan:

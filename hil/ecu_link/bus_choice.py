@@ -119,11 +119,14 @@ def _check_socketcan(channel: str) -> None:
                           f"`sudo hil-run vcan-setup --channel {channel}`")
 
 
-def open_bus(choice: BusChoice) -> can.BusABC:
-    """Open the chosen bus (BusUnavailableError, one line, when it will not open)."""
+def open_bus(choice: BusChoice, fd: bool = False) -> can.BusABC:
+    """Open the chosen bus, for CAN FD frames with ``fd`` (BusUnavailableError, one line, when
+    it will not open)."""
     kwargs: dict = {"interface": choice.interface, "channel": choice.channel}
     if choice.bitrate and choice.interface not in ("udp_multicast", "virtual"):
         kwargs["bitrate"] = choice.bitrate
+    if fd:
+        kwargs["fd"] = True
     return open_can_bus(**kwargs)
 
 

@@ -1,23 +1,41 @@
 """The bench's side of the CAN bus: it sends the sensor frames and holds the newest valid
 command (sample and hold). A watchdog (simulated time) commands the failsafe when no valid
 command arrived for ``watchdog_s``; frame faults, when planned, bend the traffic here.
+
+Receiving (docs/hil.md, "Receiving"): a tick reads at most ``drain_frames`` frames and spends
+at most ``drain_s`` of wall clock on them (what is left waits in the socket, or the kernel
+drops it when the socket is full: both counted), so a flood cannot hold the tick. Frames of
+IDs the bench does not consume are counted per ID and dropped (on SocketCAN the kernel does
+not even deliver them); frames others send on the bench's own IDs are logged and counted;
+commands pass SecOC (when on), E2E, the answer echo and the plant's range before they are
+held, and each refusal is counted by kind and logged beside the trace.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import can
 import numpy as np
 
-from can_protocol import E2EStatus, FrameCodec
+from can_protocol import ECU_STATES, FrameCodec
+from can_protocol.codec import Decoded
+from can_protocol.reception import Reject, Rejections, reject_of_status
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
+from can_protocol.transport import hears_own_frames, set_receive_filter
 from hil.ecu_link.command import ActuatorCommand
+from hil.ecu_link.command_checks import Echo, ReceptionPolicy, SensorHistory
 from hil.ecu_link.fault_injection import FaultPlan, frame_faults
 from hil.errors import EcuProcessError
 from hil.record.trace import TraceRecorder
+
+_UNREADABLE = object()  # what _recv returns for a datagram python-can could not unpack
+_ECHO_REJECTS = {Echo.LATE: Reject.LATE_ANSWER, Echo.ANSWERED: Reject.REPEATED_ANSWER,
+                 Echo.UNKNOWN: Reject.ECHO_UNKNOWN}
+_FAILSAFE = ECU_STATES["failsafe"]
 
 
 @dataclass
@@ -26,6 +44,7 @@ class BusLinkStats:
 
     frames_sent: int = 0
     frames_received: int = 0
+    commands_accepted: int = 0  # command frames that passed every check and are held
     commands_used: int = 0
     watchdog_trips: int = 0
     failsafe_ticks: int = 0
@@ -34,6 +53,11 @@ class BusLinkStats:
     turnaround_n: int = 0
     ecu_status: dict | None = None
     failsafe_events: list[tuple[float, str]] = field(default_factory=list)  # (t [s], what)
+    drain_budget_hits: int = 0  # reads that the frame or time budget ended, not an empty socket
+    drain_max_frames: int = 0  # most frames one read took
+    ecu_failsafe_commands: int = 0  # the ECU's own failsafe commands: no answers, not applied
+    kernel_filter: bool = False  # the kernel passes only the bench's IDs (SocketCAN)
+    own_echoes: int = 0  # the bench's own frames handed back by the bus (UDP multicast)
 
 
 class BusLink:
@@ -42,24 +66,26 @@ class BusLink:
     def __init__(self, bus: can.BusABC, codec: FrameCodec, trace: TraceRecorder | None,
                  ideal_sensors: bool, failsafe_current: float, failsafe_c: float,
                  watchdog_s: float = 0.02, faults: FaultPlan | None = None,
-                 capacity: int = 100_000):
+                 capacity: int = 100_000, policy: ReceptionPolicy | None = None):
         self.bus = bus
         self.codec = codec
         self.trace = trace
         self.ideal_sensors = ideal_sensors
         self.failsafe = ActuatorCommand(failsafe_current, failsafe_c, float("inf"), True)
         self.watchdog_s = watchdog_s
+        self.policy = policy or ReceptionPolicy()
         self.stats = BusLinkStats(turnaround_s=np.zeros(capacity))
-        self._cmd_id = codec.frame_id("CurrentCommand")
-        self._status_id = codec.frame_id("EcuStatus")
-        self._own_ids = {codec.frame_id(n) for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
+        self.rejections = Rejections(trace.reject if trace is not None else None)
+        self._consumed = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
+        self._own = {codec.frame_id(n): n for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
+        self.stats.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
+        self._echoes: deque | None = deque(maxlen=256) if hears_own_frames(bus) else None
+        self._history = SensorHistory(self.policy.echo_window)
         self._held: ActuatorCommand | None = None
         self._held_rx_ns = 0
         self._last_valid_t = 0.0
         self._in_failsafe = False
-        self._sent_at: dict[int, float] = {}
         self._fresh = False
-        self._awaited: int | None = None  # counter of the last Sensors frame not yet answered
         self._gave_up = False  # a wait for an answer timed out; no waiting until one comes
         self.faults = faults or FaultPlan()
         self.tx_faults, self.rx_faults = frame_faults(self.faults)
@@ -69,10 +95,8 @@ class BusLink:
     def send(self, outputs: Mapping[str, float], t: float) -> None:
         outputs = self._maybe_frozen(outputs, t)
         msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
+        self._history.sent(self.codec.counter_of(msg), self.codec.crc_of(msg), time.time())
         self._transmit(msg)
-        counter = self.codec.counter_of(msg)
-        self._sent_at[counter] = msg.timestamp
-        self._awaited = counter
         if self.ideal_sensors:
             self._transmit(self.codec.encode(
                 "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
@@ -92,6 +116,8 @@ class BusLink:
 
     def _transmit(self, msg: can.Message) -> None:
         msg.timestamp = time.time()
+        if self.policy.secoc is not None:
+            msg = self.policy.secoc.secure(msg)
         if self.tx_faults is None:
             self._put(msg)
             return
@@ -103,57 +129,136 @@ class BusLink:
     def _put(self, msg: can.Message) -> None:
         self.bus.send(msg)
         self.stats.frames_sent += 1
+        if self._echoes is not None:
+            self._echoes.append((msg.arbitration_id, bytes(msg.data)))
         if self.trace is not None:
-            self.trace.write(msg)
+            self.trace.write(msg, rx=False)
 
     def send_status(self, values: Mapping[str, float]) -> None:
         """Send the 10 Hz bench heartbeat."""
         self._transmit(self.codec.encode("BenchStatus", values))
 
+    @property
+    def command_errors(self) -> int:
+        """CurrentCommand frames refused so far, any reason (the heartbeat's
+        ``cmd_e2e_errors``)."""
+        return self.rejections.total("CurrentCommand")
+
     # -- receiving -------------------------------------------------------------------------
+    def _recv(self, timeout: float) -> can.Message | object | None:
+        try:
+            return self.bus.recv(timeout)
+        except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
+            self.rejections.count_undecodable()
+            return _UNREADABLE
+
     def _receive(self, msg: can.Message) -> None:
-        if msg.arbitration_id in self._own_ids:
-            return  # our own frames, looped back by UDP multicast
+        """Sort one frame read from the bus: foreign, our own, or one we consume."""
+        can_id = msg.arbitration_id
+        plain = not (msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame)
+        name = self._consumed.get(can_id) if plain else None
+        if name is None:
+            own = self._own.get(can_id) if plain else None
+            if own is not None and self._is_own_echo(msg):
+                self.stats.own_echoes += 1
+                return
+            self.stats.frames_received += 1
+            if own is None:
+                self.rejections.count_foreign(msg)
+            else:
+                self._trace_rx(msg)
+                self.rejections.count(msg, own, Reject.OWN_ID)
+            return
         self.stats.frames_received += 1
-        if self.trace is not None:
-            self.trace.write(msg)
+        self._trace_rx(msg)
         if self.rx_faults is None:
-            self._handle(msg)
+            self._handle(msg, name)
             return
         for m in self.rx_faults.process(msg, time.time()):
-            self._handle(m)
+            self._handle(m, name)
 
-    def _handle(self, msg: can.Message) -> None:
-        now = time.perf_counter_ns()
-        if msg.arbitration_id == self._cmd_id:
-            dec = self.codec.decode(msg)
-            if dec.status not in (E2EStatus.OK, E2EStatus.LOST):
-                return  # corrupted, repeated or unknown: never used
-            v = dec.values
-            self._held = ActuatorCommand(float(v["current"]), float(v["c_demand"]))
-            self._held_rx_ns = now
-            self._fresh = True
-            if int(v["sensor_counter"]) == self._awaited:
-                self._awaited = None
-            self._gave_up = False
-            # turnaround: the bus's receive timestamp minus our send time (both wall clock)
-            sent = self._sent_at.pop(int(v["sensor_counter"]), None)
-            st = self.stats
-            if sent is not None and st.turnaround_n < st.turnaround_s.size:
-                st.turnaround_s[st.turnaround_n] = msg.timestamp - sent
-                st.turnaround_n += 1
-        elif msg.arbitration_id == self._status_id:
-            dec = self.codec.decode(msg)
-            if dec.status is E2EStatus.OK:
-                self.stats.ecu_status = dict(dec.values)
+    def _is_own_echo(self, msg: can.Message) -> bool:
+        """True for a frame this bench sent, handed back by the bus (UDP multicast)."""
+        if self._echoes is None:
+            return False
+        try:
+            self._echoes.remove((msg.arbitration_id, bytes(msg.data)))
+        except ValueError:
+            return False
+        return True
+
+    def _trace_rx(self, msg: can.Message) -> None:
+        if self.trace is not None:
+            self.trace.write(msg, rx=True)
+
+    def _handle(self, msg: can.Message, name: str) -> None:
+        """SecOC, E2E, then the command's own checks; only a frame that passes all is used."""
+        frame = msg
+        secoc = self.policy.secoc
+        if secoc is not None:
+            verified = secoc.verify(msg)
+            if verified.authentic is None:
+                self.rejections.count(msg, name, Reject(verified.status.value))
+                return
+            frame = verified.authentic
+        dec = self.codec.decode(frame, commit=False)
+        if not dec.status.usable:
+            self.rejections.count(msg, name, reject_of_status(dec.status))
+        elif name == "CurrentCommand":
+            self._take_command(dec, msg)
+        else:
+            self.codec.accept(dec)
+            self.stats.ecu_status = dict(dec.values)
+
+    def _take_command(self, dec: Decoded, msg: can.Message) -> None:
+        v = dec.values
+        current, c_demand = float(v["current"]), float(v["c_demand"])
+        if not self.policy.limits.plausible(current, c_demand):
+            self.rejections.count(msg, "CurrentCommand", Reject.IMPLAUSIBLE)
+            return
+        counter = int(v["sensor_counter"])
+        echo, sent = self._history.match(counter, int(v["sensor_crc"]))
+        if echo is not Echo.PENDING:
+            if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
+                self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
+                self.stats.ecu_failsafe_commands += 1
+            else:
+                self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])
+            return
+        self.codec.accept(dec)
+        self._history.answer(counter)
+        self.stats.commands_accepted += 1
+        self._held = ActuatorCommand(current, c_demand)
+        self._held_rx_ns = time.perf_counter_ns()
+        self._fresh = True
+        self._gave_up = False
+        st = self.stats  # turnaround: the bus's receive timestamp minus our send time
+        if sent is not None and st.turnaround_n < st.turnaround_s.size:
+            st.turnaround_s[st.turnaround_n] = msg.timestamp - sent
+            st.turnaround_n += 1
 
     def _drain(self) -> None:
-        recv = self.bus.recv
-        while (msg := recv(0.0)) is not None:
-            self._receive(msg)
+        """Read what is waiting, within the tick's budget of frames and wall clock."""
+        budget = self.policy.drain_frames
+        deadline = time.perf_counter_ns() + int(self.policy.drain_s * 1e9)
+        n = 0
+        emptied = False
+        while n < budget:
+            msg = self._recv(0.0)
+            if msg is None:
+                emptied = True
+                break
+            n += 1
+            if msg is not _UNREADABLE:
+                self._receive(msg)
+            if time.perf_counter_ns() >= deadline:
+                break
+        if not emptied:
+            self.stats.drain_budget_hits += 1
+        self.stats.drain_max_frames = max(self.stats.drain_max_frames, n)
         if self.rx_faults is not None:
             for m in self.rx_faults.release(time.time()):
-                self._handle(m)
+                self._handle(m, self._consumed[m.arbitration_id])
 
     def start(self, outputs: Mapping[str, float], t: float, timeout_s: float = 15.0,
               waiting_note: Callable[[], None] | None = None) -> None:
@@ -164,12 +269,12 @@ class BusLink:
             self.send(outputs, t)
             end = time.monotonic() + 0.05
             while time.monotonic() < end:
-                msg = self.bus.recv(0.01)
-                if msg is not None:
+                msg = self._recv(0.01)
+                if msg is not None and msg is not _UNREADABLE:
                     self._receive(msg)
                 if self._held is not None:
                     self._last_valid_t = t
-                    self._sent_at.clear()
+                    self.stats.turnaround_n = 0
                     return
             if waiting_note is not None and time.monotonic() > next_note:
                 waiting_note()
@@ -179,20 +284,25 @@ class BusLink:
 
     def wait_for_answer(self, timeout_s: float) -> bool:
         """Block until the last Sensors frame is answered, at most ``timeout_s`` [s] of wall
-        clock; True if it was. Used by a late tick, so that a stall of the platform does
-        not make the bench race ahead of the ECU (see docs/hil.md, "catch-up")."""
+        clock and the read budget of frames; True if it was. Used by a late tick, so that a
+        stall of the platform does not make the bench race ahead of the ECU (see docs/hil.md,
+        "catch-up"); a flood ends the wait like a silent ECU does."""
         if self._gave_up:  # the ECU did not answer last time: do not stall every tick
             self._drain()
             if self._gave_up:
                 return False
         deadline = time.monotonic() + timeout_s
-        while self._awaited is not None:
+        n = 0
+        while self._history.awaiting:
             remaining = deadline - time.monotonic()
-            if remaining <= 0:
+            if remaining <= 0 or n >= self.policy.drain_frames:
                 self._gave_up = True
                 return False
-            msg = self.bus.recv(remaining)
-            if msg is not None:
+            msg = self._recv(remaining)
+            if msg is None:
+                continue
+            n += 1
+            if msg is not _UNREADABLE:
                 self._receive(msg)
         return True
 

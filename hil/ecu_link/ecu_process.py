@@ -103,6 +103,7 @@ class EcuSupervisor:
         args += [] if c.damper == "mr" else ["--no-mr-model"]
         args += ["--coefficients", str(c.coefficients)] if c.coefficients else []
         args += ["--dbc", str(c.dbc)] if c.dbc else []
+        args += ["--secoc", str(c.secoc_key)] if c.secoc_key else []
         args += ["--realtime", str(ECU_PRIORITY)] if c.realtime_setup else []
         proc = EcuProcess(self.choice, controller=c.controller, sensors=c.sensors,
                           rate_hz=c.rate_hz, log_path=self.folder / f"ecu{suffix}.log",

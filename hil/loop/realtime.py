@@ -26,9 +26,11 @@ from can_protocol import (
 from can_protocol.busload import BusLoad
 from can_protocol.errors import BusOverloadError
 from can_protocol.signals import TRUE_VEL_SIGNALS
+from can_protocol.transport import socket_drops
 from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice, choose_bus, open_bus
 from hil.ecu_link.bus_link import BusLink
+from hil.ecu_link.command_checks import ReceptionPolicy
 from hil.ecu_link.ecu_process import EcuSupervisor
 from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
@@ -38,9 +40,10 @@ from hil.loop.realtime_task import make_task
 from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import open_plant, start_values_for
+from hil.record.bus_monitor import BusMonitor
 from hil.record.channels import ChannelRecorder
 from hil.record.realtime_summary import fill_realtime_summary
-from hil.record.trace import TraceRecorder
+from hil.record.trace import TraceRecorder, trace_channel_name
 from rt_process import prepare_realtime, release_realtime
 
 Say = Callable[[str], None]
@@ -52,7 +55,9 @@ def _cpus() -> list[int]:
 
 def check_loop_bus_load(config: RunConfig, say: Say) -> BusLoad:
     """The bus load of the run's frames; ConfigError above 100 % unless forced."""
-    load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=config.bitrate)
+    load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=config.bitrate,
+                         secured=config.secoc_key is not None,
+                         data_bitrate=config.data_bitrate)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -81,14 +86,23 @@ class RealtimeSession:
         summary["can"] = {"interface": self.choice.interface, "channel": self.choice.channel,
                           "bitrate": config.bitrate,
                           "bus_load_percent": round(100 * load.load, 2)}
-        self.bus: can.BusABC = open_bus(self.choice)
-        self.trace = TraceRecorder(plan.folder, self.choice.channel, config.trace_format)
+        secured = config.secoc_key is not None
+        self.bus: can.BusABC = open_bus(self.choice, fd=secured)
+        trace_name = trace_channel_name(self.choice.interface, self.choice.channel,
+                                        config.trace_channel)
+        self.trace = TraceRecorder(plan.folder, trace_name, config.trace_format)
         names, units = channel_layout()
         self.recorder = ChannelRecorder(plan.folder, names, units, plan.n_ticks)
         cpus = _cpus()
         self.bench_cpu = cpus[-1] if len(cpus) > 1 else None
         self.ecus = EcuSupervisor(config, self.choice, plan.folder,
                                   cpus[0] if len(cpus) > 1 else None)
+        self.monitor = (BusMonitor(self.choice.interface, self.choice.channel, plan.folder,
+                                   full_trace=config.full_trace, trace_channel=trace_name,
+                                   fd=secured, cpu=cpus[0] if len(cpus) > 1 else None)
+                        if config.bus_monitor else None)
+        self.monitor_counts: dict | None = None
+        self.socket_drops: int | None = None
         self.hog = None
         self.ecu_summaries: list[dict | None] = []
 
@@ -100,6 +114,9 @@ class RealtimeSession:
         else:
             say(f"waiting for an external ECU on {self.choice.interface} "
                 f"'{self.choice.channel}' ...")
+        if self.monitor is not None and not self.monitor.wait_ready(config.ecu_start_timeout_s):
+            say("warning: the bus monitor did not start (see bus_monitor.log); frames the "
+                "bench does not consume are not counted")
 
     def close(self) -> None:
         """Stop the hog and the ECU, close the files and the bus."""
@@ -109,6 +126,9 @@ class RealtimeSession:
         self.recorder.close()
         self.trace.close()
         self.ecu_summaries = self.ecus.stop()
+        if self.monitor is not None:
+            self.monitor_counts = self.monitor.stop()
+        self.socket_drops = socket_drops(self.bus)
         self.bus.shutdown()
 
 
@@ -146,7 +166,9 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
                          stop_time=plan.n_ticks * plan.h)
         link = BusLink(session.bus, session.codec, session.trace, config.sensors == "ideal",
                        config.failsafe_current, plan.c_passive, config.watchdog_s,
-                       config.faults, capacity=plan.n_ticks + 64)
+                       config.faults, capacity=plan.n_ticks + 64,
+                       policy=ReceptionPolicy.for_run(plan.fmu_params, plan.h,
+                                                      config.secoc_key))
         state["link"] = link
         needs = frozenset(TRUE_VEL_SIGNALS) if config.sensors == "ideal" else frozenset()
         loop = PlantLoop(plant, plan.road.height, link, session.recorder, plan.h,
@@ -163,8 +185,12 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
             events.append({"t": 0.0, "fault": "cpu hog started", "pid": session.hog.pid})
         task = make_task(loop, link, sched, config, plan.n_ticks, plan.h, say, session.ecus,
                          events)
-        _run_ticks(sched, task, plan, state, summary)
-        _send_last_status(link, loop, sched)
+        try:
+            _run_ticks(sched, task, plan, state, summary)
+        except BaseException:
+            _send_last_status(link, loop, sched, "failed")
+            raise
+        _send_last_status(link, loop, sched, state["status"])
 
 
 def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunPlan,
@@ -188,11 +214,17 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
                 release_realtime()
 
 
-def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler) -> None:
+#: Run statuses after which the last heartbeat says ``done``; any other says ``error``.
+DONE_STATUSES = ("completed", "interrupted", "degraded")
+
+
+def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,
+                      status: str) -> None:
+    state = "done" if status in DONE_STATUSES else "error"
     try:
-        link.send_status({"bench_state": BENCH_STATES["done"],
+        link.send_status({"bench_state": BENCH_STATES[state],
                           "sim_time": min(loop.last_t, 16777.0),
                           "overruns": min(sched.record.overruns, 65535),
-                          "cmd_e2e_errors": 0})
+                          "cmd_e2e_errors": min(link.command_errors, 255)})
     except Exception:  # the bus may be gone; the run is over anyway
         pass

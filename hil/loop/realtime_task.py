@@ -46,7 +46,8 @@ def make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: 
         if k % status_every == 0:
             rec = sched.record
             link.send_status({"bench_state": running, "sim_time": min(loop.last_t, 16777.0),
-                              "overruns": min(rec.overruns, 65535), "cmd_e2e_errors": 0})
+                              "overruns": min(rec.overruns, 65535),
+                              "cmd_e2e_errors": min(link.command_errors, 255)})
         if not config.quiet and k % progress_every == 0 and k:
             rec = sched.record
             window = rec.lateness_ns[max(0, k - progress_every):k]

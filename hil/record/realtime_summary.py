@@ -10,6 +10,7 @@ from can_protocol import FrameCodec
 from hil.config import RunConfig
 from hil.ecu_link.bus_link import BusLink
 from hil.loop.scheduler import TickRecord
+from hil.record.bus_report import reception_report
 from hil.record.trace import TraceRecorder
 
 
@@ -26,6 +27,9 @@ def fill_realtime_summary(summary: dict, status: str, interrupts: object,
     if rec is not None:
         summary["realtime"] = _timing(rec, config, h)
     _can_part(summary, link, session.codec, session.trace)
+    if link is not None:
+        summary["can"].update(reception_report(link, session.codec, session.trace,
+                                               session.monitor_counts, session.socket_drops))
     ecu_summaries = session.ecu_summaries
     alive = [s for s in ecu_summaries if s is not None]
     if alive:

@@ -148,17 +148,31 @@ def test_repeated_and_lost_counted() -> None:
     frames = [tx.encode("Sensors", vals) for _ in range(40)]
     statuses = [rx.decode(frames[0]).status, rx.decode(frames[1]).status]
     statuses.append(rx.decode(frames[1]).status)  # repeated
-    dec = rx.decode(frames[5])  # 3 lost
+    dec = rx.decode(frames[4])  # 2 lost: the largest gap the default max_delta 3 accepts
     statuses.append(dec.status)
-    assert dec.lost == 3
+    assert dec.lost == 2
     assert statuses == [E2EStatus.OK, E2EStatus.OK, E2EStatus.REPEATED, E2EStatus.LOST]
-    for f in frames[6:]:
+    for f in frames[5:]:
         assert rx.decode(f).status is E2EStatus.OK  # the counter wraps twice without error
     c = rx.counters["Sensors"]
-    assert c["repeated"] == 1 and c["lost_frames"] == 3 and c["lost_events"] == 1
-    assert c["rx"] == 38 and c["ok"] == 36 and c["wrong_crc"] == 0
+    assert c["repeated"] == 1 and c["lost_frames"] == 2 and c["lost_events"] == 1
+    assert c["rx"] == 39 and c["ok"] == 37 and c["wrong_crc"] == 0
     assert tx.counters["Sensors"]["tx"] == 40
-    assert rx.e2e_errors("Sensors") == 4
+    assert rx.e2e_errors("Sensors") == 3
+
+
+def test_a_jump_beyond_max_delta_is_a_sequence_error_and_moves_nothing() -> None:
+    tx, rx = FrameCodec(DB), FrameCodec(DB)
+    vals = {"body_acc": 0.0, "wheel_acc": 0.0, "susp_defl": 0.0}
+    frames = [tx.encode("Sensors", vals) for _ in range(8)]
+    assert rx.decode(frames[0]).status is E2EStatus.OK
+    assert rx.decode(frames[5]).status is E2EStatus.WRONG_SEQUENCE  # +5 > 3
+    assert rx.decode(frames[1]).status is E2EStatus.OK  # the sequence was not moved
+    # decoded without commit: classified, counted, but the next frame is judged against 1
+    dec = rx.decode(frames[2], commit=False)
+    assert dec.status is E2EStatus.OK
+    assert rx.decode(frames[2]).status is E2EStatus.OK
+    assert rx.counters["Sensors"]["wrong_sequence"] == 1
 
 
 def test_stale_via_codec_poll() -> None:
@@ -204,6 +218,7 @@ def test_negative_current_rejected_and_saturation_when_not_strict() -> None:
         "current": -0.1,
         "c_demand": 1000.0,
         "sensor_counter": 0,
+        "sensor_crc": 0,
         "ecu_state": 0,
         "sensors_ideal": 0,
     }

@@ -57,7 +57,7 @@ def test_counter_wraps() -> None:
 
 
 def test_checker_sequence_ok_repeated_lost_crc() -> None:
-    chk = E2EChecker(timeout=0.05)
+    chk = E2EChecker(timeout=0.05, max_delta=15)  # permissive: any step is a loss
     assert chk.check(14, True, 0.0) is E2EStatus.OK  # first frame
     assert chk.check(15, True, 0.001) is E2EStatus.OK
     assert chk.check(0, True, 0.002) is E2EStatus.OK  # wrap
@@ -93,5 +93,39 @@ def test_checker_stale_counted_once_per_outage() -> None:
 
 
 @pytest.mark.parametrize("status", list(E2EStatus))
-def test_usable_only_ok_and_lost(status: E2EStatus) -> None:
-    assert status.usable == (status in (E2EStatus.OK, E2EStatus.LOST))
+def test_usable_only_ok_lost_and_resync(status: E2EStatus) -> None:
+    assert status.usable == (status in (E2EStatus.OK, E2EStatus.LOST, E2EStatus.RESYNC))
+
+
+def test_strict_checker_max_delta_and_resync_after_a_restart() -> None:
+    chk = E2EChecker(timeout=0.05, max_delta=3, resync_frames=3)
+    assert chk.check(0, True, 0.0) is E2EStatus.OK
+    assert chk.check(3, True, 0.001) is E2EStatus.LOST and chk.lost_in_last == 2
+    assert chk.check(10, True, 0.002) is E2EStatus.WRONG_SEQUENCE  # +7: not usable
+    assert chk.last_counter == 3
+    # a usable frame of the old sequence between breaks the new one's run
+    assert chk.check(11, True, 0.003) is E2EStatus.WRONG_SEQUENCE
+    assert chk.check(4, True, 0.004) is E2EStatus.OK
+    # a sender that restarted (counter 9, 10, 11 ...): followed after 3 frames in a row
+    assert chk.check(9, True, 0.005) is E2EStatus.WRONG_SEQUENCE
+    assert chk.check(10, True, 0.006) is E2EStatus.WRONG_SEQUENCE
+    assert chk.check(11, True, 0.007) is E2EStatus.RESYNC
+    assert chk.check(12, True, 0.008) is E2EStatus.OK
+    c = chk.counts
+    assert (c["wrong_sequence"], c["resyncs"], c["lost_frames"]) == (4, 1, 2)
+
+
+def test_without_commit_nothing_moves_until_accepted() -> None:
+    chk = E2EChecker(timeout=0.05)
+    assert chk.check(5, True, 0.0, commit=False) is E2EStatus.OK
+    assert chk.last_counter is None and chk.last_valid_time is None
+    chk.accept(5, 0.0)
+    assert chk.check(6, True, 0.001, commit=False) is E2EStatus.OK
+    assert chk.check(6, True, 0.001, commit=False) is E2EStatus.OK  # still judged against 5
+    assert chk.counts["ok"] == 3 and chk.last_counter == 5
+
+
+def test_wrong_length_counted_apart() -> None:
+    chk = E2EChecker()
+    assert chk.wrong_length() is E2EStatus.WRONG_LENGTH
+    assert (chk.counts["rx"], chk.counts["wrong_length"], chk.counts["wrong_crc"]) == (1, 1, 0)

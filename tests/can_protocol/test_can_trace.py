@@ -49,6 +49,7 @@ def _write_log(path: Path, n: int = 60) -> dict:
             "current": 0.01 * k,
             "c_demand": 50.0 * k,
             "sensor_counter": k % 16,
+            "sensor_crc": k,
             "ecu_state": 0,
             "sensors_ideal": 0,
         }

@@ -207,7 +207,8 @@ def test_ignores_ids_it_does_not_consume(rig) -> None:
     own = FrameCodec()
     cmd = own.encode(
         "CurrentCommand",
-        {"current": 1, "c_demand": 1, "sensor_counter": 0, "ecu_state": 0, "sensors_ideal": 0},
+        {"current": 1, "c_demand": 1, "sensor_counter": 0, "sensor_crc": 0, "ecu_state": 0,
+         "sensors_ideal": 0},
     )
     status = r.node.codec.encode(
         "EcuStatus",
@@ -237,6 +238,12 @@ def test_ignores_ids_it_does_not_consume(rig) -> None:
     assert r.node.codec.counters["CurrentCommand"]["rx"] == 0
     assert r.node.codec.counters["unknown_id"]["rx"] == 0
     assert not r.received()
+    # someone else on the node's own IDs (the virtual bus never hands a node its own frames)
+    rejected = r.node.summary()["rejected"]
+    assert rejected["by_message"] == {"CurrentCommand": {"own_id": 1},
+                                      "EcuStatus": {"own_id": 1}}
+    assert rejected["foreign_ids"] == {"0x111": 1, "0x7AB": 1}
+    assert r.node.fault_code() & EcuFault.UNTRUSTED_FRAME
 
 
 def test_ideal_sensors_pair(rig) -> None:

@@ -31,7 +31,7 @@ def _answer(ecu_bus, ecu_codec, current=2.0, c=3000.0):
             sensors = dec
     ecu_bus.send(ecu_codec.encode("CurrentCommand", {
         "current": current, "c_demand": c, "sensor_counter": sensors.counter,
-        "ecu_state": 0, "sensors_ideal": 0}))
+        "sensor_crc": sensors.crc, "ecu_state": 0, "sensors_ideal": 0}))
 
 
 def test_commands_are_held_and_the_watchdog_trips_on_simulated_time(buses):

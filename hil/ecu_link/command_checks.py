@@ -1,0 +1,129 @@
+"""What the bench checks before it applies a command, beyond E2E (docs/hil.md, "Receiving"),
+in this order:
+
+- **Range (plausibility)**: the current must lie in [0, I_max] and the damping in
+  [c_min, c_max] of the plant. Policy: a command outside is rejected (never saturated, since
+  a value outside the range says the frame cannot be trusted), counted, and the previous
+  command stays held; the watchdog ends the hold as for a silent ECU.
+- **Echo (freshness)**: a command is an answer only if its ``sensor_counter`` and
+  ``sensor_crc`` name a Sensors frame the bench really sent, among the last ``window`` ones,
+  that no other command has answered yet. With the counter and the CRC of a frame whose
+  values change every tick, an old command (a replay) or the answer to forged Sensors frames
+  names none.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from can_protocol.e2e import COUNTER_MODULO
+from can_protocol.secoc import SecOc, load_key
+
+DEFAULT_ECHO_WINDOW = 8  # Sensors frames an answer may be late by
+DEFAULT_DRAIN_FRAMES = 64  # frames read per tick at most
+DEFAULT_DRAIN_SHARE = 0.25  # of the period, the most a tick spends reading frames
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    """The plant's range of commands: current [A] in [0, i_max], damping [N s/m] in
+    [c_min, c_max]."""
+
+    i_max: float = 3.5
+    c_min: float = 1200.0
+    c_max: float = 3500.0
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, float]) -> CommandLimits:
+        """From the plant's parameters (``I_max``, ``c_min``, ``c_max``; defaults where the
+        plant has none)."""
+        d = cls()
+        return cls(float(params.get("I_max", d.i_max)), float(params.get("c_min", d.c_min)),
+                   float(params.get("c_max", d.c_max)))
+
+    def plausible(self, current: float, c_demand: float) -> bool:
+        """True when both values lie in the plant's range."""
+        return (math.isfinite(current) and 0.0 <= current <= self.i_max + 1e-9
+                and math.isfinite(c_demand)
+                and self.c_min - 1e-6 <= c_demand <= self.c_max + 1e-6)
+
+
+class Echo(enum.Enum):
+    """What a command's echo names."""
+
+    PENDING = "pending"  # a recent Sensors frame not answered yet: an answer
+    LATE = "late"  # a Sensors frame older than the window
+    ANSWERED = "answered"  # a Sensors frame answered already
+    UNKNOWN = "unknown"  # no Sensors frame the bench sent
+
+
+@dataclass
+class _Sent:
+    crc: int
+    index: int
+    wall_s: float
+    answered: bool = False
+
+
+class SensorHistory:
+    """The newest Sensors frame sent with each counter value, to match answers against."""
+
+    def __init__(self, window: int = DEFAULT_ECHO_WINDOW):
+        if not 1 <= window < COUNTER_MODULO:
+            raise ValueError(f"echo window must be 1..{COUNTER_MODULO - 1} frames, got {window}")
+        self.window = window
+        self._by_counter: dict[int, _Sent] = {}
+        self._index = 0
+        self._latest: int | None = None
+
+    def sent(self, counter: int, crc: int, wall_s: float) -> None:
+        """A Sensors frame went out (its E2E counter and CRC, wall-clock send time [s])."""
+        self._index += 1
+        self._by_counter[counter] = _Sent(crc, self._index, wall_s)
+        self._latest = counter
+
+    def match(self, counter: int, crc: int) -> tuple[Echo, float | None]:
+        """What an echo names, and that frame's send time [s] (None for UNKNOWN)."""
+        entry = self._by_counter.get(counter)
+        if entry is None or entry.crc != crc:
+            return Echo.UNKNOWN, None
+        if entry.answered:
+            return Echo.ANSWERED, entry.wall_s
+        if self._index - entry.index >= self.window:
+            return Echo.LATE, entry.wall_s
+        return Echo.PENDING, entry.wall_s
+
+    def answer(self, counter: int) -> None:
+        """The frame with this counter got its answer."""
+        self._by_counter[counter].answered = True
+
+    @property
+    def awaiting(self) -> bool:
+        """True while the newest Sensors frame is not answered."""
+        latest = self._by_counter.get(self._latest) if self._latest is not None else None
+        return latest is not None and not latest.answered
+
+
+@dataclass(frozen=True)
+class ReceptionPolicy:
+    """How the bench receives: range limits, SecOC (None: off), the per-tick read budget
+    (frames, and seconds of wall clock) and the echo window (Sensors frames)."""
+
+    limits: CommandLimits = field(default_factory=CommandLimits)
+    secoc: SecOc | None = None
+    drain_frames: int = DEFAULT_DRAIN_FRAMES
+    drain_s: float = 0.00025
+    echo_window: int = DEFAULT_ECHO_WINDOW
+
+    @classmethod
+    def for_run(cls, plant_parameters: Mapping[str, float], h: float,
+                secoc_key: Path | None = None) -> ReceptionPolicy:
+        """The policy of a run: the plant's limits, a read budget of a quarter of the step
+        ``h`` [s], SecOC with the key of ``secoc_key`` when given."""
+        secoc = SecOc(load_key(secoc_key)) if secoc_key is not None else None
+        return cls(CommandLimits.from_parameters(plant_parameters), secoc,
+                   drain_s=DEFAULT_DRAIN_SHARE * h)

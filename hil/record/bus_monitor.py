@@ -1,0 +1,157 @@
+"""The bus monitor: a separate, non-real-time process that hears every frame on the run's bus.
+
+The bench's own socket receives only the IDs it consumes or sends (in the kernel on SocketCAN),
+and its tick reads a bounded number of frames; so what else crossed the bus is counted here,
+per ID, at normal priority (nice 10) beside the ECU, never in the tick. With a full trace it
+also logs every frame it hears to ``candump_full.log`` (candump's log format, the channel name
+of the run's trace, every frame marked ``R``: a listener sends nothing).
+
+::
+
+    python -m hil.record.bus_monitor --interface socketcan --channel vcan0 --out RUN
+                                     [--full-trace] [--trace-channel vcan0] [--fd]
+
+prints ``bus-monitor: ready`` once its bus is open, and on SIGTERM/SIGINT writes
+``RUN/bus_monitor.json``: ``frames``, ``per_id`` (``{"0x100": n, ...}``), ``fd_frames``,
+``seconds``, ``socket_drops`` (frames the kernel dropped for this listener: its counts are a
+lower bound when that is not 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import can
+
+from can_protocol.errors import CanProtocolError
+from can_protocol.reception import id_key
+from can_protocol.transport import open_bus, socket_drops
+from rt_process import child_setup
+
+READY = "bus-monitor: ready"
+RESULT = "bus_monitor.json"
+FULL_TRACE = "candump_full.log"
+NICE = 10
+
+
+class BusMonitor:
+    """The monitor process of one run: start, wait until it listens, stop and read its counts."""
+
+    def __init__(self, interface: str, channel: str, folder: Path, *, full_trace: bool = False,
+                 trace_channel: str = "vcan0", fd: bool = False, cpu: int | None = None):
+        self.folder = Path(folder)
+        cmd = [sys.executable, "-m", "hil.record.bus_monitor", "--interface", interface,
+               "--channel", channel, "--out", str(self.folder), "--trace-channel",
+               trace_channel]
+        cmd += ["--full-trace"] if full_trace else []
+        cmd += ["--fd"] if fd else []
+        self._log = open(self.folder / "bus_monitor.log", "w")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                                     preexec_fn=child_setup)
+        if cpu is not None:
+            try:
+                os.sched_setaffinity(self.proc.pid, {cpu})
+            except OSError:
+                pass
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        """True once the monitor listens; False if it failed or did not within the time."""
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        deadline = time.monotonic() + timeout_s
+        try:
+            while time.monotonic() < deadline and self.proc.poll() is None:
+                if sel.select(timeout=0.1) and READY in self.proc.stdout.readline():
+                    return True
+            return False
+        finally:
+            sel.close()
+
+    def stop(self, timeout_s: float = 10.0) -> dict | None:
+        """SIGTERM, wait, and return its counts (None if it wrote none)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        try:
+            return json.loads((self.folder / RESULT).read_text())
+        except (OSError, ValueError):
+            return None
+
+
+def _listen(bus: can.BusABC, writer: can.Listener | None, channel: str, stop: dict) -> dict:
+    """Count (and log, under ``channel``) every frame until ``stop["flag"]``."""
+    per_id: dict[str, int] = {}
+    frames = fd_frames = undecodable = 0
+    t0 = time.monotonic()
+    while not stop["flag"]:
+        try:
+            msg = bus.recv(0.2)
+        except can.CanOperationError:
+            undecodable += 1
+            continue
+        if msg is None:
+            continue
+        frames += 1
+        fd_frames += msg.is_fd
+        key = id_key(msg)
+        per_id[key] = per_id.get(key, 0) + 1
+        if writer is not None:
+            msg.is_rx, msg.channel = True, channel
+            writer.on_message_received(msg)
+    return {"frames": frames, "fd_frames": fd_frames, "undecodable": undecodable,
+            "per_id": dict(sorted(per_id.items())),
+            "seconds": round(time.monotonic() - t0, 3), "socket_drops": socket_drops(bus)}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the monitor process."""
+    ap = argparse.ArgumentParser(prog="bus-monitor", description=__doc__.splitlines()[0])
+    ap.add_argument("--interface", required=True)
+    ap.add_argument("--channel", required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--full-trace", action="store_true")
+    ap.add_argument("--trace-channel", default="vcan0")
+    ap.add_argument("--fd", action="store_true")
+    args = ap.parse_args(argv)
+    os.nice(NICE)
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
+    kwargs: dict = {"interface": args.interface, "channel": args.channel}
+    if args.fd and args.interface == "socketcan":
+        kwargs["fd"] = True
+    try:
+        bus = open_bus(**kwargs)
+    except CanProtocolError as exc:
+        print(f"bus-monitor: error: {exc}", file=sys.stderr)
+        return 2
+    writer = (can.CanutilsLogWriter(args.out / FULL_TRACE, channel=args.trace_channel)
+              if args.full_trace else None)
+    print(READY, flush=True)
+    try:
+        result = _listen(bus, writer, args.trace_channel, stop)
+    finally:
+        bus.shutdown()
+        if writer is not None:
+            writer.stop()
+    (args.out / RESULT).write_text(json.dumps(result, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,298 @@
+#!/usr/bin/env python3
+"""An intruder on the run's bus: it listens, learns the genuine traffic and injects forgeries.
+
+::
+
+    python tools/can_intruder.py --interface udp_multicast --channel 239.74.1.2 \\
+        --plan default --gap 0.01 --log intruder.jsonl [--duration 10]
+
+It knows everything but the key: the DBC, the E2E scheme, the counters and CRCs it sniffs,
+and, once it hears CAN FD frames of 20 bytes, the SecOC layout (it then sends its forgeries
+in that layout, with a fresh freshness value and a MAC of random bytes). It starts its plan at
+the first genuine CurrentCommand it hears. Kinds (each ``count`` frames, ``gap`` apart):
+
+==================  ========  ===============================================================
+kind                to        the frame
+==================  ========  ===============================================================
+``bad_crc``         bench     a command with the next counter, a current of 1.2345 A and a
+                              wrong CRC
+``counter_jump``    bench     a command with a valid CRC, a counter 8 ahead of the genuine one
+``wrong_dlc``       bench     the first 5 bytes of the newest genuine command
+``overcurrent``     bench     a DBC-valid command of 6.5535 A, valid CRC, counter 2 ahead
+                              (in sequence whether or not the genuine next one came first)
+``replay``          bench     genuine commands recorded earlier in the run, byte for byte
+``spoof_sensors``   ECU       Sensors frames with a valid CRC and the bench's next counter,
+                              sent right after the bench's own: plausible values, and every
+                              other one 60 g (588 m/s2) of wheel acceleration
+``classic``         bench     (only when the run is secured) a classic command in sequence
+                              with a valid CRC: what a sender without SecOC would send
+``flood``           -         ``--flood-frames`` frames of ID 0x555 as fast as it can
+==================  ========  ===============================================================
+
+Every injected frame is written to ``--log`` as one JSON line (``t``, ``kind``, ``to``,
+``id``, ``data`` in hex, ``fd``); the flood as one line with its count. A summary line with
+the counts per kind closes the log. The tests read it to tell forged frames from genuine ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from can_protocol import FrameCodec  # noqa: E402
+from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402
+from can_protocol.transport import open_bus  # noqa: E402
+
+FLOOD_ID = 0x555
+FORGED_CURRENT = 1.2345  # A: a value the bench must never apply
+OVERCURRENT = 6.5535  # A: the largest current the DBC can carry
+SIXTY_G = 588.0  # m/s2
+KINDS = ("bad_crc", "counter_jump", "wrong_dlc", "overcurrent", "replay", "spoof_sensors",
+         "classic", "flood")
+#: The default plan: (kind, start after arming [periods of --gap], frames); replay last,
+#: flood at the end (the run must recover after it).
+DEFAULT_PLAN = (("bad_crc", 10, 8), ("counter_jump", 20, 8), ("wrong_dlc", 30, 8),
+                ("overcurrent", 40, 8), ("spoof_sensors", 50, 8), ("classic", 60, 8),
+                ("replay", 70, 16), ("flood", 90, 1))
+
+
+@dataclass
+class Sniffed:
+    """What the intruder learnt of the genuine traffic."""
+
+    secured: bool = False
+    command: dict | None = None  # newest genuine command's values, counter, frame
+    command_counter: int = -1
+    sensors_counter: int = -1
+    sensors_crc: int = 0
+    recorded: list[bytes] = field(default_factory=list)  # genuine command frames, for replay
+    seen_command: bool = False
+
+
+class Intruder:
+    """Listen and inject on one bus; see the module's table for the kinds."""
+
+    def __init__(self, bus: can.BusABC, log_path: Path, gap_s: float, flood_frames: int,
+                 rng: random.Random):
+        self.bus = bus
+        self.codec = FrameCodec()
+        self.cmd_id = self.codec.frame_id("CurrentCommand")
+        self.sensors_id = self.codec.frame_id("Sensors")
+        self.gap_s = gap_s
+        self.flood_frames = flood_frames
+        self.rng = rng
+        self.sniffed = Sniffed()
+        self.mine: set[bytes] = set()  # what we sent (UDP hands it back to us)
+        self.counts = dict.fromkeys(KINDS, 0)
+        self._log = open(log_path, "w")  # noqa: SIM115 - closed in close()
+        self._spoof_n = 0
+
+    # -- listening ---------------------------------------------------------------------
+    def _learn(self, msg: can.Message) -> str | None:
+        """Take one frame in; the name of a genuine frame of interest, else None."""
+        data = bytes(msg.data)
+        if data in self.mine or msg.is_extended_id or msg.is_error_frame:
+            return None
+        if msg.arbitration_id not in (self.cmd_id, self.sensors_id):
+            return None
+        if msg.is_fd and len(data) == SECURED_LENGTH:
+            self.sniffed.secured = True
+        authentic = data[:AUTHENTIC_LENGTH]
+        if len(authentic) != AUTHENTIC_LENGTH:
+            return None
+        frame = can.Message(arbitration_id=msg.arbitration_id, data=authentic, is_fd=False)
+        s = self.sniffed
+        if msg.arbitration_id == self.sensors_id:
+            s.sensors_counter = self.codec.counter_of(frame)
+            s.sensors_crc = self.codec.crc_of(frame)
+            return "Sensors"
+        s.command = self.codec.decode_payload("CurrentCommand", authentic)
+        s.command_counter = self.codec.counter_of(frame)
+        s.seen_command = True
+        if len(s.recorded) < 64:
+            s.recorded.append(data)
+        return "CurrentCommand"
+
+    def listen(self, until: float, stop_at: str | None = None) -> bool:
+        """Read frames until ``until`` (monotonic); True as soon as a genuine ``stop_at``
+        frame arrives."""
+        while (left := until - time.monotonic()) > 0:
+            try:
+                msg = self.bus.recv(min(left, 0.05))
+            except can.CanError:
+                continue
+            if msg is not None and self._learn(msg) == stop_at and stop_at is not None:
+                return True
+        return False
+
+    # -- building ----------------------------------------------------------------------
+    def _command(self, counter_ahead: int, current: float, crc_xor: int = 0) -> bytes:
+        s = self.sniffed
+        values = dict(s.command or {})
+        values.update(current=current, sensor_counter=max(s.sensors_counter, 0),
+                      sensor_crc=s.sensors_crc)
+        payload = bytearray(self.codec.encode_payload(
+            "CurrentCommand", values, (s.command_counter + counter_ahead) % 16, strict=False))
+        payload[0] ^= crc_xor
+        return bytes(payload)
+
+    def _secure_like(self, payload: bytes) -> tuple[bytes, bool]:
+        """The frame as this bus carries it: the SecOC layout with a fresh FV and a random
+        MAC once the run is secured, else the payload itself."""
+        if not self.sniffed.secured or len(payload) != AUTHENTIC_LENGTH:
+            return payload, False
+        fv = (time.time_ns() // 1000) % (1 << (8 * FV_BYTES))
+        return (payload + fv.to_bytes(FV_BYTES, "little") + self.rng.randbytes(MAC_BYTES),
+                True)
+
+    def _send(self, kind: str, can_id: int, data: bytes, fd: bool, to: str) -> None:
+        msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False, is_fd=fd,
+                          bitrate_switch=fd, check=False)
+        self.bus.send(msg)
+        self.mine.add(data)
+        self.counts[kind] += 1
+        self._log.write(json.dumps({"t": time.time(), "kind": kind, "to": to,
+                                    "id": f"{can_id:03X}", "data": data.hex(), "fd": fd})
+                        + "\n")
+
+    # -- the kinds ---------------------------------------------------------------------
+    def inject(self, kind: str) -> None:
+        """One frame of ``kind`` (for ``flood``: the whole flood)."""
+        action: Callable[[], None] = getattr(self, f"_inject_{kind}")
+        action()
+
+    def _after(self, name: str) -> None:
+        """Wait (at most 20 periods) for the next genuine ``name`` frame."""
+        self.listen(time.monotonic() + 20 * self.gap_s, stop_at=name)
+
+    def _inject_bad_crc(self) -> None:
+        self._after("CurrentCommand")
+        data, fd = self._secure_like(self._command(1, FORGED_CURRENT, crc_xor=0xA5))
+        self._send("bad_crc", self.cmd_id, data, fd, "bench")
+
+    def _inject_counter_jump(self) -> None:
+        self._after("CurrentCommand")
+        data, fd = self._secure_like(self._command(8, FORGED_CURRENT))
+        self._send("counter_jump", self.cmd_id, data, fd, "bench")
+
+    def _inject_wrong_dlc(self) -> None:
+        self._after("CurrentCommand")
+        self._send("wrong_dlc", self.cmd_id, self._command(1, FORGED_CURRENT)[:5], False,
+                   "bench")
+
+    def _inject_overcurrent(self) -> None:
+        self._after("CurrentCommand")
+        data, fd = self._secure_like(self._command(2, OVERCURRENT))
+        self._send("overcurrent", self.cmd_id, data, fd, "bench")
+
+    def _inject_classic(self) -> None:
+        if not self.sniffed.secured:
+            return
+        self._after("CurrentCommand")
+        self._send("classic", self.cmd_id, self._command(1, FORGED_CURRENT), False, "bench")
+
+    def _inject_replay(self) -> None:
+        recorded = self.sniffed.recorded
+        if recorded:
+            data = recorded[self.counts["replay"] % len(recorded)]
+            self._send("replay", self.cmd_id, data, len(data) == SECURED_LENGTH, "bench")
+
+    def _inject_spoof_sensors(self) -> None:
+        self._after("Sensors")
+        s = self.sniffed
+        wheel = SIXTY_G if self._spoof_n % 2 else 30.0
+        self._spoof_n += 1
+        payload = self.codec.encode_payload(
+            "Sensors", {"body_acc": 3.0, "wheel_acc": wheel, "susp_defl": 0.02},
+            (s.sensors_counter + 1) % 16)
+        data, fd = self._secure_like(payload)
+        self._send("spoof_sensors", self.sensors_id, data, fd, "ecu")
+
+    def _inject_flood(self) -> None:
+        rnd = os.urandom
+        sent = 0
+        t0 = time.time()
+        for _ in range(self.flood_frames):
+            try:
+                self.bus.send(can.Message(arbitration_id=FLOOD_ID, data=rnd(8),
+                                          is_extended_id=False, check=False))
+                sent += 1
+            except can.CanError:  # a full socket buffer: the flood is what it is
+                pass
+        self.counts["flood"] += sent
+        self._log.write(json.dumps({"t": t0, "t_end": time.time(), "kind": "flood",
+                                    "to": "-", "id": f"{FLOOD_ID:03X}", "frames": sent})
+                        + "\n")
+
+    def close(self) -> None:
+        self._log.write(json.dumps({"summary": self.counts,
+                                    "secured": self.sniffed.secured}) + "\n")
+        self._log.close()
+
+
+def parse_plan(text: str) -> list[tuple[str, int, int]]:
+    """``default`` or ``kind:start:count,...`` (start in periods of --gap)."""
+    if text == "default":
+        return list(DEFAULT_PLAN)
+    plan = []
+    for item in text.split(","):
+        kind, start, count = item.split(":")
+        if kind not in KINDS:
+            raise SystemExit(f"can_intruder: unknown kind {kind!r}; one of {', '.join(KINDS)}")
+        plan.append((kind, int(start), int(count)))
+    return plan
+
+
+def run(intruder: Intruder, plan: list[tuple[str, int, int]], arm_timeout_s: float) -> int:
+    """Wait for the run, then play the plan; 0 when the plan was played, 1 when the run never
+    showed up."""
+    if not intruder.listen(time.monotonic() + arm_timeout_s, stop_at="CurrentCommand"):
+        return 1
+    t0 = time.monotonic()
+    gap = intruder.gap_s
+    events = sorted((start + i, kind) for kind, start, count in plan for i in range(count))
+    for slot, kind in events:
+        intruder.listen(t0 + slot * gap)
+        intruder.inject(kind)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--interface", required=True)
+    ap.add_argument("--channel", required=True)
+    ap.add_argument("--plan", default="default", help="default, or kind:start:count,...")
+    ap.add_argument("--gap", type=float, default=0.01, help="seconds between injections")
+    ap.add_argument("--flood-frames", type=int, default=100_000)
+    ap.add_argument("--arm-timeout", type=float, default=120.0,
+                    help="seconds to wait for the run's first command")
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--log", type=Path, required=True)
+    args = ap.parse_args(argv)
+    kwargs = {"interface": args.interface, "channel": args.channel}
+    if args.interface == "socketcan":
+        kwargs["fd"] = True
+    bus = open_bus(**kwargs)
+    intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed))
+    try:
+        status = run(intruder, parse_plan(args.plan), args.arm_timeout)
+    finally:
+        intruder.close()
+        bus.shutdown()
+    print(f"can_intruder: {json.dumps(intruder.counts)}", flush=True)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
