@@ -27,13 +27,14 @@ kind                    the frame ...
 from __future__ import annotations
 
 import enum
+from collections import deque
 from collections.abc import Callable
 
 import can
 
 from can_protocol.e2e import E2EStatus
 
-__all__ = ["Reject", "Rejections", "reject_of_status"]
+__all__ = ["OwnEchoes", "Reject", "Rejections", "id_key", "reject_of_status"]
 
 
 class Reject(enum.StrEnum):
@@ -114,3 +115,41 @@ class Rejections:
                                sorted(self.by_message.items())},
                 "foreign_ids": dict(sorted(self.foreign.items())),
                 "undecodable": self.undecodable}
+
+
+class OwnEchoes:
+    """The frames a node sent, to tell them from others' frames on its IDs when the bus hands
+    them back (UDP multicast): the newest ``capacity`` (ID, payload) pairs, each matched once,
+    in O(1). A backlog of some seconds (a flood) still finds its echoes."""
+
+    def __init__(self, capacity: int = 8192) -> None:
+        self._order: deque[tuple[int, bytes]] = deque()
+        self._waiting: dict[tuple[int, bytes], int] = {}  # sent, echo not seen yet
+        self._taken: dict[tuple[int, bytes], int] = {}  # echoes seen, still in the order
+        self.capacity = capacity
+
+    def sent(self, msg: can.Message) -> None:
+        """Remember one frame sent."""
+        key = (msg.arbitration_id, bytes(msg.data))
+        self._order.append(key)
+        _add(self._waiting, key, 1)
+        if len(self._order) > self.capacity:
+            old = self._order.popleft()
+            _add(self._taken if self._taken.get(old) else self._waiting, old, -1)
+
+    def take(self, msg: can.Message) -> bool:
+        """True (and forgotten) when ``msg`` is one of ours coming back."""
+        key = (msg.arbitration_id, bytes(msg.data))
+        if not self._waiting.get(key):
+            return False
+        _add(self._waiting, key, -1)
+        _add(self._taken, key, 1)
+        return True
+
+
+def _add(counts: dict, key: object, n: int) -> None:
+    value = counts.get(key, 0) + n
+    if value > 0:
+        counts[key] = value
+    else:
+        counts.pop(key, None)

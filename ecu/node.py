@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -40,7 +39,7 @@ import numpy as np
 from can_protocol import CONTROLLER_IDS, ECU_STATES, EcuFault, FrameCodec, SignalRangeError
 from can_protocol.codec import Decoded
 from can_protocol.e2e import E2EStatus
-from can_protocol.reception import Reject, Rejections, reject_of_status
+from can_protocol.reception import OwnEchoes, Reject, Rejections, reject_of_status
 from can_protocol.secoc import SecOc
 from can_protocol.transport import hears_own_frames, set_receive_filter
 from ecu.core import EcuCore
@@ -123,7 +122,7 @@ class EcuNode:
             self._consumed[self._id_truevel] = "SensorsTrueVel"
         self._own = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
         self.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
-        self._echoes: deque | None = deque(maxlen=256) if hears_own_frames(bus) else None
+        self._echoes = OwnEchoes() if hears_own_frames(bus) else None
         self.secoc = secoc
         self.limits = limits or SensorLimits()
         self.rejections = Rejections()
@@ -191,7 +190,7 @@ class EcuNode:
             own = self._own.get(can_id) if plain else None
             if own is None:
                 self.rejections.count_foreign(msg)
-            elif not self._is_own_echo(msg):
+            elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
             return None
         frame = msg
@@ -210,15 +209,6 @@ class EcuNode:
             return None
         self.codec.accept(dec)
         return dec
-
-    def _is_own_echo(self, msg: can.Message) -> bool:
-        if self._echoes is None:
-            return False
-        try:
-            self._echoes.remove((msg.arbitration_id, bytes(msg.data)))
-        except ValueError:
-            return False
-        return True
 
     def _refuse(self, msg: can.Message, name: str, kind: Reject) -> None:
         self.rejections.count(msg, name, kind)
@@ -290,7 +280,7 @@ class EcuNode:
             self.send_errors += 1
             return False
         if self._echoes is not None:
-            self._echoes.append((msg.arbitration_id, bytes(msg.data)))
+            self._echoes.sent(msg)
         return True
 
     # -------------------------------------------------------------- supervision

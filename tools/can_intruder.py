@@ -111,7 +111,8 @@ class Intruder:
         authentic = data[:AUTHENTIC_LENGTH]
         if len(authentic) != AUTHENTIC_LENGTH:
             return None
-        frame = can.Message(arbitration_id=msg.arbitration_id, data=authentic, is_fd=False)
+        frame = can.Message(arbitration_id=msg.arbitration_id, data=authentic, is_fd=False,
+                            is_extended_id=False)
         s = self.sniffed
         if msg.arbitration_id == self.sensors_id:
             s.sensors_counter = self.codec.counter_of(frame)

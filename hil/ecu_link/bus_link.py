@@ -14,7 +14,6 @@ held, and each refusal is counted by kind and logged beside the trace.
 from __future__ import annotations
 
 import time
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -23,7 +22,7 @@ import numpy as np
 
 from can_protocol import ECU_STATES, FrameCodec
 from can_protocol.codec import Decoded
-from can_protocol.reception import Reject, Rejections, reject_of_status
+from can_protocol.reception import OwnEchoes, Reject, Rejections, reject_of_status
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from can_protocol.transport import hears_own_frames, set_receive_filter
 from hil.ecu_link.command import ActuatorCommand
@@ -79,7 +78,7 @@ class BusLink:
         self._consumed = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
         self._own = {codec.frame_id(n): n for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
         self.stats.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
-        self._echoes: deque | None = deque(maxlen=256) if hears_own_frames(bus) else None
+        self._echoes = OwnEchoes() if hears_own_frames(bus) else None
         self._history = SensorHistory(self.policy.echo_window)
         self._held: ActuatorCommand | None = None
         self._held_rx_ns = 0
@@ -130,7 +129,7 @@ class BusLink:
         self.bus.send(msg)
         self.stats.frames_sent += 1
         if self._echoes is not None:
-            self._echoes.append((msg.arbitration_id, bytes(msg.data)))
+            self._echoes.sent(msg)
         if self.trace is not None:
             self.trace.write(msg, rx=False)
 
@@ -159,7 +158,7 @@ class BusLink:
         name = self._consumed.get(can_id) if plain else None
         if name is None:
             own = self._own.get(can_id) if plain else None
-            if own is not None and self._is_own_echo(msg):
+            if own is not None and self._echoes is not None and self._echoes.take(msg):
                 self.stats.own_echoes += 1
                 return
             self.stats.frames_received += 1
@@ -176,16 +175,6 @@ class BusLink:
             return
         for m in self.rx_faults.process(msg, time.time()):
             self._handle(m, name)
-
-    def _is_own_echo(self, msg: can.Message) -> bool:
-        """True for a frame this bench sent, handed back by the bus (UDP multicast)."""
-        if self._echoes is None:
-            return False
-        try:
-            self._echoes.remove((msg.arbitration_id, bytes(msg.data)))
-        except ValueError:
-            return False
-        return True
 
     def _trace_rx(self, msg: can.Message) -> None:
         if self.trace is not None:
@@ -216,8 +205,8 @@ class BusLink:
         if not self.policy.limits.plausible(current, c_demand):
             self.rejections.count(msg, "CurrentCommand", Reject.IMPLAUSIBLE)
             return
-        counter = int(v["sensor_counter"])
-        echo, sent = self._history.match(counter, int(v["sensor_crc"]))
+        counter, crc = int(v["sensor_counter"]), int(v["sensor_crc"])
+        echo, sent = self._history.match(counter, crc)
         if echo is not Echo.PENDING:
             if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
@@ -226,7 +215,7 @@ class BusLink:
                 self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])
             return
         self.codec.accept(dec)
-        self._history.answer(counter)
+        self._history.answer(counter, crc)
         self.stats.commands_accepted += 1
         self._held = ActuatorCommand(current, c_demand)
         self._held_rx_ns = time.perf_counter_ns()

@@ -7,7 +7,8 @@ in this order:
   command stays held; the watchdog ends the hold as for a silent ECU.
 - **Echo (freshness)**: a command is an answer only if its ``sensor_counter`` and
   ``sensor_crc`` name a Sensors frame the bench really sent, among the last ``window`` ones,
-  that no other command has answered yet. With the counter and the CRC of a frame whose
+  that no other command has answered yet (an answer to an older one is late; one that names
+  none of the last 4096 frames is unknown). With the counter and the CRC of a frame whose
   values change every tick, an old command (a replay) or the answer to forged Sensors frames
   names none.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,33 +65,43 @@ class Echo(enum.Enum):
 
 @dataclass
 class _Sent:
-    crc: int
     index: int
     wall_s: float
     answered: bool = False
 
 
+#: Sensors frames remembered to tell a late answer from one to a frame never sent.
+HISTORY = 4096
+
+
 class SensorHistory:
-    """The newest Sensors frame sent with each counter value, to match answers against."""
+    """The Sensors frames the bench sent, by (counter, CRC), to match answers against."""
 
     def __init__(self, window: int = DEFAULT_ECHO_WINDOW):
         if not 1 <= window < COUNTER_MODULO:
             raise ValueError(f"echo window must be 1..{COUNTER_MODULO - 1} frames, got {window}")
         self.window = window
-        self._by_counter: dict[int, _Sent] = {}
+        self._sent: dict[tuple[int, int], _Sent] = {}
+        self._order: deque[tuple[int, int]] = deque()
         self._index = 0
-        self._latest: int | None = None
+        self._latest: tuple[int, int] | None = None
 
     def sent(self, counter: int, crc: int, wall_s: float) -> None:
         """A Sensors frame went out (its E2E counter and CRC, wall-clock send time [s])."""
         self._index += 1
-        self._by_counter[counter] = _Sent(crc, self._index, wall_s)
-        self._latest = counter
+        key = (counter, crc)
+        self._sent[key] = _Sent(self._index, wall_s)  # a repeat of an old frame replaces it
+        self._order.append(key)
+        self._latest = key
+        if len(self._order) > HISTORY:
+            old = self._order.popleft()
+            if self._sent.get(old) is not None and self._index - self._sent[old].index >= HISTORY:
+                del self._sent[old]
 
     def match(self, counter: int, crc: int) -> tuple[Echo, float | None]:
         """What an echo names, and that frame's send time [s] (None for UNKNOWN)."""
-        entry = self._by_counter.get(counter)
-        if entry is None or entry.crc != crc:
+        entry = self._sent.get((counter, crc))
+        if entry is None:
             return Echo.UNKNOWN, None
         if entry.answered:
             return Echo.ANSWERED, entry.wall_s
@@ -97,14 +109,14 @@ class SensorHistory:
             return Echo.LATE, entry.wall_s
         return Echo.PENDING, entry.wall_s
 
-    def answer(self, counter: int) -> None:
-        """The frame with this counter got its answer."""
-        self._by_counter[counter].answered = True
+    def answer(self, counter: int, crc: int) -> None:
+        """The frame with this counter and CRC got its answer."""
+        self._sent[(counter, crc)].answered = True
 
     @property
     def awaiting(self) -> bool:
         """True while the newest Sensors frame is not answered."""
-        latest = self._by_counter.get(self._latest) if self._latest is not None else None
+        latest = self._sent.get(self._latest) if self._latest is not None else None
         return latest is not None and not latest.answered
 
 

@@ -10,6 +10,7 @@ import can
 import pytest
 
 from can_protocol import ECU_STATES, EcuFault, FrameCodec
+from can_protocol.secoc import SecOc
 from ecu.factory import build_core
 from ecu.node import EcuNode, NodeConfig
 from ecu.params import SuspensionParams
@@ -309,3 +310,72 @@ def test_cli_one_line_error_for_unknown_controller(capsys: pytest.CaptureFixture
     assert main(["--interface", "virtual", "--channel", "x", "--controller", "nope"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ecu-run: error:") and "\n" not in err
+
+
+def test_implausible_sensor_values_are_refused_counted_and_leave_the_sequence(rig) -> None:
+    r = rig("passive", watchdog=1.0)
+    assert r.node.handle(r.sensors(counter=0), 0.000) is not None
+    for k, values in enumerate(({"body_acc": 0.0, "wheel_acc": 588.0, "susp_defl": 0.0},  # 60 g
+                                {"body_acc": 60.0, "wheel_acc": 0.0, "susp_defl": 0.0},
+                                {"body_acc": 0.0, "wheel_acc": 0.0, "susp_defl": 0.3})):
+        assert r.node.handle(r.sensors(values, counter=1), 0.001 + k * 1e-4) is None
+    assert r.node.fault_code() & EcuFault.IMPLAUSIBLE
+    # the refused frames did not move the sequence on: the bench's own frame 1 is in order
+    assert r.node.handle(r.sensors(counter=1), 0.002) is not None
+    s = r.node.summary()
+    assert s["rejected"]["by_message"] == {"Sensors": {"implausible": 3}}
+    assert s["sensor_frames"] == 2 and s["sensor_frames_received"] == 5
+    assert s["commands"] == 2
+
+
+def test_a_counter_jump_is_refused_and_a_restarted_sender_followed_after_three(rig) -> None:
+    r = rig("passive", watchdog=1.0)
+    assert r.node.handle(r.sensors(counter=0), 0.000) is not None
+    assert r.node.handle(r.sensors(counter=3), 0.001) is not None  # 2 lost: still in order
+    assert r.node.handle(r.sensors(counter=12), 0.002) is None  # +9: a sequence error
+    assert r.node.handle(r.sensors(counter=13), 0.003) is None
+    assert r.node.handle(r.sensors(counter=14), 0.004) is not None  # 3 in a row: followed
+    assert r.node.handle(r.sensors(counter=15), 0.005) is not None
+    e2e = r.node.summary()["e2e"]
+    assert e2e["wrong_sequence"] == 2 and e2e["lost_frames"] == 2
+
+
+def test_a_secured_node_answers_only_authentic_frames_and_secures_its_answers() -> None:
+    channel = f"ecu-secoc-{uuid.uuid4().hex}"
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    bench_bus = can.Bus(interface="virtual", channel=channel)
+    key = bytes(range(16))
+    try:
+        node = EcuNode(node_bus, FrameCodec(), build_core("passive", "estimated",
+                                                          with_mr_model=False),
+                       NodeConfig(watchdog=1.0), secoc=SecOc(key))
+        bench, bench_secoc = FrameCodec(), SecOc(key)
+        plain = bench.encode("Sensors", SAMPLE)
+        assert node.handle(plain, 0.0) is None  # a correct CRC and counter, but no MAC
+        wrong_key = SecOc(bytes(16)).secure(bench.encode("Sensors", SAMPLE, counter=0))
+        assert node.handle(wrong_key, 0.001) is None
+        good = bench_secoc.secure(bench.encode("Sensors", SAMPLE, counter=0))
+        assert node.handle(good, 0.002) is not None
+        answer = bench_bus.recv(0.1)
+        verified = bench_secoc.verify(answer)
+        assert answer.is_fd and verified.status == "authentic"
+        cmd = bench.decode(verified.authentic)
+        assert cmd.values["sensor_counter"] == 0 and cmd.values["sensor_crc"] == good.data[0]
+        assert node.handle(good, 0.003) is None  # the same frame again
+        s = node.summary()
+        assert s["rejected"]["by_message"]["Sensors"] == {"not_secured": 1, "bad_mac": 1,
+                                                          "replayed": 1}
+        assert s["sensor_frames"] == 1 and s["secoc"]["authentic"] == 1
+    finally:
+        node_bus.shutdown()
+        bench_bus.shutdown()
+
+
+def test_cli_one_line_error_for_a_bad_key_file(tmp_path, capsys) -> None:
+    from ecu.cli import main
+
+    bad = tmp_path / "key.hex"
+    bad.write_text("not a key\n")
+    assert main(["--interface", "virtual", "--channel", "x", "--secoc", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("ecu-run: error:") and "32 hex digits" in err and "\n" not in err

@@ -6,7 +6,10 @@ import can
 import pytest
 
 from can_protocol import FrameCodec
+from can_protocol.secoc import SecOc
 from hil.ecu_link.bus_link import BusLink
+from hil.ecu_link.command_checks import ReceptionPolicy
+from hil.record.trace import TraceRecorder
 
 OUTPUTS = {"body_acc": 0.5, "wheel_acc": -2.0, "susp_defl": 0.01, "body_vel": 0.1,
            "wheel_vel": 0.2, "defl_vel": -0.1}
@@ -73,3 +76,143 @@ def test_a_late_tick_waits_for_the_answer_but_not_for_a_dead_ecu(buses):
     link.send(OUTPUTS, 0.002)
     _answer(ecu_bus, ecu_codec)
     assert link.wait_for_answer(0.5)  # answers again: waiting is back on
+
+
+def _newest_sensors(ecu_bus, ecu_codec):
+    sensors = None
+    while (msg := ecu_bus.recv(0.01)) is not None:
+        dec = ecu_codec.decode(msg)
+        if dec.name == "Sensors":
+            sensors = dec
+    return sensors
+
+
+def _command(ecu_codec, sensors, counter, current=2.0, c=3000.0, **kw):
+    values = {"current": current, "c_demand": c, "sensor_counter": sensors.counter,
+              "sensor_crc": sensors.crc, "ecu_state": 0, "sensors_ideal": 0}
+    values.update(kw)
+    return ecu_codec.encode("CurrentCommand", values, counter=counter, strict=False)
+
+
+def _held_current(link, t):
+    cmd = link.command(t)
+    return None if cmd.failsafe else round(cmd.current, 4)
+
+
+def test_forged_commands_are_refused_by_kind_and_never_held(buses, tmp_path):
+    bench_bus, ecu_bus = buses
+    trace = TraceRecorder(tmp_path, "vcan0")
+    link = BusLink(bench_bus, FrameCodec(), trace, False, 1.0, 1600.0, watchdog_s=1.0)
+    ecu = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    s0 = _newest_sensors(ecu_bus, ecu)
+    ecu_bus.send(_command(ecu, s0, 0, current=2.5))
+    assert _held_current(link, 0.001) == 2.5
+    link.send(dict(OUTPUTS, body_acc=0.6), 0.001)
+    s1 = _newest_sensors(ecu_bus, ecu)
+    bad_crc = _command(ecu, s1, 1, current=1.1)
+    bad_crc.data[0] ^= 0xFF
+    for msg in (_command(ecu, s1, 1, current=6.5535),  # beyond I_max = 3.5 A
+                _command(ecu, s1, 1, c=100.0),  # below c_min = 1200 N s/m
+                _command(ecu, s1, 1, sensor_crc=(s1.crc + 1) % 256),  # answers no frame sent
+                bad_crc,
+                _command(ecu, s1, 8, current=1.2),  # counter 8 ahead of the last one used
+                can.Message(arbitration_id=0x100, is_extended_id=False,
+                            data=bytes(bad_crc.data[:5]))):
+        ecu_bus.send(msg)
+    assert _held_current(link, 0.002) == 2.5  # nothing forged was taken
+    rejected = link.rejections.as_dict()["by_message"]["CurrentCommand"]
+    assert rejected == {"implausible": 2, "echo_unknown": 1, "wrong_crc": 1,
+                        "wrong_sequence": 1, "wrong_length": 1}
+    # the genuine answer still comes through: refused frames did not move the sequence on
+    ecu_bus.send(_command(ecu, s1, 1, current=0.7))
+    assert _held_current(link, 0.003) == 0.7
+    ecu_bus.send(_command(ecu, s1, 2, current=0.9))  # a second answer to the same frame
+    link.send(dict(OUTPUTS, body_acc=0.1), 0.003)
+    s2 = _newest_sensors(ecu_bus, ecu)
+    for k in range(1, 9):  # eight newer frames: an answer to s2 now comes too late
+        link.send(dict(OUTPUTS, body_acc=0.1 + 0.01 * k), 0.003 + k * 1e-3)
+    ecu_bus.send(_command(ecu, s2, 2, current=0.8))
+    assert _held_current(link, 0.02) == 0.7
+    rejected = link.rejections.as_dict()["by_message"]["CurrentCommand"]
+    assert rejected["repeated_answer"] == 1 and rejected["late_answer"] == 1
+    assert link.command_errors == 8 and link.stats.commands_accepted == 2
+    trace.close()
+    lines = (tmp_path / "candump.log").read_text().splitlines()
+    assert all(line.split()[1] == "vcan0" for line in lines)
+    assert {line.split()[-1] for line in lines if " 110#" in line} == {"T"}
+    assert {line.split()[-1] for line in lines if " 100#" in line} == {"R"}
+    assert sum(" 100#" in line for line in lines) == 10  # every command received is logged
+    reasons = [row.split(",")[-1] for row in
+               (tmp_path / "candump.rejected.csv").read_text().splitlines()[1:]]
+    assert sorted(reasons) == sorted(["implausible", "implausible", "echo_unknown", "wrong_crc",
+                                      "wrong_sequence", "wrong_length", "repeated_answer",
+                                      "late_answer"])
+
+
+def test_a_flood_cannot_hold_the_tick(buses):
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
+                   policy=ReceptionPolicy(drain_frames=64, drain_s=0.5))
+    for i in range(1000):
+        ecu_bus.send(can.Message(arbitration_id=0x555, is_extended_id=False,
+                                 data=i.to_bytes(8, "little")))
+    for name in ("Sensors", "BenchStatus"):  # someone else on the bench's own IDs
+        ecu_bus.send(FrameCodec().encode(name, dict.fromkeys(
+            FrameCodec().layout(name).signal_names, 0)))
+    link.command(0.0)
+    assert link.stats.frames_received == 64 and link.stats.drain_budget_hits == 1
+    for k in range(1, 16):
+        link.command(k * 0.001)
+    assert link.stats.frames_received == 1002  # the rest came within 16 ticks of 64 frames
+    assert link.stats.drain_budget_hits == 15
+    got = link.rejections.as_dict()
+    assert got["foreign_ids"] == {"0x555": 1000}
+    assert got["by_message"] == {"Sensors": {"own_id": 1}, "BenchStatus": {"own_id": 1}}
+    # the time budget ends a read as well
+    slow = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
+                   policy=ReceptionPolicy(drain_frames=10_000, drain_s=0.0))
+    for _ in range(100):
+        ecu_bus.send(can.Message(arbitration_id=0x555, is_extended_id=False, data=bytes(8)))
+    slow.command(0.0)
+    assert slow.stats.frames_received == 1 and slow.stats.drain_budget_hits == 1
+
+
+def test_heartbeat_carries_the_real_count_of_refused_commands(buses):
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0)
+    ecu = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    s0 = _newest_sensors(ecu_bus, ecu)
+    for _ in range(3):
+        ecu_bus.send(_command(ecu, s0, 0, current=5.0))
+    link.command(0.001)
+    link.send_status({"bench_state": 1, "sim_time": 0.001, "overruns": 0,
+                      "cmd_e2e_errors": link.command_errors})
+    status = [ecu.decode(m) for m in iter(lambda: ecu_bus.recv(0.01), None)]
+    assert status[-1].name == "BenchStatus" and status[-1].values["cmd_e2e_errors"] == 3
+
+
+def test_a_secured_link_takes_only_authenticated_commands(buses):
+    bench_bus, ecu_bus = buses
+    key = bytes(range(16))
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
+                   policy=ReceptionPolicy(secoc=SecOc(key)))
+    ecu, ecu_secoc = FrameCodec(), SecOc(key)
+    link.send(OUTPUTS, 0.0)
+    sensors_frame = ecu_bus.recv(0.1)
+    assert sensors_frame.is_fd and len(sensors_frame.data) == 20
+    s0 = ecu.decode(ecu_secoc.verify(sensors_frame).authentic)
+    assert s0.status.usable
+    plain = _command(ecu, s0, 0, current=2.2)  # a correct CRC, counter and echo, no MAC
+    ecu_bus.send(plain)
+    forged = SecOc(bytes(16)).secure(_command(ecu, s0, 0, current=2.3))  # the wrong key
+    ecu_bus.send(forged)
+    assert link.command(0.001).failsafe  # nothing taken
+    genuine = ecu_secoc.secure(_command(ecu, s0, 0, current=2.4))
+    ecu_bus.send(genuine)
+    assert _held_current(link, 0.002) == 2.4
+    ecu_bus.send(genuine)  # the very same frame again
+    link.command(0.003)
+    rejected = link.rejections.as_dict()["by_message"]["CurrentCommand"]
+    assert rejected == {"not_secured": 1, "bad_mac": 1, "replayed": 1}

@@ -1,0 +1,117 @@
+"""Receiving: own echoes told from others' frames, refusals counted, what the kernel dropped,
+the bus time of CAN FD frames."""
+
+from __future__ import annotations
+
+import random
+import socket
+import time
+
+import can
+import pytest
+
+from can_protocol.busload import fd_frame_bits, frame_bits, loop_bus_load
+from can_protocol.reception import OwnEchoes, Reject, Rejections
+from can_protocol.transport import hears_own_frames, open_bus, set_receive_filter, socket_drops
+
+
+def _msg(can_id: int, data: bytes) -> can.Message:
+    return can.Message(arbitration_id=can_id, is_extended_id=False, data=data)
+
+
+def test_own_echoes_are_matched_once_and_others_frames_are_not() -> None:
+    echoes = OwnEchoes(capacity=4)
+    a, b = _msg(0x110, b"\x01" * 8), _msg(0x110, b"\x02" * 8)
+    echoes.sent(a)
+    echoes.sent(a)  # the same frame twice (frozen sensors repeat every 16 frames)
+    echoes.sent(b)
+    assert echoes.take(a) and echoes.take(a)
+    assert not echoes.take(a)  # a third copy is someone else's
+    assert not echoes.take(_msg(0x110, b"\x03" * 8))
+    for _ in range(4):  # b leaves the window unanswered: forgotten, so a late copy is foreign
+        echoes.sent(_msg(0x310, b"\x09" * 8))
+    assert not echoes.take(b)
+    echoes.sent(a)  # what was taken earlier does not eat a new copy when it leaves the window
+    for _ in range(3):
+        echoes.sent(_msg(0x310, b"\x08" * 8))
+    assert echoes.take(a)
+
+
+def test_rejections_by_message_and_kind_with_a_log_hook() -> None:
+    logged = []
+    rej = Rejections(lambda msg, name, kind: logged.append((msg.arbitration_id, name, kind)))
+    rej.count(_msg(0x100, bytes(8)), "CurrentCommand", Reject.WRONG_CRC)
+    rej.count(_msg(0x100, bytes(8)), "CurrentCommand", Reject.WRONG_CRC)
+    rej.count(_msg(0x100, bytes(8)), "CurrentCommand", Reject.IMPLAUSIBLE)
+    for _ in range(5):
+        rej.count_foreign(_msg(0x555, bytes(8)))
+    rej.count_foreign(can.Message(arbitration_id=0x1ABCDEF, is_extended_id=True, data=b""))
+    rej.count_undecodable()
+    assert rej.total("CurrentCommand") == 3 and rej.total() == 10
+    assert rej.as_dict() == {"by_message": {"CurrentCommand": {"implausible": 1, "wrong_crc": 2}},
+                             "foreign_ids": {"0x1ABCDEFx": 1, "0x555": 5}, "undecodable": 1}
+    assert logged == [(0x100, "CurrentCommand", "wrong_crc")] * 2 + [
+        (0x100, "CurrentCommand", "implausible")]  # foreign frames are not logged one by one
+
+
+def test_the_kernel_drops_of_a_full_udp_socket_are_read_back() -> None:
+    group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
+    listener = open_bus(interface="udp_multicast", channel=group)
+    sender = open_bus(interface="udp_multicast", channel=group)
+    try:
+        assert hears_own_frames(listener)
+        assert not set_receive_filter(listener, [0x100])  # no kernel filter on UDP
+        listener._multicast._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        before = socket_drops(listener)
+        for i in range(300):
+            sender.send(_msg(0x555, i.to_bytes(8, "little")))
+        time.sleep(0.1)
+        read = 0
+        while listener.recv(0.0) is not None:
+            read += 1
+        dropped = socket_drops(listener) - before
+        assert dropped > 0
+        # the sender hears its own frames too; everything the listener got was read or dropped
+        assert read + dropped == 300
+    finally:
+        listener.shutdown()
+        sender.shutdown()
+
+
+def test_no_drop_count_for_a_bus_without_a_socket() -> None:
+    bus = can.Bus(interface="virtual", channel=f"drops-{time.monotonic_ns()}")
+    try:
+        assert socket_drops(bus) is None and not hears_own_frames(bus)
+    finally:
+        bus.shutdown()
+
+
+def _fd_bits_by_field(n: int) -> tuple[int, int]:
+    """CAN FD base frame, field by field (ISO 11898-1:2015), worst-case stuffing."""
+    arbitration = [1, 11, 1, 1, 1, 1, 1]  # SOF, ID, RRS, IDE, FDF, res, BRS
+    tail = [1, 1, 1, 7, 3]  # CRC delimiter, ACK slot, ACK delimiter, EOF, intermission
+    nominal = sum(arbitration) + (sum(arbitration) - 1) // 4 + sum(tail)
+    dynamic = 1 + 4 + 8 * n  # ESI, DLC, data
+    crc = 17 if n <= 16 else 21
+    fixed = 1 + (4 + crc - 1) // 4  # before the stuff count, then after every 4th bit
+    return nominal, dynamic + dynamic // 4 + 4 + crc + fixed
+
+
+@pytest.mark.parametrize("n", [0, 8, 12, 16, 20, 64])
+def test_fd_frame_bits_by_field(n: int) -> None:
+    assert fd_frame_bits(n) == _fd_bits_by_field(n)
+
+
+def test_secured_traffic_costs_less_bus_time_with_a_fast_data_phase() -> None:
+    assert fd_frame_bits(20) == (34, 238)
+    with pytest.raises(ValueError):
+        fd_frame_bits(9)
+    classic = loop_bus_load(1000)
+    fd = loop_bus_load(1000, secured=True, data_bitrate=2_000_000)
+    slow = loop_bus_load(1000, secured=True, data_bitrate=500_000)
+    # per tick: 2 frames of 135 bits (classic) against 34 + 238/4 bit times (FD, 2 Mbit/s)
+    per_tick_classic = 2 * frame_bits(8)
+    assert classic.bits_per_second == pytest.approx(per_tick_classic * 1000 + 2 * 135 * 10)
+    assert fd.bits_per_second == pytest.approx(2 * (34 + 238 / 4) * 1000 + 2 * (34 + 59.5) * 10)
+    assert fd.load < classic.load < slow.load
+    assert "CAN FD data phase 2 Mbit/s" in fd.summary()
