@@ -18,6 +18,8 @@ kind                    the frame ...
 ``repeated``            repeats the last accepted counter
 ``wrong_sequence``      jumps the counter by more than the configured maximum
 ``implausible``         carries values outside the physical range of the receiver
+``stale_input``         (Sensors, at the ECU) waited longer than ``ECHO_WINDOW`` ticks in the
+                        socket: an answer would come too late to be used
 ``echo_unknown``        (a command) answers no Sensors frame the bench sent
 ``late_answer``         (a command) answers a Sensors frame older than the echo window
 ``repeated_answer``     (a command) answers a Sensors frame that was already answered
@@ -34,7 +36,13 @@ import can
 
 from can_protocol.e2e import E2EStatus
 
-__all__ = ["OwnEchoes", "Reject", "Rejections", "id_key", "reject_of_status"]
+__all__ = ["ECHO_WINDOW", "OwnEchoes", "Reject", "Rejections", "id_key", "reject_of_status"]
+
+#: Ticks an answer may lag behind the Sensors frame it answers: the bench takes no older
+#: answer, and the ECU answers no Sensors frame that waited longer in its socket. Within that
+#: many ticks the counters of the Sensors frames differ, so an answer's echo (counter, CRC)
+#: names one frame.
+ECHO_WINDOW = 8
 
 
 class Reject(enum.StrEnum):
@@ -52,6 +60,7 @@ class Reject(enum.StrEnum):
     REPEATED = "repeated"
     WRONG_SEQUENCE = "wrong_sequence"
     IMPLAUSIBLE = "implausible"
+    STALE_INPUT = "stale_input"
     ECHO_UNKNOWN = "echo_unknown"
     LATE_ANSWER = "late_answer"
     REPEATED_ANSWER = "repeated_answer"

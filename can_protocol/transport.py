@@ -9,7 +9,7 @@ machine joined (``IP_MULTICAST_ALL``), so two benches on different groups would 
 other; this turns that off, so that the group is the bus. Call
 :func:`keep_on_loopback` right after opening such a bus; other buses are left alone. It also
 enlarges the socket's receive buffer, so that a reader that stalls for a while (a loaded
-machine) loses no frames.
+machine) loses no frames, and drops what arrived from other groups before it was done.
 
 Receive filters: on SocketCAN :func:`open_bus` with ``receive_ids`` sets python-can's
 ``can_filters``, which the kernel applies, so a flood of other IDs never reaches the process.
@@ -59,7 +59,25 @@ def keep_on_loopback(bus: can.BusABC) -> bool:
     except OSError:
         pass
     _enlarge_receive_buffer(sock)
+    _discard_queued(sock)
     return True
+
+
+def _discard_queued(sock: socket.socket) -> int:
+    """Drop the datagrams that reached the socket before the options above took effect (other
+    groups on the same port: another run's frames); how many there were."""
+    blocking = sock.getblocking()
+    sock.setblocking(False)
+    n = 0
+    try:
+        while True:
+            sock.recv(65536)
+            n += 1
+    except OSError:  # BlockingIOError: nothing left
+        pass
+    finally:
+        sock.setblocking(blocking)
+    return n
 
 
 def _enlarge_receive_buffer(sock: socket.socket) -> None:

@@ -15,7 +15,9 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
   SecOC (with a key), E2E (length, CRC, counter within the maximum step) and the range of
   :class:`ecu.plausibility.SensorLimits`, or it is refused, counted by kind
   (:mod:`can_protocol.reception`), never answered, and sets a fault bit; a refused frame
-  leaves the counter sequence as it was.
+  leaves the counter sequence as it was. A Sensors frame that waited longer than
+  ``ECHO_WINDOW`` ticks in the socket (the node fell behind) is not answered either: the
+  bench would not take the answer.
 - Watchdog: armed by the first usable ``Sensors`` frame. Without a usable one for longer than
   ``watchdog`` the node enters failsafe: it commands ``failsafe_current`` every
   ``failsafe_period``, sets ``SENSOR_TIMEOUT``, and counts the entry. The first usable frame
@@ -39,7 +41,13 @@ import numpy as np
 from can_protocol import CONTROLLER_IDS, ECU_STATES, EcuFault, FrameCodec, SignalRangeError
 from can_protocol.codec import Decoded
 from can_protocol.e2e import E2EStatus
-from can_protocol.reception import OwnEchoes, Reject, Rejections, reject_of_status
+from can_protocol.reception import (
+    ECHO_WINDOW,
+    OwnEchoes,
+    Reject,
+    Rejections,
+    reject_of_status,
+)
 from can_protocol.secoc import SecOc
 from can_protocol.transport import hears_own_frames, set_receive_filter
 from ecu.core import EcuCore
@@ -52,7 +60,7 @@ __all__ = ["EcuNode", "NodeConfig"]
 _SAT8 = 255
 _TURNAROUND_SAMPLES = 200_000
 _FAULT_OF = {Reject.WRONG_CRC: EcuFault.CRC_ERROR, Reject.REPEATED: EcuFault.REPEATED_FRAME,
-             Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE}
+             Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE, Reject.STALE_INPUT: EcuFault.NONE}
 
 
 @dataclass(frozen=True)
@@ -66,6 +74,12 @@ class NodeConfig:
     watchdog: float = 0.020  # [s]
     failsafe_period: float = 0.010  # [s]
     status_period: float = 0.100  # [s]
+
+    @property
+    def max_input_age(self) -> float:
+        """Longest a Sensors frame may have waited in the socket to be answered [s]: the
+        bench takes no answer later than ``ECHO_WINDOW`` ticks."""
+        return ECHO_WINDOW / self.rate
 
     def __post_init__(self) -> None:
         if self.sensors not in SENSOR_MODES:
@@ -90,6 +104,8 @@ class EcuNode:
         clock: monotonic clock [s] used by :meth:`run`.
         secoc: authenticate frames (sent and received) with this key holder; None: off.
         limits: the range of sensor values accepted.
+        wall_clock: the clock of the frames' receive timestamps [s since the epoch], for
+            their age (a frame with timestamp 0 has none).
     """
 
     def __init__(
@@ -101,6 +117,7 @@ class EcuNode:
         clock: Callable[[], float] = time.perf_counter,
         secoc: SecOc | None = None,
         limits: SensorLimits | None = None,
+        wall_clock: Callable[[], float] = time.time,
     ) -> None:
         self.bus = bus
         self.codec = codec
@@ -125,6 +142,7 @@ class EcuNode:
         self._echoes = OwnEchoes() if hears_own_frames(bus) else None
         self.secoc = secoc
         self.limits = limits or SensorLimits()
+        self.wall_clock = wall_clock
         self.rejections = Rejections()
         self.controller_id = CONTROLLER_IDS.get(getattr(core.law, "name", ""), _SAT8)
 
@@ -192,6 +210,10 @@ class EcuNode:
                 self.rejections.count_foreign(msg)
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
+            return None
+        if (name != "BenchStatus" and msg.timestamp > 0
+                and self.wall_clock() - msg.timestamp > self.config.max_input_age):
+            self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
             return None
         frame = msg
         if self.secoc is not None:

@@ -127,6 +127,24 @@ def check_run(run: Path, intruder_log: Path, h: float, watchdog_s: float) -> Att
     return report
 
 
+def tick_wall_times(run: Path) -> list[float]:
+    """Wall-clock time [s] at which each tick sent its Sensors frame (from the trace)."""
+    sensors_id = FrameCodec().frame_id("Sensors")
+    sent = [m.timestamp for m in can.LogReader(Path(run) / "candump.log")
+            if m.arbitration_id == sensors_id and not m.is_rx]
+    n = int(load_channels(Path(run))["t"].size)
+    return sent[len(sent) - n:]
+
+
+def flood_window(intruder_log: Path) -> tuple[float, float] | None:
+    """Wall-clock start and end [s] of the intruder's flood, None if it sent none."""
+    for line in Path(intruder_log).read_text().splitlines():
+        entry = json.loads(line)
+        if entry.get("kind") == "flood":
+            return entry["t"], entry["t_end"]
+    return None
+
+
 def _authentic(msg: can.Message) -> can.Message:
     return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=False,
                        data=bytes(msg.data[:AUTHENTIC_LENGTH]), check=False)

@@ -26,7 +26,8 @@ kind                to        the frame
                               other one 60 g (588 m/s2) of wheel acceleration
 ``classic``         bench     (only when the run is secured) a classic command in sequence
                               with a valid CRC: what a sender without SecOC would send
-``flood``           -         ``--flood-frames`` frames of ID 0x555 as fast as it can
+``flood``           -         ``--flood-frames`` frames of ID 0x555 as fast as it can, for
+                              ``--flood-seconds`` at most
 ==================  ========  ===============================================================
 
 Every injected frame is written to ``--log`` as one JSON line (``t``, ``kind``, ``to``,
@@ -84,13 +85,14 @@ class Intruder:
     """Listen and inject on one bus; see the module's table for the kinds."""
 
     def __init__(self, bus: can.BusABC, log_path: Path, gap_s: float, flood_frames: int,
-                 rng: random.Random):
+                 rng: random.Random, flood_s: float = 1.0):
         self.bus = bus
         self.codec = FrameCodec()
         self.cmd_id = self.codec.frame_id("CurrentCommand")
         self.sensors_id = self.codec.frame_id("Sensors")
         self.gap_s = gap_s
         self.flood_frames = flood_frames
+        self.flood_s = flood_s
         self.rng = rng
         self.sniffed = Sniffed()
         self.mine: set[bytes] = set()  # what we sent (UDP hands it back to us)
@@ -224,7 +226,9 @@ class Intruder:
         rnd = os.urandom
         sent = 0
         t0 = time.time()
-        for _ in range(self.flood_frames):
+        for i in range(self.flood_frames):
+            if i % 256 == 0 and time.time() - t0 > self.flood_s:
+                break
             try:
                 self.bus.send(can.Message(arbitration_id=FLOOD_ID, data=rnd(8),
                                           is_extended_id=False, check=False))
@@ -235,6 +239,12 @@ class Intruder:
         self._log.write(json.dumps({"t": t0, "t_end": time.time(), "kind": "flood",
                                     "to": "-", "id": f"{FLOOD_ID:03X}", "frames": sent})
                         + "\n")
+
+    def armed(self) -> None:
+        """Log the genuine command that started the plan."""
+        s = self.sniffed
+        self._log.write(json.dumps({"t": time.time(), "armed_by": s.recorded[-1].hex(),
+                                    "counter": s.command_counter}) + "\n")
 
     def close(self) -> None:
         self._log.write(json.dumps({"summary": self.counts,
@@ -260,6 +270,7 @@ def run(intruder: Intruder, plan: list[tuple[str, int, int]], arm_timeout_s: flo
     showed up."""
     if not intruder.listen(time.monotonic() + arm_timeout_s, stop_at="CurrentCommand"):
         return 1
+    intruder.armed()
     t0 = time.monotonic()
     gap = intruder.gap_s
     events = sorted((start + i, kind) for kind, start, count in plan for i in range(count))
@@ -276,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plan", default="default", help="default, or kind:start:count,...")
     ap.add_argument("--gap", type=float, default=0.01, help="seconds between injections")
     ap.add_argument("--flood-frames", type=int, default=100_000)
+    ap.add_argument("--flood-seconds", type=float, default=1.0)
     ap.add_argument("--arm-timeout", type=float, default=120.0,
                     help="seconds to wait for the run's first command")
     ap.add_argument("--seed", type=int, default=7)
@@ -285,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.interface == "socketcan":
         kwargs["fd"] = True
     bus = open_bus(**kwargs)
-    intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed))
+    intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed),
+                        args.flood_seconds)
     try:
         status = run(intruder, parse_plan(args.plan), args.arm_timeout)
     finally:

@@ -206,7 +206,7 @@ class BusLink:
             self.rejections.count(msg, "CurrentCommand", Reject.IMPLAUSIBLE)
             return
         counter, crc = int(v["sensor_counter"]), int(v["sensor_crc"])
-        echo, sent = self._history.match(counter, crc)
+        echo, sent = self._history.match(counter, crc, msg.timestamp)
         if echo is not Echo.PENDING:
             if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same

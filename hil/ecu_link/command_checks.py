@@ -7,10 +7,13 @@ in this order:
   command stays held; the watchdog ends the hold as for a silent ECU.
 - **Echo (freshness)**: a command is an answer only if its ``sensor_counter`` and
   ``sensor_crc`` name a Sensors frame the bench really sent, among the last ``window`` ones,
-  that no other command has answered yet (an answer to an older one is late; one that names
-  none of the last 4096 frames is unknown). With the counter and the CRC of a frame whose
-  values change every tick, an old command (a replay) or the answer to forged Sensors frames
-  names none.
+  that no other command has answered yet, and it was received after that frame was sent (an
+  answer to an older one is late; one that names none of the last 4096 frames is unknown).
+  With the counter and the CRC of a frame whose values change every tick, an old command (a
+  replay) or the answer to forged Sensors frames names none (but for a chance of 1 in 4096
+  that its 12 bits match). The causality check keeps an old answer that waited in the socket
+  (a flood's backlog) from passing for the answer to a newer frame whose counter and CRC
+  happen to be the same; the ECU answers no Sensors frame older than the window.
 """
 
 from __future__ import annotations
@@ -23,9 +26,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from can_protocol.e2e import COUNTER_MODULO
+from can_protocol.reception import ECHO_WINDOW
 from can_protocol.secoc import SecOc, load_key
 
-DEFAULT_ECHO_WINDOW = 8  # Sensors frames an answer may be late by
+DEFAULT_ECHO_WINDOW = ECHO_WINDOW  # Sensors frames an answer may be late by
 DEFAULT_DRAIN_FRAMES = 64  # frames read per tick at most
 DEFAULT_DRAIN_SHARE = 0.25  # of the period, the most a tick spends reading frames
 
@@ -98,14 +102,15 @@ class SensorHistory:
             if self._sent.get(old) is not None and self._index - self._sent[old].index >= HISTORY:
                 del self._sent[old]
 
-    def match(self, counter: int, crc: int) -> tuple[Echo, float | None]:
-        """What an echo names, and that frame's send time [s] (None for UNKNOWN)."""
+    def match(self, counter: int, crc: int, received_s: float) -> tuple[Echo, float | None]:
+        """What an echo received at ``received_s`` (wall clock [s]) names, and that frame's
+        send time [s] (None for UNKNOWN)."""
         entry = self._sent.get((counter, crc))
         if entry is None:
             return Echo.UNKNOWN, None
         if entry.answered:
             return Echo.ANSWERED, entry.wall_s
-        if self._index - entry.index >= self.window:
+        if self._index - entry.index >= self.window or received_s < entry.wall_s:
             return Echo.LATE, entry.wall_s
         return Echo.PENDING, entry.wall_s
 
