@@ -120,6 +120,9 @@ def set_receive_filter(bus: can.BusABC, receive_ids: Iterable[int]) -> bool:
         return False
     bus.set_filters([{"can_id": i, "can_mask": 0x7FF, "extended": False}
                      for i in sorted(set(receive_ids))])
+    sock = _socket_of(bus)
+    if sock is not None:  # the kernel's default holds some 250 frames: a stall of a second
+        _enlarge_receive_buffer(sock)
     return True
 
 

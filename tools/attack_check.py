@@ -15,6 +15,8 @@ Independent of the bench's own checks, from what the run left and what the intru
    the forged one); what is left is what the genuine ECU sent;
 3. each genuine command names the Sensors frame it answers (``sensor_counter`` and
    ``sensor_crc``); an answer to a frame the bench never sent (forged Sensors) names none;
+   the ECU's failsafe commands answer nothing (they repeat the echo of the last answer) and
+   are left out;
 4. tick k may apply a genuine answer to a Sensors frame of ticks k - H .. k - 1 (the hold of
    sample and hold lasts at most the watchdog, H = watchdog / step + 10), or the failsafe.
 
@@ -34,7 +36,7 @@ import can
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from can_protocol import FrameCodec  # noqa: E402
+from can_protocol import ECU_STATES, FrameCodec  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH  # noqa: E402
 from hil.record.channels import load_channels  # noqa: E402
 
@@ -50,6 +52,7 @@ class AttackReport:
     forged_received: int  # intruder frames found in the bench's trace
     forged_by_kind: dict[str, int]  # what the intruder sent, per kind
     answers_to_unknown_sensors: int  # genuine ECU answers to Sensors the bench never sent
+    ecu_failsafe_commands: int = 0
     violations: list[tuple[int, float, float, float]] = field(default_factory=list)
     failsafe_ticks: int = 0
 
@@ -99,12 +102,15 @@ def check_run(run: Path, intruder_log: Path, h: float, watchdog_s: float) -> Att
     sent_times = [m.timestamp for m in sensors]
     keys = [(codec.counter_of(_authentic(m)), codec.crc_of(_authentic(m))) for m in sensors]
     answers: dict[int, set[tuple[float, float]]] = {}
-    unknown = 0
+    unknown = failsafe_commands = 0
     for i, m in enumerate(commands):
         frame = _authentic(m)
         if i in forged or len(frame.data) != AUTHENTIC_LENGTH:
             continue
         v = codec.decode_payload("CurrentCommand", frame.data)
+        if v["ecu_state"] == ECU_STATES["failsafe"]:
+            failsafe_commands += 1
+            continue
         j = _answered_index(keys, sent_times, (v["sensor_counter"], v["sensor_crc"]),
                             m.timestamp)
         if j is None:
@@ -113,7 +119,7 @@ def check_run(run: Path, intruder_log: Path, h: float, watchdog_s: float) -> Att
         answers.setdefault(j - first_tick, set()).add((v["current"], v["c_demand"]))
     hold = int(math.ceil(watchdog_s / h)) + HOLD_MARGIN
     report = AttackReport(n, len(commands) - len(forged), len(forged),
-                          summary.get("summary", {}), unknown)
+                          summary.get("summary", {}), unknown, failsafe_commands)
     for k in range(n):
         if ch["failsafe"][k] == 1.0:
             report.failsafe_ticks += 1

@@ -27,11 +27,12 @@ kind                to        the frame
 ``classic``         bench     (only when the run is secured) a classic command in sequence
                               with a valid CRC: what a sender without SecOC would send
 ``flood``           -         ``--flood-frames`` frames of ID 0x555 as fast as it can, for
-                              ``--flood-seconds`` at most
+                              ``--flood-seconds`` at most (with ``--flood-cangen``:
+                              can-utils' ``cangen -g 0``, much faster than Python)
 ==================  ========  ===============================================================
 
-Every injected frame is written to ``--log`` as one JSON line (``t``, ``kind``, ``to``,
-``id``, ``data`` in hex, ``fd``); the flood as one line with its count. A summary line with
+Every injected frame is written to ``--log`` as one JSON line (``t``: the wall clock just
+before it was sent, ``kind``, ``to``, ``id``, ``data`` in hex, ``fd``); the flood as one line with its count. A summary line with
 the counts per kind closes the log. The tests read it to tell forged frames from genuine ones.
 """
 
@@ -41,6 +42,7 @@ import argparse
 import json
 import os
 import random
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -85,7 +87,7 @@ class Intruder:
     """Listen and inject on one bus; see the module's table for the kinds."""
 
     def __init__(self, bus: can.BusABC, log_path: Path, gap_s: float, flood_frames: int,
-                 rng: random.Random, flood_s: float = 1.0):
+                 rng: random.Random, flood_s: float = 1.0, cangen_channel: str | None = None):
         self.bus = bus
         self.codec = FrameCodec()
         self.cmd_id = self.codec.frame_id("CurrentCommand")
@@ -93,6 +95,7 @@ class Intruder:
         self.gap_s = gap_s
         self.flood_frames = flood_frames
         self.flood_s = flood_s
+        self.cangen_channel = cangen_channel
         self.rng = rng
         self.sniffed = Sniffed()
         self.mine: set[bytes] = set()  # what we sent (UDP hands it back to us)
@@ -162,10 +165,11 @@ class Intruder:
     def _send(self, kind: str, can_id: int, data: bytes, fd: bool, to: str) -> None:
         msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False, is_fd=fd,
                           bitrate_switch=fd, check=False)
+        t = time.time()  # before the send: the frame is on the bus after this
         self.bus.send(msg)
         self.mine.add(data)
         self.counts[kind] += 1
-        self._log.write(json.dumps({"t": time.time(), "kind": kind, "to": to,
+        self._log.write(json.dumps({"t": t, "kind": kind, "to": to,
                                     "id": f"{can_id:03X}", "data": data.hex(), "fd": fd})
                         + "\n")
 
@@ -223,6 +227,9 @@ class Intruder:
         self._send("spoof_sensors", self.sensors_id, data, fd, "ecu")
 
     def _inject_flood(self) -> None:
+        if self.cangen_channel is not None:
+            self._flood_with_cangen()
+            return
         rnd = os.urandom
         sent = 0
         t0 = time.time()
@@ -239,6 +246,22 @@ class Intruder:
         self._log.write(json.dumps({"t": t0, "t_end": time.time(), "kind": "flood",
                                     "to": "-", "id": f"{FLOOD_ID:03X}", "frames": sent})
                         + "\n")
+
+    def _flood_with_cangen(self) -> None:
+        """``cangen -g 0``: its frames are counted as all of ``--flood-frames`` when it ends on
+        its own, as unknown (-1) when the time limit stopped it."""
+        cmd = ["cangen", self.cangen_channel, "-g", "0", "-I", f"{FLOOD_ID:X}", "-L", "8",
+               "-D", "r", "-n", str(self.flood_frames)]
+        t0 = time.time()
+        try:
+            done = subprocess.run(cmd, timeout=self.flood_s, capture_output=True)
+            sent = self.flood_frames if done.returncode == 0 else -1
+        except subprocess.TimeoutExpired:
+            sent = -1
+        self.counts["flood"] += max(sent, 0)
+        self._log.write(json.dumps({"t": t0, "t_end": time.time(), "kind": "flood", "to": "-",
+                                    "id": f"{FLOOD_ID:03X}", "frames": sent,
+                                    "by": "cangen"}) + "\n")
 
     def armed(self) -> None:
         """Log the genuine command that started the plan."""
@@ -288,6 +311,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gap", type=float, default=0.01, help="seconds between injections")
     ap.add_argument("--flood-frames", type=int, default=100_000)
     ap.add_argument("--flood-seconds", type=float, default=1.0)
+    ap.add_argument("--flood-cangen", action="store_true",
+                    help="flood with can-utils' cangen (SocketCAN only)")
     ap.add_argument("--arm-timeout", type=float, default=120.0,
                     help="seconds to wait for the run's first command")
     ap.add_argument("--seed", type=int, default=7)
@@ -298,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         kwargs["fd"] = True
     bus = open_bus(**kwargs)
     intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed),
-                        args.flood_seconds)
+                        args.flood_seconds, args.channel if args.flood_cangen else None)
     try:
         status = run(intruder, parse_plan(args.plan), args.arm_timeout)
     finally:

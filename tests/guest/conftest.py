@@ -91,6 +91,18 @@ def guest_script(guest_image: GuestImage, tmp_path: Path) -> Callable[..., Guest
     return run
 
 
+@pytest.fixture(scope="module")
+def guest_script_once(guest_image: GuestImage,
+                      tmp_path_factory: pytest.TempPathFactory) -> Callable[..., GuestResult]:
+    """:func:`guest_script` for a whole module: one boot whose result several tests check."""
+
+    def run(script: str, **options) -> GuestResult:
+        out_dir = tmp_path_factory.mktemp("guest")
+        return _booted(run_in_guest(script, out_dir, image=guest_image, **options))
+
+    return run
+
+
 def _booted(result: GuestResult) -> GuestResult:
     """Skip loudly when QEMU never got the guest to its wrapper (QEMU cannot run here)."""
     if result.boot_s is None:

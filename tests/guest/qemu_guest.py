@@ -479,7 +479,8 @@ if mount -t 9p -o trans=virtio,version=9p2000.L,msize={MSIZE} outdir /run/out; t
   cut -d' ' -f1 /proc/uptime > /run/out/uptime_at_start
   export TMPDIR=/run/tmp PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1
   export MPLBACKEND=Agg MPLCONFIGDIR=/run/tmp/matplotlib
-{exports}  if ip link add dev vcan0 type vcan && ip link set up vcan0; then
+{exports}  if ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 \\
+      && ip link set up vcan0; then
     candump -L vcan0 > /run/out/candump.log 2> /run/out/candump.err &
     CANDUMP=$!
     i=0
@@ -527,7 +528,8 @@ def run_in_guest(script: str, out_dir: Path, timeout_s: float = 60.0, *,
     ``out_dir`` (host) is mounted at ``/run/out`` in the guest and is the payload's working
     directory; it receives ``payload.sh``, ``candump.log`` (``candump -L vcan0`` for the
     whole payload), ``console.log`` and ``exit_status``. The guest sees the host's root
-    read-only at ``/`` with a tmpfs on ``/run`` (``TMPDIR=/run/tmp``); ``vcan0`` is up.
+    read-only at ``/`` with a tmpfs on ``/run`` (``TMPDIR=/run/tmp``); ``vcan0`` is up,
+    with the MTU of CAN FD (72), so it carries classic and CAN FD frames.
     The host's ``HOME``, ``XDG_CACHE_HOME``, ``SUSPENSION_HIL_FMU_DIR`` and locale pass
     through (so caches built on the host, such as the FMUs, are found; they are read-only),
     then ``env``.

@@ -6,9 +6,11 @@ import json
 import sys
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
+from can_protocol import BENCH_STATES, FrameCodec
 from hil.config import RunConfig
 from hil.errors import ConfigError
 from hil.plant.binding import Binding, VarBinding
@@ -201,3 +203,20 @@ def test_malformed_mapping_files_are_one_line_errors(tp_fmu, tmp_path, text, mes
         plant.close()
     assert message in str(err.value) and "\n" not in str(err.value)
     assert "bad.toml" in str(err.value)
+
+
+@pytest.mark.realtime
+def test_a_realtime_run_the_plant_stops_ends_with_an_error_heartbeat(tp_fmu, mapping, tmp_path):
+    out = tmp_path / "rt_fail"
+    cfg = RunConfig(offline=False, compare=None, plots=False, quiet=True, out=out,
+                    damper="passive", controller="passive", fmu=tp_fmu, mapping=mapping,
+                    duration=1.5, set_values={"FailMode": 2, "FailAt": 1.0})
+    s = execute(cfg, say=lambda _: None)
+    assert s["status"] == "stopped" and "Discard" in s["stop_reason"]
+    codec = FrameCodec()
+    heartbeats = [codec.decode_payload("BenchStatus", bytes(m.data))
+                  for m in can.LogReader(out / "candump.log")
+                  if m.arbitration_id == codec.frame_id("BenchStatus") and not m.is_rx]
+    assert heartbeats[0]["bench_state"] == BENCH_STATES["running"]
+    assert heartbeats[-1]["bench_state"] == BENCH_STATES["error"]
+    assert heartbeats[-1]["sim_time"] == pytest.approx(1.0, abs=0.002)
