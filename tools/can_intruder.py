@@ -32,8 +32,9 @@ kind                to        the frame
 ==================  ========  ===============================================================
 
 Every injected frame is written to ``--log`` as one JSON line (``t``: the wall clock just
-before it was sent, ``kind``, ``to``, ``id``, ``data`` in hex, ``fd``); the flood as one line with its count. A summary line with
-the counts per kind closes the log. The tests read it to tell forged frames from genuine ones.
+before it was sent, ``kind``, ``to``, ``id``, ``data`` in hex, ``fd``); the flood as one
+line with its count. A summary line with the counts per kind closes the log. The tests read
+it to tell forged frames from genuine ones.
 """
 
 from __future__ import annotations
