@@ -29,8 +29,10 @@ from bench.common import REPO, pct  # noqa: E402
 
 
 def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
-              timeout_s: float = 0.05, warmup: int = 20) -> dict:
-    """Send ``count`` Sensors frames, one per period; round-trip times of their answers."""
+              timeout_s: float = 0.05, warmup: int = 20, secoc: object | None = None) -> dict:
+    """Send ``count`` Sensors frames, one per period; round-trip times of their answers.
+    With ``secoc`` (a :class:`can_protocol.secoc.SecOc`) the frames are secured and the
+    answers verified, both inside the timed span."""
     from can_protocol import FrameCodec
 
     tx, rx = FrameCodec(), FrameCodec()
@@ -46,7 +48,7 @@ def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
         msg = tx.encode("Sensors", {"body_acc": 10 * phase, "wheel_acc": 100 * phase,
                                     "susp_defl": phase}, counter=counter)
         t0 = clock()
-        bus.send(msg)
+        bus.send(msg if secoc is None else secoc.secure(msg))
         got = None
         while got is None:
             left = t0 + timeout_s - clock()
@@ -55,6 +57,10 @@ def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
             m = bus.recv(timeout=left)
             if m is None or m.arbitration_id != cmd_id or m.is_extended_id:
                 continue
+            if secoc is not None:
+                m = secoc.verify(m).authentic
+                if m is None:
+                    continue
             dec = rx.decode(m)
             if dec.values.get("sensor_counter") == counter:
                 got = clock() - t0
@@ -74,22 +80,29 @@ def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
                        "min": round(float(us.min()), 1) if us.size else None}}
 
 
-def measure_udp(count: int = 2000, period_s: float = 0.002) -> dict:
-    """UDP multicast on loopback, ``ecu-run`` spawned as its own process."""
+def measure_udp(count: int = 2000, period_s: float = 0.002, secoc_key: bytes | None = None
+                ) -> dict:
+    """UDP multicast on loopback, ``ecu-run`` spawned as its own process (with SecOC when
+    ``secoc_key`` is given)."""
+    from can_protocol.secoc import SecOc
     from hil.ecu_link.bus_choice import choose_bus, open_bus
     from hil.ecu_link.ecu_process import EcuProcess
 
     choice = choose_bus("udp_multicast", None, private_group=True)
     with tempfile.TemporaryDirectory(prefix="bench-bus-") as tmp:
+        extra = ["--watchdog-ms", "1000"]
+        if secoc_key is not None:
+            (Path(tmp) / "key.hex").write_text(secoc_key.hex() + "\n")
+            extra += ["--secoc", str(Path(tmp) / "key.hex")]
         ecu = EcuProcess(choice, controller="mixed", sensors="estimated",
                          rate_hz=1.0 / period_s, log_path=Path(tmp) / "ecu.log",
-                         summary_path=Path(tmp) / "ecu.json",
-                         extra_args=["--watchdog-ms", "1000"])
+                         summary_path=Path(tmp) / "ecu.json", extra_args=extra)
         try:
             ecu.wait_ready()
             bus = open_bus(choice)
             try:
-                res = ping_pong(bus, count, period_s)
+                res = ping_pong(bus, count, period_s,
+                                secoc=None if secoc_key is None else SecOc(secoc_key))
             finally:
                 bus.shutdown()
         finally:

@@ -201,8 +201,9 @@ class Intruder:
 
     def _inject_overcurrent(self) -> None:
         self._after("CurrentCommand")
-        data, fd = self._secure_like(self._command(2, OVERCURRENT))
-        self._send("overcurrent", self.cmd_id, data, fd, "bench")
+        for ahead in (2, 3, 4):
+            data, fd = self._secure_like(self._command(ahead, OVERCURRENT))
+            self._send("overcurrent", self.cmd_id, data, fd, "bench")
 
     def _inject_classic(self) -> None:
         if not self.sniffed.secured:

@@ -133,6 +133,7 @@ def test_every_forged_frame_counted_by_kind_on_vcan0(guest_attack):
     assert cmd["wrong_crc"] == sent["bad_crc"] and cmd["wrong_length"] == sent["wrong_dlc"]
     assert cmd["wrong_sequence"] >= sent["counter_jump"]
     assert 1 <= cmd.get("implausible", 0) <= sent["overcurrent"]
+    assert "stop_reason" not in got["summary"]  # the 6.5535 A never reached the plant
     # on SocketCAN the bench's own frames never come back: every Sensors frame it read is
     # someone else's
     assert _rejected(got, "bench", "Sensors") == {"own_id": sent["spoof_sensors"]}

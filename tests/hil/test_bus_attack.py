@@ -154,6 +154,7 @@ def test_every_forged_frame_is_counted_by_kind_without_secoc(plain):
     assert cmd["wrong_crc"] == sent["bad_crc"]
     assert cmd["wrong_length"] == sent["wrong_dlc"]
     assert 1 <= cmd["implausible"] <= sent["overcurrent"]  # in sequence: the range stops it
+    assert "stop_reason" not in plain["summary"]  # the 6.5535 A never reached the plant
     assert cmd["wrong_sequence"] >= sent["counter_jump"]
     # the spoofed Sensors: seen by the bench on its own ID; at the ECU the 60 g ones are
     # refused, the plausible ones answered, and the bench refuses those answers
