@@ -134,16 +134,7 @@ class EcuNode:
         self._id_sensors = codec.frame_id("Sensors")
         self._id_truevel = codec.frame_id("SensorsTrueVel")
         self._id_bench = codec.frame_id("BenchStatus")
-        self._consumed = {self._id_sensors: "Sensors", self._id_bench: "BenchStatus"}
-        if self.ideal:
-            self._consumed[self._id_truevel] = "SensorsTrueVel"
-        self._own = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
-        self.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
-        self._echoes = OwnEchoes() if hears_own_frames(bus) else None
-        self.secoc = secoc
-        self.limits = limits or SensorLimits()
-        self.wall_clock = wall_clock
-        self.rejections = Rejections()
+        self._set_up_reception(secoc, limits or SensorLimits(), wall_clock)
         self.controller_id = CONTROLLER_IDS.get(getattr(core.law, "name", ""), _SAT8)
 
         self.state = "startup"
@@ -169,6 +160,20 @@ class EcuNode:
         self._next_status: float | None = None
         self._next_failsafe = 0.0
         self.waiting = False  # True while run() blocks in bus.recv
+
+    def _set_up_reception(self, secoc: SecOc | None, limits: SensorLimits,
+                          wall_clock: Callable[[], float]) -> None:
+        """The IDs the node consumes and sends, its kernel filter, SecOC, the sensor range."""
+        self._consumed = {self._id_sensors: "Sensors", self._id_bench: "BenchStatus"}
+        if self.ideal:
+            self._consumed[self._id_truevel] = "SensorsTrueVel"
+        self._own = {self.codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
+        self.kernel_filter = set_receive_filter(self.bus, [*self._consumed, *self._own])
+        self._echoes = OwnEchoes() if hears_own_frames(self.bus) else None
+        self.secoc = secoc
+        self.limits = limits
+        self.wall_clock = wall_clock
+        self.rejections = Rejections()
 
     # ------------------------------------------------------------------ frames
     def handle(self, msg: can.Message, now: float) -> can.Message | None:
@@ -208,6 +213,8 @@ class EcuNode:
             own = self._own.get(can_id) if plain else None
             if own is None:
                 self.rejections.count_foreign(msg)
+                if plain and self.codec.name_of(can_id) is None:
+                    self.codec.decode(msg, now)  # counted in unknown_id: not in the DBC
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
             return None

@@ -15,6 +15,7 @@ import ctypes.util
 import gc
 import os
 import signal
+import subprocess
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_PDEATHSIG = 1
@@ -75,3 +76,15 @@ def child_setup() -> None:
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except (OSError, AttributeError):
         pass
+
+
+def stop_child(proc: subprocess.Popen, timeout_s: float) -> None:
+    """SIGTERM a child that still runs, wait up to ``timeout_s`` [s], then SIGKILL it."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

@@ -164,6 +164,8 @@ class BusLink:
             self.stats.frames_received += 1
             if own is None:
                 self.rejections.count_foreign(msg)
+                if plain and self.codec.name_of(can_id) is None:
+                    self.codec.decode(msg)  # counted in e2e.unknown_id: no such ID in the DBC
             else:
                 self._trace_rx(msg)
                 self.rejections.count(msg, own, Reject.OWN_ID)

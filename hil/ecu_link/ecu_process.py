@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import selectors
-import signal
 import subprocess
 import sys
 import time
@@ -15,7 +14,7 @@ from pathlib import Path
 from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice
 from hil.errors import EcuProcessError
-from rt_process import child_setup
+from rt_process import child_setup, stop_child
 
 ECU_PRIORITY = 70  # SCHED_FIFO priority of a spawned ECU, below the bench's 80
 
@@ -69,13 +68,7 @@ class EcuProcess:
 
     def stop(self, timeout_s: float = 5.0) -> dict | None:
         """SIGTERM, wait, and return the ECU's summary (None if it wrote none)."""
-        if self.alive():
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_child(self.proc, timeout_s)
         rest = self.proc.stdout.read() if self.proc.stdout else ""
         if rest:
             self._log.write(rest)

@@ -35,7 +35,7 @@ import can
 from can_protocol.errors import CanProtocolError
 from can_protocol.reception import id_key
 from can_protocol.transport import open_bus, socket_drops
-from rt_process import child_setup
+from rt_process import child_setup, stop_child
 
 READY = "bus-monitor: ready"
 RESULT = "bus_monitor.json"
@@ -79,13 +79,7 @@ class BusMonitor:
 
     def stop(self, timeout_s: float = 10.0) -> dict | None:
         """SIGTERM, wait, and return its counts (None if it wrote none)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop_child(self.proc, timeout_s)
         self._log.close()
         try:
             return json.loads((self.folder / RESULT).read_text())

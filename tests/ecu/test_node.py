@@ -237,7 +237,7 @@ def test_ignores_ids_it_does_not_consume(rig) -> None:
         assert r.node.handle(msg, 0.0) is None
     assert r.node.ignored == 4
     assert r.node.codec.counters["CurrentCommand"]["rx"] == 0
-    assert r.node.codec.counters["unknown_id"]["rx"] == 0
+    assert r.node.codec.counters["unknown_id"]["rx"] == 1  # 0x7AB: not in the DBC
     assert not r.received()
     # someone else on the node's own IDs (the virtual bus never hands a node its own frames)
     rejected = r.node.summary()["rejected"]

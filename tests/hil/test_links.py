@@ -168,6 +168,7 @@ def test_a_flood_cannot_hold_the_tick(buses):
     assert link.stats.drain_budget_hits == 15
     got = link.rejections.as_dict()
     assert got["foreign_ids"] == {"0x555": 1000}
+    assert link.codec.counters["unknown_id"]["rx"] == 1000  # no 0x555 in the DBC
     assert got["by_message"] == {"Sensors": {"own_id": 1}, "BenchStatus": {"own_id": 1}}
     # the time budget ends a read as well
     slow = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,

@@ -1,7 +1,7 @@
 """Random frames into both receivers (the bench's link and the ECU node), SecOC on and off:
-no exception, and every frame they use obeys the rules, checked here from first principles
-(a bit-by-bit CRC-8, the counter arithmetic, the plant's and the sensors' ranges, the echo
-of a Sensors frame really sent, the CMAC of the documented layout)."""
+no exception, and every frame they use obeys the rules, checked here from the rules themselves
+(the CRC-8 over the documented bytes, the counter arithmetic, the plant's and the sensors'
+ranges, the echo of a Sensors frame really sent, the CMAC of the documented layout)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from cryptography.hazmat.primitives.ciphers import algorithms
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from can_protocol import FrameCodec
+from can_protocol import FrameCodec, crc8_j1850
 from can_protocol.secoc import SecOc
 from ecu.factory import build_core
 from ecu.node import EcuNode, NodeConfig
@@ -28,19 +28,10 @@ IDS = (0x100, 0x110, 0x111, 0x300, 0x310)
 FD_LENGTHS = (12, 16, 20, 24, 64)
 
 
-def _crc8(data: bytes) -> int:
-    crc = 0xFF
-    for byte in data:
-        for bit in range(7, -1, -1):
-            top = (crc >> 7) & 1
-            crc = (crc << 1) & 0xFF
-            if top ^ ((byte >> bit) & 1):
-                crc ^= 0x1D
-    return crc ^ 0xFF
-
-
 def _crc_ok(can_id: int, data: bytes) -> bool:
-    return data[0] == _crc8(bytes([can_id & 0xFF, can_id >> 8]) + data[1:8])
+    """The CRC-8 SAE J1850 (checked against its catalogue and AUTOSAR's values in
+    test_can_e2e.py) over the ID's two bytes and payload bytes 1..7."""
+    return data[0] == crc8_j1850(bytes([can_id & 0xFF, can_id >> 8]) + data[1:8])
 
 
 def _full_fv(truncated: int) -> int:
