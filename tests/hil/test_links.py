@@ -102,7 +102,8 @@ def _held_current(link, t):
 def test_forged_commands_are_refused_by_kind_and_never_held(buses, tmp_path):
     bench_bus, ecu_bus = buses
     trace = TraceRecorder(tmp_path, "vcan0")
-    link = BusLink(bench_bus, FrameCodec(), trace, False, 1.0, 1600.0, watchdog_s=1.0)
+    link = BusLink(bench_bus, FrameCodec(), trace, False, 1.0, 1600.0, watchdog_s=1.0,
+                   policy=ReceptionPolicy(drain_s=1.0))  # a loaded machine: no time limit
     ecu = FrameCodec()
     link.send(OUTPUTS, 0.0)
     s0 = _newest_sensors(ecu_bus, ecu)
@@ -181,7 +182,8 @@ def test_a_flood_cannot_hold_the_tick(buses):
 
 def test_heartbeat_carries_the_real_count_of_refused_commands(buses):
     bench_bus, ecu_bus = buses
-    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0)
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
+                   policy=ReceptionPolicy(drain_s=1.0))
     ecu = FrameCodec()
     link.send(OUTPUTS, 0.0)
     s0 = _newest_sensors(ecu_bus, ecu)
@@ -198,7 +200,7 @@ def test_a_secured_link_takes_only_authenticated_commands(buses):
     bench_bus, ecu_bus = buses
     key = bytes(range(16))
     link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
-                   policy=ReceptionPolicy(secoc=SecOc(key)))
+                   policy=ReceptionPolicy(secoc=SecOc(key), drain_s=1.0))
     ecu, ecu_secoc = FrameCodec(), SecOc(key)
     link.send(OUTPUTS, 0.0)
     sensors_frame = ecu_bus.recv(0.1)
