@@ -25,6 +25,9 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
 - ``EcuStatus`` every ``status_period`` (10 Hz), and once more at shutdown.
 - Frames of IDs the node does not consume (its own, over UDP multicast) are ignored; frames
   someone else sends on the node's own IDs are counted (``own_id``).
+- Timing (:mod:`ecu.timing`, ``NodeConfig.timing``): a compute delay holds each command that
+  long before it is sent; with its own period the node answers no frame but runs its task on
+  its own clock with the newest sample (the ``sensor_counter`` it echoes is that sample's).
 """
 
 from __future__ import annotations
@@ -38,7 +41,14 @@ from typing import Any
 import can
 import numpy as np
 
-from can_protocol import CONTROLLER_IDS, ECU_STATES, EcuFault, FrameCodec, SignalRangeError
+from can_protocol import (
+    BENCH_STATES,
+    CONTROLLER_IDS,
+    ECU_STATES,
+    EcuFault,
+    FrameCodec,
+    SignalRangeError,
+)
 from can_protocol.codec import Decoded
 from can_protocol.e2e import E2EStatus
 from can_protocol.reception import (
@@ -54,6 +64,7 @@ from ecu.core import EcuCore
 from ecu.errors import EcuError
 from ecu.factory import SENSOR_MODES
 from ecu.plausibility import SensorLimits
+from ecu.timing import CommandQueue, EcuTiming, TaskClock
 
 __all__ = ["EcuNode", "NodeConfig"]
 
@@ -61,6 +72,10 @@ _SAT8 = 255
 _TURNAROUND_SAMPLES = 200_000
 _FAULT_OF = {Reject.WRONG_CRC: EcuFault.CRC_ERROR, Reject.REPEATED: EcuFault.REPEATED_FRAME,
              Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE, Reject.STALE_INPUT: EcuFault.NONE}
+
+
+#: BenchStatus states after which the bench sends no more Sensors frames.
+_BENCH_FINISHED = {BENCH_STATES[k] for k in ("stopping", "done", "error")}
 
 
 @dataclass(frozen=True)
@@ -74,6 +89,7 @@ class NodeConfig:
     watchdog: float = 0.020  # [s]
     failsafe_period: float = 0.010  # [s]
     status_period: float = 0.100  # [s]
+    timing: EcuTiming = EcuTiming()  # compute delay and own period (default: answer at once)
 
     @property
     def max_input_age(self) -> float:
@@ -105,7 +121,7 @@ class EcuNode:
         secoc: authenticate frames (sent and received) with this key holder; None: off.
         limits: the range of sensor values accepted.
         wall_clock: the clock of the frames' receive timestamps [s since the epoch], for
-            their age (a frame with timestamp 0 has none).
+            how long a frame waited in the socket before :meth:`run` read it.
     """
 
     def __init__(
@@ -126,7 +142,10 @@ class EcuNode:
         self.clock = clock
         cfg = self.config
         self.ideal = cfg.sensors == "ideal"
-        self.dt = 1.0 / cfg.rate
+        self.dt = cfg.timing.period or 1.0 / cfg.rate
+        self._queue = CommandQueue()  # commands held for the compute delay
+        self._tasks: TaskClock | None = None  # own period: started by the first call
+        self._latest: tuple[dict[str, float], int, int, float] | None = None  # newest sample
         self.failsafe_c = (
             cfg.failsafe_c_demand if cfg.failsafe_c_demand is not None else core.params.c_passive
         )
@@ -155,7 +174,7 @@ class EcuNode:
         self._turnaround = np.zeros(_TURNAROUND_SAMPLES)
         self._turnaround_n = 0
         self._armed = False
-        self._pending: tuple[dict[str, float], int, int, float, float] | None = None
+        self._pending: tuple[dict[str, float], int, float, float, int] | None = None
         self._last_vel: dict[str, float] | None = None
         self._next_status: float | None = None
         self._next_failsafe = 0.0
@@ -176,10 +195,12 @@ class EcuNode:
         self.rejections = Rejections()
 
     # ------------------------------------------------------------------ frames
-    def handle(self, msg: can.Message, now: float) -> can.Message | None:
-        """Process one received frame at time ``now`` [s]; returns the command sent, if any."""
+    def handle(self, msg: can.Message, now: float,
+               waited_s: float | None = None) -> can.Message | None:
+        """Process one received frame at time ``now`` [s] that waited ``waited_s`` [s] in the
+        socket (None: not known); returns the command sent, if any."""
         t_in = time.perf_counter()
-        dec = self._accepted(msg, now)
+        dec = self._accepted(msg, now, waited_s)
         if dec is None:
             return None
         if dec.lost:
@@ -190,19 +211,21 @@ class EcuNode:
             if self.ideal:
                 if self._pending is not None:  # its SensorsTrueVel never came
                     self._answer_pending(now, missing=True)
-                self._pending = (dec.values, dec.counter, dec.crc, now, t_in)
+                self._pending = (dec.values, dec.counter, now, t_in, dec.crc)
                 return None
-            return self._answer(dec.values, dec.counter, dec.crc, now, t_in)
+            return self._sample(dec.values, dec.counter, dec.crc, now, t_in)
         if can_id == self._id_truevel:
             self._last_vel = dec.values
             if self._pending is None:
                 return None
-            values, counter, crc, _, t0 = self._pending
+            values, counter, _, t0, crc = self._pending
             self._pending = None
-            return self._answer({**values, **dec.values}, counter, crc, now, t0)
-        return None  # BenchStatus: checked and counted only
+            return self._sample({**values, **dec.values}, counter, crc, now, t0)
+        if can_id == self._id_bench and dec.values.get("bench_state") in _BENCH_FINISHED:
+            self._armed = False  # the bench ended the run: no watchdog, no failsafe entry
+        return None
 
-    def _accepted(self, msg: can.Message, now: float) -> Decoded | None:
+    def _accepted(self, msg: can.Message, now: float, waited_s: float | None) -> Decoded | None:
         """The decoded frame if it passes every check (and moves its sequence on), else None
         (counted by kind)."""
         can_id = msg.arbitration_id
@@ -218,8 +241,8 @@ class EcuNode:
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
             return None
-        if (name != "BenchStatus" and msg.timestamp > 0
-                and self.wall_clock() - msg.timestamp > self.config.max_input_age):
+        if (name != "BenchStatus" and waited_s is not None
+                and waited_s > self.config.max_input_age):
             self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
             return None
         frame = msg
@@ -245,14 +268,24 @@ class EcuNode:
 
     def _answer_pending(self, now: float, missing: bool) -> can.Message | None:
         assert self._pending is not None
-        values, counter, crc, _, t0 = self._pending
+        values, counter, _, t0, crc = self._pending
         self._pending = None
         if missing:
             self.faults |= EcuFault.TRUEVEL_MISSING
         if self._last_vel is None:  # no velocities at all yet: cannot run the law
             return self._send_command(self.config.failsafe_current, self.failsafe_c, counter,
                                       crc)
-        return self._answer({**values, **self._last_vel}, counter, crc, now, t0)
+        return self._sample({**values, **self._last_vel}, counter, crc, now, t0)
+
+    def _sample(
+        self, measurement: dict[str, float], counter: int, crc: int, now: float, t0: float
+    ) -> can.Message | None:
+        """A complete sample (its frame's counter and CRC): answered at once, or kept for the
+        own-period task."""
+        if self.config.timing.event_driven:
+            return self._answer(measurement, counter, crc, now, t0)
+        self._latest = (measurement, counter, crc, t0)
+        return None
 
     def _answer(
         self, measurement: dict[str, float], counter: int, crc: int, now: float, t0: float
@@ -273,11 +306,31 @@ class EcuNode:
             self.core_errors += 1
             self.faults |= EcuFault.DECODE_ERROR
             current, c_demand = self.config.failsafe_current, self.failsafe_c
+        delay = self.config.timing.compute_delay
+        if delay > 0:
+            self._queue.hold(now + delay, (current, c_demand, counter, crc, t0))
+            return None
+        return self._send_answer(current, c_demand, counter, crc, t0)
+
+    def _send_answer(self, current: float, c_demand: float, counter: int, crc: int,
+                     t0: float) -> can.Message | None:
         msg = self._send_command(current, c_demand, counter, crc)
         if msg is not None:
             self._turnaround[self._turnaround_n % _TURNAROUND_SAMPLES] = time.perf_counter() - t0
             self._turnaround_n += 1
         return msg
+
+    def _run_timing(self, now: float) -> None:
+        """Send the held commands that are due; run the own-period task when it is due."""
+        timing = self.config.timing
+        if not timing.event_driven:
+            if self._tasks is None:
+                self._tasks = TaskClock(timing.period, now, timing.phase)
+            if self._tasks.due(now) is not None and self._latest is not None:
+                measurement, counter, crc, t0 = self._latest
+                self._answer(measurement, counter, crc, now, t0)
+        for current, c_demand, counter, crc, t0 in self._queue.due(now):
+            self._send_answer(current, c_demand, counter, crc, t0)
 
     def _send_command(self, current: float, c_demand: float, counter: int,
                       crc: int) -> can.Message | None:
@@ -316,8 +369,10 @@ class EcuNode:
     def poll(self, now: float) -> None:
         """Watchdog, failsafe commands, pending ideal pairs and the 10 Hz status, at ``now``."""
         cfg = self.config
-        if self._pending is not None and now - self._pending[3] > 0.5 * self.dt:
+        if self._pending is not None and now - self._pending[2] > 0.5 * self.dt:
             self._answer_pending(now, missing=True)
+        if not cfg.timing.ideal:
+            self._run_timing(now)
         if self._armed and self.codec.poll("Sensors", now) is E2EStatus.STALE:
             if self.state != "failsafe":
                 self.state = "failsafe"
@@ -350,7 +405,12 @@ class EcuNode:
             if last is not None:
                 deadlines.append(last + self.config.watchdog + 1e-4)
         if self._pending is not None:
-            deadlines.append(self._pending[3] + 0.5 * self.dt + 1e-5)
+            deadlines.append(self._pending[2] + 0.5 * self.dt + 1e-5)
+        release = self._queue.next_release()
+        if release is not None:
+            deadlines.append(release)
+        if self._tasks is not None:
+            deadlines.append(self._tasks.next_time())
         return max(0.0, min(deadlines) - now)
 
     def fault_code(self) -> int:
@@ -407,7 +467,8 @@ class EcuNode:
                 self.waiting = False
             now = clock()
             if msg is not None:
-                self.handle(msg, now)
+                waited = self.wall_clock() - msg.timestamp if msg.timestamp > 0 else None
+                self.handle(msg, now, waited)
             self.poll(now)
 
     def shutdown(self) -> None:
@@ -455,6 +516,10 @@ class EcuNode:
             "rejected": self.rejections.as_dict(),
             "kernel_filter": self.kernel_filter,
             "secoc": None if self.secoc is None else dict(self.secoc.counts),
+            "parameters": self.core.parameters(),
+            "timing": {"compute_delay_s": self.config.timing.compute_delay,
+                       "period_s": self.config.timing.period,
+                       "skipped_tasks": self._tasks.skipped if self._tasks else 0},
         }
 
     def summary_line(self) -> str:

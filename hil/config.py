@@ -11,11 +11,12 @@ from ecu.laws import LAW_NAMES
 from hil.ecu_link.fault_injection import FaultPlan
 from hil.errors import ConfigError
 from hil.plant.factory import DAMPERS
+from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K
 
 MAX_RATE_HZ = 20_000.0
 ECU_MODES = ("spawn", "external")
-CATCH_UP_MODES = ("wait", "race")
-TRACE_FORMATS = ("asc", "blf")
+CATCH_UP_MODES = ("wait", "race", "lockstep")
+TRACE_FORMATS = ("asc", "blf", "mf4")
 
 
 @dataclass
@@ -36,6 +37,7 @@ class RunConfig:
     mapping: Path | None = None
     fmi_version: int = 2
     set_values: dict = field(default_factory=dict)
+    law_options: dict = field(default_factory=dict)
     out: Path | None = None
     interface: str | None = None
     channel: str | None = None
@@ -48,6 +50,7 @@ class RunConfig:
     watchdog_s: float = 0.020
     failsafe_current: float = 1.0
     trace_format: str | None = None
+    channels_csv: bool = False
     realtime_setup: bool = True
     plots: bool = True
     quiet: bool = False
@@ -56,6 +59,14 @@ class RunConfig:
     dbc: Path | None = None
     ecu_start_timeout_s: float = 30.0
     catch_up: str = "wait"
+    overrun_limit_per_10k: float = DEFAULT_OVERRUN_LIMIT_PER_10K
+    accept_degraded: bool = False
+    floor_s: float = 0.0
+    sensor_model: str = "perfect"  # a preset of hil.sensors or a TOML file
+    frame_scaling: bool = True  # offline: every frame through the DBC's scaling
+    ecu_compute_delay_s: float = 0.0
+    ecu_period_s: float | None = None  # the ECU's own task period; None: answer each frame
+    standstill_s: float = 1.0  # the car at rest before the road starts (ECU calibration)
     secoc_key: Path | None = None  # SecOC key file (32 hex digits): authenticated CAN FD frames
     trace_channel: str | None = None  # channel name in the trace (UDP multicast: vcan0)
     full_trace: bool = False  # the bus monitor logs every frame it hears
@@ -70,6 +81,8 @@ class RunConfig:
                               f"{MAX_RATE_HZ:g} Hz; choose a lower rate")
         if self.duration is not None and not self.duration > 0:
             raise ConfigError(f"--duration must be > 0 s (got {self.duration:g})")
+        if self.seed < 0:
+            raise ConfigError(f"--seed must be >= 0 (got {self.seed})")
         if not self.speed > 0:
             raise ConfigError(f"--speed must be > 0 m/s (got {self.speed:g})")
         if self.damper not in DAMPERS:
@@ -83,11 +96,22 @@ class RunConfig:
         if self.compare not in (None, "passive"):
             raise ConfigError(f"--compare takes 'passive' or 'none' (got '{self.compare}')")
         if self.trace_format is not None and self.trace_format not in TRACE_FORMATS:
-            raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose asc or blf")
+            raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose one of "
+                              f"{', '.join(TRACE_FORMATS)}")
         if self.catch_up not in CATCH_UP_MODES:
             raise ConfigError(f"unknown --catch-up '{self.catch_up}'; choose wait or race")
+        if not self.overrun_limit_per_10k >= 0:
+            raise ConfigError("--overrun-limit must be >= 0 overruns per 10,000 ticks")
+        if not self.floor_s >= 0:
+            raise ConfigError(f"--floor must be >= 0 s (got {self.floor_s:g})")
         if not self.watchdog_s > 0:
             raise ConfigError("--watchdog-ms must be > 0")
+        if not (self.ecu_compute_delay_s >= 0 and self.ecu_compute_delay_s < self.watchdog_s):
+            raise ConfigError("--ecu-delay-ms must be >= 0 and below --watchdog-ms")
+        if not (self.standstill_s >= 0 and self.standstill_s <= 60.0):
+            raise ConfigError("--standstill must be between 0 and 60 s")
+        if self.ecu_period_s is not None and not 0 < self.ecu_period_s < self.watchdog_s:
+            raise ConfigError("--ecu-period-ms must be > 0 and below --watchdog-ms")
         self.faults.validate()
         self._validate_bus_security()
         if self.faults.active and self.offline:

@@ -3,9 +3,10 @@ subcommand, the parser built from them the way cantools builds its own).
 
 Without a subcommand ``hil-run`` runs the bench (:mod:`hil.cli.run`); the subcommands are
 ``check`` (validate a plant FMU and its mapping), ``vcan-setup`` (create vcan0, needs root),
-``characterize`` (the MR damper rig and the inverse-model fit) and ``experiment`` (reproduce
-the paper). Errors end as one line ``hil-run: error: ...`` with exit code 2; ``--debug``
-shows the traceback.
+``characterize`` (the MR damper rig and the inverse-model fit), ``experiment`` (reproduce
+the paper), ``sweep`` (a grid of offline runs on Dask, :mod:`hil.cli.sweep`) and ``replay``
+(feed a recorded run's sensor frames to an ECU and compare its commands). Errors end as one
+line ``hil-run: error: ...`` with exit code 2; ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -16,13 +17,14 @@ from types import ModuleType
 
 from can_protocol.errors import CanProtocolError
 from ecu.errors import EcuError
-from hil.cli import characterize, check, experiment, run, vcan_setup
+from hil.cli import characterize, check, experiment, replay, run, sweep, vcan_setup
 from hil.cli.common import OneLineErrorParser, debug_option
 from hil.errors import HilError
 
 PROG = "hil-run"
 #: The subcommands, each a module with ``NAME`` and ``add_subparser(subparsers)``.
-SUBCOMMANDS: tuple[ModuleType, ...] = (check, vcan_setup, characterize, experiment)
+SUBCOMMANDS: tuple[ModuleType, ...] = (check, vcan_setup, characterize, experiment, sweep,
+                                       replay)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,10 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
-    except (HilError, CanProtocolError, EcuError) as exc:
+    except (HilError, CanProtocolError, EcuError, OSError) as exc:
         if getattr(args, "debug", False):
             raise
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        notes = "".join(f" ({note})" for note in getattr(exc, "__notes__", []))
+        print(f"{PROG}: error: {exc}{notes}", file=sys.stderr)
         return 2
 
 

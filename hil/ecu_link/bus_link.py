@@ -27,7 +27,7 @@ from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from can_protocol.transport import hears_own_frames, set_receive_filter
 from hil.ecu_link.command import ActuatorCommand
 from hil.ecu_link.command_checks import Echo, ReceptionPolicy, SensorHistory
-from hil.ecu_link.fault_injection import FaultPlan, frame_faults
+from hil.ecu_link.fault_injection import FaultPlan, FrameFaults, frame_faults
 from hil.errors import EcuProcessError
 from hil.record.trace import TraceRecorder
 
@@ -93,12 +93,17 @@ class BusLink:
     # -- sending ---------------------------------------------------------------------------
     def send(self, outputs: Mapping[str, float], t: float) -> None:
         outputs = self._maybe_frozen(outputs, t)
-        msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS})
+        # a value beyond the DBC's range is saturated and counted (codec.saturated)
+        msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS},
+                                strict=False)
         self._history.sent(self.codec.counter_of(msg), self.codec.crc_of(msg), time.time())
-        self._transmit(msg)
+        if not self._transmit(msg):
+            # the bench's own fault injection dropped or corrupted it: no answer will come,
+            # and a late tick must not wait a watchdog time for one
+            self._history.stop_awaiting()
         if self.ideal_sensors:
             self._transmit(self.codec.encode(
-                "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}))
+                "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}, strict=False))
 
     def _maybe_frozen(self, outputs: Mapping[str, float], t: float) -> Mapping[str, float]:
         """Fault injection: from ``freeze_sensors_at`` on, keep sending the same values."""
@@ -113,17 +118,20 @@ class BusLink:
             self._frozen = dict(outputs)
         return self._frozen
 
-    def _transmit(self, msg: can.Message) -> None:
+    def _transmit(self, msg: can.Message) -> bool:
+        """Send ``msg`` through the frame faults; False when they dropped or corrupted it."""
         msg.timestamp = time.time()
         if self.policy.secoc is not None:
             msg = self.policy.secoc.secure(msg)
         if self.tx_faults is None:
             self._put(msg)
-            return
+            return True
         for m in self.tx_faults.release(msg.timestamp):
             self._put(m)
+        harmed = _harmed(self.tx_faults)
         for m in self.tx_faults.process(msg, msg.timestamp):
             self._put(m)
+        return _harmed(self.tx_faults) == harmed
 
     def _put(self, msg: can.Message) -> None:
         self.bus.send(msg)
@@ -175,8 +183,11 @@ class BusLink:
         if self.rx_faults is None:
             self._handle(msg, name)
             return
+        harmed = _harmed(self.rx_faults)
         for m in self.rx_faults.process(msg, time.time()):
             self._handle(m, name)
+        if name == "CurrentCommand" and _harmed(self.rx_faults) != harmed:
+            self._history.stop_awaiting()  # the answer was dropped or corrupted: no wait
 
     def _trace_rx(self, msg: can.Message) -> None:
         if self.trace is not None:
@@ -324,3 +335,8 @@ class BusLink:
 
     def close(self) -> None:
         pass
+
+
+def _harmed(faults: FrameFaults) -> int:
+    """Frames the injector dropped or corrupted so far."""
+    return faults.counts["dropped"] + faults.counts["corrupted"]

@@ -118,6 +118,13 @@ class SensorHistory:
         """The frame with this counter and CRC got its answer."""
         self._sent[(counter, crc)].answered = True
 
+    def stop_awaiting(self) -> None:
+        """No answer will come for the newest frame (fault injection harmed it or its
+        answer): stop waiting for one."""
+        latest = self._sent.get(self._latest) if self._latest is not None else None
+        if latest is not None:
+            latest.answered = True
+
     @property
     def awaiting(self) -> bool:
         """True while the newest Sensors frame is not answered."""

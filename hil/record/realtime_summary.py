@@ -14,11 +14,13 @@ from hil.record.bus_report import reception_report
 from hil.record.trace import TraceRecorder
 
 
-def fill_realtime_summary(summary: dict, status: str, interrupts: object,
+def fill_realtime_summary(summary: dict, stop: dict | None, interrupts: object,
                           rec: TickRecord | None, link: BusLink | None, session: object,
                           config: RunConfig, events: list[dict], h: float) -> None:
-    """Status, timing, CAN counts, the ECU's summaries and the faults of a real-time run."""
-    summary["status"] = status
+    """The stop (who, why, when), timing, CAN counts, the ECU's summaries and the faults of a
+    real-time run."""
+    if stop is not None:
+        summary["stop"] = {**stop, "at_s": rec.ticks * h if rec is not None else 0.0}
     if interrupts is not None and getattr(interrupts, "at_wall", None):
         summary["interrupted_at"] = time.strftime("%Y-%m-%dT%H:%M:%S",
                                                   time.localtime(interrupts.at_wall))
@@ -31,6 +33,8 @@ def fill_realtime_summary(summary: dict, status: str, interrupts: object,
         summary["can"].update(reception_report(link, session.codec, session.trace,
                                                session.monitor_counts, session.socket_drops))
     ecu_summaries = session.ecu_summaries
+    if session.ecus.unexpected_exits:
+        summary["ecu_exits"] = list(session.ecus.unexpected_exits)
     alive = [s for s in ecu_summaries if s is not None]
     if alive:
         summary["ecu"] = alive[-1] if len(ecu_summaries) == 1 else ecu_summaries
@@ -66,6 +70,7 @@ def _can_part(summary: dict, link: BusLink | None, codec: FrameCodec,
             "last_ecu_status": st.ecu_status,
         })
     can_part["e2e"] = codec.counters
+    can_part["saturated"] = dict(codec.saturated)
     can_part["trace_frames"] = trace.frames
     can_part["trace"] = trace.path.name
 
