@@ -66,7 +66,7 @@ def keep_on_loopback(bus: can.BusABC) -> bool:
 def _discard_queued(sock: socket.socket) -> int:
     """Drop the datagrams that reached the socket before the options above took effect (other
     groups on the same port: another run's frames); how many there were."""
-    blocking = sock.getblocking()
+    timeout = sock.gettimeout()
     sock.setblocking(False)
     n = 0
     try:
@@ -76,7 +76,7 @@ def _discard_queued(sock: socket.socket) -> int:
     except OSError:  # BlockingIOError: nothing left
         pass
     finally:
-        sock.setblocking(blocking)
+        sock.settimeout(timeout)
     return n
 
 

@@ -77,33 +77,44 @@ def _collect(bus: can.BusABC, codec: FrameCodec, duration: float) -> list[tuple[
     return out
 
 
-def _exchange(bus, codec, n: int, period: float = 0.002) -> tuple[list[float], list]:
-    """Send n Sensors frames, each answered before the next. Returns the round-trip times [s]
-    and the EcuStatus frames seen meanwhile."""
+UNANSWERED_S = 0.3  # s: a frame the ECU refused as stale (it fell behind) gets no answer
+
+
+def _exchange(bus, codec, n: int, period: float = 0.002) -> tuple[list[float], list, int]:
+    """Send n Sensors frames, each answered before the next. Returns the round-trip times [s],
+    the EcuStatus frames seen meanwhile, and how many frames got no answer within
+    ``UNANSWERED_S`` (the ECU answers no frame that waited longer than 8 of its ticks in its
+    socket: the machine stalled it; the summary must count each as ``stale_input``)."""
     cmd_id, status_id = codec.frame_id("CurrentCommand"), codec.frame_id("EcuStatus")
-    rtts, statuses = [], []
+    rtts, statuses, unanswered = [], [], 0
     for _ in range(n):
         SEND_TIMES.append(time.perf_counter())
         msg = codec.encode("Sensors", SAMPLE)
         counter = msg.data[1] & 0x0F
         t0 = time.perf_counter()
         bus.send(msg)
-        while True:
-            reply = bus.recv(timeout=1.0)
-            assert reply is not None, "no CurrentCommand answer within 1 s"
+        dec = None
+        while (left := t0 + UNANSWERED_S - time.perf_counter()) > 0:
+            reply = bus.recv(timeout=left)
+            if reply is None:
+                break
             if reply.arbitration_id == status_id:
                 statuses.append(codec.decode(reply))
             if reply.arbitration_id != cmd_id:
                 continue
-            dec = codec.decode(reply)
-            assert dec.status.usable
-            if dec.values["sensor_counter"] == counter:
+            got = codec.decode(reply)
+            assert got.status.usable
+            if got.values["sensor_counter"] == counter:
+                dec = got
                 break
+        if dec is None:
+            unanswered += 1
+            continue
         rtts.append(time.perf_counter() - t0)
         assert dec.values["ecu_state"] == ECU_STATES["normal"]
         assert dec.values["current"] == 0.0  # ideal-damper core
         time.sleep(max(0.0, period - rtts[-1]))
-    return rtts, statuses
+    return rtts, statuses, unanswered
 
 
 @pytest.mark.slow
@@ -132,7 +143,7 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
 
         # 1. every Sensors frame is answered with its counter echoed
         SEND_TIMES.clear()
-        rtts, _ = _exchange(bus, codec, 100)
+        rtts, _, unanswered = _exchange(bus, codec, 100)
         # exact failsafe counts hold only if this process itself never stalled near the watchdog
         exact = _max_gap(SEND_TIMES) < 0.5 * WATCHDOG
         med, worst = 1e3 * statistics.median(rtts), 1e3 * max(rtts)
@@ -161,7 +172,8 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
 
         # 3. frames return: normal commands at once (checked in _exchange), EcuStatus normal
         SEND_TIMES.clear()
-        _, statuses = _exchange(bus, codec, 100, period=0.0015)  # >= 0.15 s: >= 1 status
+        _, statuses, late = _exchange(bus, codec, 100, period=0.0015)  # >= 0.15 s: >= 1 status
+        unanswered += late
         exact = exact and _max_gap(SEND_TIMES) < 0.5 * WATCHDOG
         assert statuses, "no EcuStatus while frames flowed again"
         assert statuses[-1].values["ecu_state"] == ECU_STATES["normal"]
@@ -183,14 +195,17 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
     stderr = proc.stderr.read() if proc.stderr else ""
     assert "Traceback" not in stderr, stderr
     summary = json.loads(summary_file.read_text())
-    assert summary["sensor_frames"] == 200
-    assert {k: summary["e2e"][k] for k in ("wrong_crc", "lost_frames", "repeated")} == {
-        "wrong_crc": 0, "lost_frames": 0, "repeated": 0
+    stale = summary["rejected"]["by_message"].get("Sensors", {}).get("stale_input", 0)
+    assert stale == unanswered and unanswered < 20, (stale, unanswered)
+    assert summary["sensor_frames"] == 200 - stale
+    assert {k: summary["e2e"][k] for k in ("wrong_crc", "repeated")} == {
+        "wrong_crc": 0, "repeated": 0
     }  # fmt: skip
+    assert summary["e2e"]["lost_frames"] <= stale  # a refused frame is lost to the sequence
     fs = summary["failsafe_entries"]
     assert summary["e2e"]["stale"] == fs and summary["failsafe_exits"] == fs
     assert fs == 1 or (not exact and fs > 1)
-    assert summary["commands"] >= 200 + 10
+    assert summary["commands"] >= 200 - stale + 10
     assert summary["ignored_frames"] > 0  # its own frames came back over multicast
     median = summary["turnaround_ms"]["median"]
     print(f"ecu turnaround in process: median {median:.3f} ms")
