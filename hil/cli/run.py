@@ -177,8 +177,8 @@ def _add_output(p: argparse.ArgumentParser) -> None:
     out.add_argument("--csv", action="store_true",
                      help="also write channels.csv (the full-rate copy is channels.mf4)")
     out.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    out.add_argument("--trace-channel", metavar="NAME",
-                     help="channel name written in the trace (default: the SocketCAN "
+    out.add_argument("--log-channel", dest="trace_channel", metavar="NAME",
+                     help="channel name written in the CAN trace (default: the SocketCAN "
                           "channel; vcan0 for UDP multicast)")
     out.add_argument("--full-trace", action="store_true",
                      help="also log every frame on the bus (candump_full.log, written by the "

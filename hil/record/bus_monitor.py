@@ -9,7 +9,7 @@ of the run's trace, every frame marked ``R``: a listener sends nothing).
 ::
 
     python -m hil.record.bus_monitor --interface socketcan --channel vcan0 --out RUN
-                                     [--full-trace] [--trace-channel vcan0] [--fd]
+                                     [--full-trace] [--log-channel vcan0] [--fd]
 
 prints ``bus-monitor: ready`` once its bus is open, and on SIGTERM/SIGINT writes
 ``RUN/bus_monitor.json``: ``frames``, ``per_id`` (``{"0x100": n, ...}``), ``fd_frames``,
@@ -50,7 +50,7 @@ class BusMonitor:
                  trace_channel: str = "vcan0", fd: bool = False, cpu: int | None = None):
         self.folder = Path(folder)
         cmd = [sys.executable, "-m", "hil.record.bus_monitor", "--interface", interface,
-               "--channel", channel, "--out", str(self.folder), "--trace-channel",
+               "--channel", channel, "--out", str(self.folder), "--log-channel",
                trace_channel]
         cmd += ["--full-trace"] if full_trace else []
         cmd += ["--fd"] if fd else []
@@ -119,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--channel", required=True)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--full-trace", action="store_true")
-    ap.add_argument("--trace-channel", default="vcan0")
+    ap.add_argument("--log-channel", dest="trace_channel", default="vcan0")
     ap.add_argument("--fd", action="store_true")
     args = ap.parse_args(argv)
     os.nice(NICE)

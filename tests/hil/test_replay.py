@@ -102,6 +102,7 @@ def _frames(codec, plan):
         else:
             msg = codec.encode("CurrentCommand", {"current": 1.0, "c_demand": 2000.0,
                                                   "sensor_counter": item[2],
+                                                  "sensor_crc": 0,  # pairing reads the counter
                                                   "ecu_state": ECU_STATES[item[3]],
                                                   "sensors_ideal": 0})
         msg.timestamp = item[1]

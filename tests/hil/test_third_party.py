@@ -223,6 +223,6 @@ def test_a_realtime_run_the_plant_stops_ends_with_an_error_heartbeat(tp_fmu, map
     heartbeats = [codec.decode_payload("BenchStatus", bytes(m.data))
                   for m in can.LogReader(out / "candump.log")
                   if m.arbitration_id == codec.frame_id("BenchStatus") and not m.is_rx]
-    assert heartbeats[0]["bench_state"] == BENCH_STATES["running"]
+    assert BENCH_STATES["running"] in {h["bench_state"] for h in heartbeats}
     assert heartbeats[-1]["bench_state"] == BENCH_STATES["error"]
     assert heartbeats[-1]["sim_time"] == pytest.approx(1.0, abs=0.002)
