@@ -241,7 +241,7 @@ class BusLink:
 
     def _drain(self) -> None:
         """Read what is waiting, within the tick's budget of frames and wall clock."""
-        budget = self.policy.drain_frames
+        budget, floor = self.policy.drain_frames, self.policy.drain_floor
         deadline = time.perf_counter_ns() + int(self.policy.drain_s * 1e9)
         n = 0
         emptied = False
@@ -253,7 +253,7 @@ class BusLink:
             n += 1
             if msg is not _UNREADABLE:
                 self._receive(msg)
-            if time.perf_counter_ns() >= deadline:
+            if n >= floor and time.perf_counter_ns() >= deadline:
                 break
         if not emptied:
             self.stats.drain_budget_hits += 1
@@ -332,6 +332,21 @@ class BusLink:
     def _event(self, t: float, what: str) -> None:
         if len(self.stats.failsafe_events) < 10_000:
             self.stats.failsafe_events.append((round(t, 6), what))
+
+    def read_backlog(self, max_s: float = 0.5, max_frames: int = 100_000) -> int:
+        """After the last tick: read what still waits in the socket (the trace and the
+        counts get it; nothing is applied any more), at most ``max_s`` [s] and
+        ``max_frames``; how many frames."""
+        deadline = time.monotonic() + max_s
+        n = 0
+        while n < max_frames and time.monotonic() < deadline:
+            msg = self._recv(0.0)
+            if msg is None:
+                break
+            n += 1
+            if msg is not _UNREADABLE:
+                self._receive(msg)
+        return n
 
     def close(self) -> None:
         pass

@@ -31,6 +31,7 @@ from can_protocol.secoc import SecOc, load_key
 
 DEFAULT_ECHO_WINDOW = ECHO_WINDOW  # Sensors frames an answer may be late by
 DEFAULT_DRAIN_FRAMES = 64  # frames read per tick at most
+DEFAULT_DRAIN_FLOOR = 8  # frames read per tick however slow they are (a tick's own traffic)
 DEFAULT_DRAIN_SHARE = 0.25  # of the period, the most a tick spends reading frames
 
 
@@ -135,12 +136,15 @@ class SensorHistory:
 @dataclass(frozen=True)
 class ReceptionPolicy:
     """How the bench receives: range limits, SecOC (None: off), the per-tick read budget
-    (frames, and seconds of wall clock) and the echo window (Sensors frames)."""
+    (frames, and seconds of wall clock once ``drain_floor`` frames are read: a slow process,
+    a profiler or an emulated CPU, still reads a tick's own traffic) and the echo window
+    (Sensors frames)."""
 
     limits: CommandLimits = field(default_factory=CommandLimits)
     secoc: SecOc | None = None
     drain_frames: int = DEFAULT_DRAIN_FRAMES
     drain_s: float = 0.00025
+    drain_floor: int = DEFAULT_DRAIN_FLOOR
     echo_window: int = DEFAULT_ECHO_WINDOW
 
     @classmethod

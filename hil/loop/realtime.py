@@ -268,6 +268,7 @@ def _after_ticks(plan: RunPlan, link: BusLink, loop: PlantLoop, sched: RealtimeS
     """The last heartbeat, then the machine's floor (``--floor``) while the real-time set-up
     is still in force."""
     _send_last_status(link, loop, sched, state)
+    link.read_backlog()  # what a flood left in the socket goes into the trace and the counts
     if plan.config.floor_s > 0:
         say(f"machine floor: a bare loop for {plan.config.floor_s:g} s at "
             f"{plan.config.rate_hz:g} Hz ...")

@@ -171,13 +171,15 @@ def test_a_flood_cannot_hold_the_tick(buses):
     assert got["foreign_ids"] == {"0x555": 1000}
     assert link.codec.counters["unknown_id"]["rx"] == 1000  # no 0x555 in the DBC
     assert got["by_message"] == {"Sensors": {"own_id": 1}, "BenchStatus": {"own_id": 1}}
-    # the time budget ends a read as well
+    # the time budget ends a read as well, once the floor of a tick's own traffic is read
     slow = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0,
-                   policy=ReceptionPolicy(drain_frames=10_000, drain_s=0.0))
+                   policy=ReceptionPolicy(drain_frames=10_000, drain_s=0.0, drain_floor=8))
     for _ in range(100):
         ecu_bus.send(can.Message(arbitration_id=0x555, is_extended_id=False, data=bytes(8)))
     slow.command(0.0)
-    assert slow.stats.frames_received == 1 and slow.stats.drain_budget_hits == 1
+    assert slow.stats.frames_received == 8 and slow.stats.drain_budget_hits == 1
+    # and after the run the backlog goes into the counts (and the trace)
+    assert slow.read_backlog() == 92 and slow.rejections.foreign["0x555"] == 100
 
 
 def test_heartbeat_carries_the_real_count_of_refused_commands(buses):
