@@ -16,6 +16,7 @@ import gc
 import os
 import signal
 import subprocess
+import sys
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_PDEATHSIG = 1
@@ -88,3 +89,12 @@ def stop_child(proc: subprocess.Popen, timeout_s: float) -> None:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
+
+
+def module_argv(module: str) -> list[str]:
+    """``python -m module`` with asammdf kept out: python-can imports asammdf (and pandas)
+    when it is installed, for its MF4 log writer, which is 0.3 to 0.7 s of start-up (20 times
+    that on an emulated CPU) that a child writing no MDF4 (the ECU, the bus monitor) does not
+    need and that a restart after a fault would wait for."""
+    return [sys.executable, "-c", "import runpy, sys; sys.modules['asammdf'] = None; "
+            f"runpy.run_module({module!r}, run_name='__main__', alter_sys=True)"]

@@ -50,9 +50,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import can
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.modules.setdefault("asammdf", None)  # python-can's MF4 writer: start-up we do not need
+
+import can  # noqa: E402
 
 from can_protocol import FrameCodec  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402

@@ -7,7 +7,6 @@ import json
 import os
 import selectors
 import subprocess
-import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -16,14 +15,9 @@ from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice
 from hil.ecu_link.offline_ecu import vehicle_parameters
 from hil.errors import EcuProcessError
-from rt_process import child_setup, stop_child
+from rt_process import child_setup, module_argv, stop_child
 
 ECU_PRIORITY = 70  # SCHED_FIFO priority of a spawned ECU, below the bench's 80
-#: ``python -m ecu.cli`` with asammdf kept out: python-can imports asammdf (and pandas) when
-#: it is installed, for its MF4 log writer, which is 0.3 s of start-up that the ECU (it
-#: writes no MDF4) does not need and that a restart after a fault would wait for.
-ECU_MAIN = ("import runpy, sys; sys.modules['asammdf'] = None; "
-            "runpy.run_module('ecu.cli', run_name='__main__', alter_sys=True)")
 
 
 class EcuProcess:
@@ -34,7 +28,7 @@ class EcuProcess:
                  extra_args: list[str] | None = None):
         self.summary_path = Path(summary_path)
         self.log_path = Path(log_path)
-        cmd = [sys.executable, "-c", ECU_MAIN, *bus.args(), "--controller", controller,
+        cmd = [*module_argv("ecu.cli"), *bus.args(), "--controller", controller,
                "--sensors", sensors, "--rate", str(rate_hz), "--summary", str(summary_path)]
         cmd += extra_args or []
         self.cmd = cmd

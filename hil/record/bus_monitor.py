@@ -35,7 +35,7 @@ import can
 from can_protocol.errors import CanProtocolError
 from can_protocol.reception import id_key
 from can_protocol.transport import open_bus, socket_drops
-from rt_process import child_setup, stop_child
+from rt_process import child_setup, module_argv, stop_child
 
 READY = "bus-monitor: ready"
 RESULT = "bus_monitor.json"
@@ -49,7 +49,7 @@ class BusMonitor:
     def __init__(self, interface: str, channel: str, folder: Path, *, full_trace: bool = False,
                  trace_channel: str = "vcan0", fd: bool = False, cpu: int | None = None):
         self.folder = Path(folder)
-        cmd = [sys.executable, "-m", "hil.record.bus_monitor", "--interface", interface,
+        cmd = [*module_argv("hil.record.bus_monitor"), "--interface", interface,
                "--channel", channel, "--out", str(self.folder), "--log-channel",
                trace_channel]
         cmd += ["--full-trace"] if full_trace else []
