@@ -110,7 +110,7 @@ def render(res: dict, img_dir: Path, img_rel: str = "img") -> str:
     sections = (_title, _machine, _reruns, _goals, _platform_floor,
                 lambda r: _realtime_section(r, img_dir, img_rel),
                 lambda r: _peers_section(r, img_dir, img_rel),
-                _offline_breakdown, _bus_latency, _soak, _fmu_cost, _findings)
+                _offline_breakdown, _offline_process, _bus_latency, _soak, _fmu_cost, _findings)
     return "\n".join(line for build in sections for line in build(res)) + "\n"
 
 
@@ -283,6 +283,24 @@ def _offline_breakdown(res: dict) -> list[str]:
     return lines + [""]
 
 
+def _offline_process(res: dict) -> list[str]:
+    """Whole-process wall times of the offline closed loop and of fmpy.simulate_fmu."""
+    op = res.get("offline_process")
+    if not op:
+        return []
+    lines = ["### Offline closed loop against simulate_fmu, whole processes", "",
+             f"`bench/offline_process.py`: {_fmt(op['duration_s'])} s of simulated time at "
+             f"1 ms, best of {op['repeats']} processes each, back to back (start-up, "
+             "imports, FMU loading and the run folder included):", ""]
+    rows = [[label, _fmt(r["wall_s"], "{:.3f}"), _fmt(r["steps_per_s"], "{:,.0f}"),
+             _fmt(r["load_before"])]
+            for label, r in op.items() if isinstance(r, dict) and "wall_s" in r]
+    lines += _table(["process", "wall [s]", "steps/s", "load before"], rows)
+    ratio = _fmt(op["ratio simulate_fmu wall / ours"])
+    met = "met" if op["goal_met"] else "not met"
+    return lines + ["", f"- simulate_fmu wall / ours: **{ratio}** (goal >= 1 {met})", ""]
+
+
 def _bus_latency(res: dict) -> list[str]:
     """Round trip of one sensor frame and the ECU's answer, per transport."""
     bus = res.get("bus_latency")
@@ -372,6 +390,11 @@ def _goals(res: dict) -> list[str]:
         ratio = peers.get("ratios", {}).get("ours / fmpy.simulate_fmu (open loop)")
         rows.append(["offline closed loop >= fmpy.simulate_fmu open loop (steps/s)",
                      f"ratio {_fmt(ratio)}", _fmt(peers.get("goal_offline_met"))])
+    op = res.get("offline_process")
+    if op:
+        rows.append(["offline closed loop >= fmpy.simulate_fmu, whole processes",
+                     f"ratio {_fmt(op['ratio simulate_fmu wall / ours'])}",
+                     _fmt(op["goal_met"])])
     soak = res.get("soak")
     if soak:
         mem = soak.get("memory") or {}

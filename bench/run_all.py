@@ -20,6 +20,7 @@ from bench import (
     bus_latency,
     fmu_cost,
     offline_breakdown,
+    offline_process,
     peers,
     platform_latency,
     realtime_quality,
@@ -28,7 +29,7 @@ from bench import (
 from bench.common import REPO, load_average, machine_info, steal_percent, wait_for_calm
 from bench.report import render
 
-PARTS = ("fmu", "breakdown", "platform", "realtime", "peers", "bus", "soak")
+PARTS = ("fmu", "breakdown", "process", "platform", "realtime", "peers", "bus", "soak")
 RESULTS = REPO / "bench" / "results" / "latest.json"
 
 
@@ -37,9 +38,11 @@ def sizes(quick: bool) -> dict:
     if quick:
         return {"rt_s": 5.0, "peers_s": 5.0, "offline_s": 30.0, "soak_s": 30.0, "bus": 1000,
                 "guest": 100, "fmu_steps": 5000, "fmpy_steps": 2000, "breakdown_steps": 5000,
+                "process_s": 10.0,
                 "platform_s": 5.0}
     return {"rt_s": 60.0, "peers_s": 60.0, "offline_s": 60.0, "soak_s": 600.0, "bus": 5000,
             "guest": 300, "fmu_steps": 20000, "fmpy_steps": 5000, "breakdown_steps": 20000,
+            "process_s": 60.0,
             "platform_s": 60.0}
 
 
@@ -60,6 +63,8 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
     if "breakdown" in parts:
         say("offline_breakdown ...")
         res["offline_breakdown"] = offline_breakdown.measure(z["breakdown_steps"])
+    if "process" in parts:
+        res["offline_process"] = offline_process.measure(z["process_s"], say=say)
     if "platform" in parts:
         res["platform_calm"] = calm_wait()
         say("platform_latency ...")

@@ -18,6 +18,7 @@ from bench import (  # noqa: E402
     bus_latency,
     fmu_cost,
     offline_breakdown,
+    offline_process,
     peers,
     platform_latency,
     realtime_quality,
@@ -126,6 +127,20 @@ def test_offline_breakdown_parts_are_cheaper_than_the_whole_tick():
     assert 0 < res["ECU core step (estimation + mixed + inverse MR)"] < whole
     assert 0 < res["hil FmuPlant write/do_step/read, FMU logging off"] < whole
     RESULTS["offline_breakdown"] = res
+
+
+def test_offline_process_times_both_whole_processes(capsys):
+    assert offline_process.main(["--duration", "0.2", "--repeats", "2"]) == 0
+    assert "ratio simulate_fmu wall / ours" in capsys.readouterr().out
+    res = offline_process.measure(duration=0.2, repeats=1, say=print)
+    ours = res["hil-run --offline (closed loop, whole process)"]
+    theirs = res["fmpy.simulate_fmu (open loop, whole process)"]
+    assert res["steps"] == 200 and ours["all_wall_s"] == [ours["wall_s"]]
+    assert ours["steps_per_s"] == pytest.approx(200 / ours["wall_s"], rel=1e-3)
+    ratio = res["ratio simulate_fmu wall / ours"]
+    assert ratio == pytest.approx(theirs["wall_s"] / ours["wall_s"], abs=1e-3)
+    assert res["goal_met"] == (ours["wall_s"] <= theirs["wall_s"])
+    RESULTS["offline_process"] = res
 
 
 def test_platform_latency_bare_loop():
