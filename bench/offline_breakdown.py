@@ -23,8 +23,8 @@ import numpy as np
 from bench.peer_workers import DAMPER_MR, OUTPUTS, _fmpy_slave, _fmu, _road
 from hil.cli import build_parser
 from hil.cli.run import config_from_args
-from hil.ecu_link.in_process import InProcessLink
 from hil.ecu_link.offline_ecu import build_offline_core as build_core
+from hil.ecu_link.offline_ecu import offline_link
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import plant_parameters
 from hil.plant.fmu import FmuPlant
@@ -109,7 +109,7 @@ def _time_plant_loop(path: Path, zr: np.ndarray, h: float, steps: int, config,
         recorder = ChannelRecorder(Path(tmp), names, units, 3 * steps)
         plant = FmuPlant(path)
         plant.initialize(0.0, {"damper_mode": DAMPER_MR})
-        link = InProcessLink(build_core(config, params), h, False)
+        link = offline_link(config, build_core(config, params), h)  # DBC scaling on
         loop = PlantLoop(plant, lambda t: float(zr[int(round(t / h))]), link, recorder, h)
         link.start(loop.initial_outputs(), 0.0)
 

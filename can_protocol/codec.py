@@ -12,6 +12,7 @@ filled by :meth:`FrameCodec.encode` and checked by :meth:`FrameCodec.decode`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -116,8 +117,13 @@ def _physical(layout: MessageLayout, word: int) -> dict[str, float | int]:
         raw = (word >> sig.start) & ((1 << sig.length) - 1)
         if sig.signed and raw >> (sig.length - 1):
             raw -= 1 << sig.length
-        out[sig.name] = raw if sig.integer else raw * sig.scale + sig.offset
+        out[sig.name] = _scaled(sig, raw)
     return out
+
+
+def _scaled(sig: SignalLayout, raw: int) -> float | int:
+    """The physical value of a signal's raw integer (an int for an integer signal)."""
+    return raw if sig.integer else raw * sig.scale + sig.offset
 
 
 def _compile_signal(message: Any, signal: Any) -> SignalLayout:
@@ -263,24 +269,49 @@ class FrameCodec:
         for sig in layout.signals:
             try:
                 value = values[sig.name]
-                raw = round((value - sig.offset) / sig.scale)
             except KeyError:
                 raise SignalRangeError(name, sig.name, "<missing>") from None
-            except (TypeError, ValueError, OverflowError):
-                if not strict and isinstance(value, float) and not math.isnan(value):
-                    raw = sig.raw_max if value > 0 else sig.raw_min
-                    self._count_saturated(name, sig.name)
-                else:
-                    raise SignalRangeError(name, sig.name, values.get(sig.name)) from None
-            if raw < sig.raw_min or raw > sig.raw_max:
-                if strict:
-                    raise SignalRangeError(name, sig.name, value, sig.minimum, sig.maximum)
-                raw = sig.raw_min if raw < sig.raw_min else sig.raw_max
-                self._count_saturated(name, sig.name)
+            raw = self._raw(name, sig, value, strict)
             word |= (raw & ((1 << sig.length) - 1)) << sig.start
         payload = bytearray(word.to_bytes(layout.length, "little"))
         payload[layout.crc_byte] = e2e_crc(layout.frame_id, payload, layout.crc_byte)
         return bytes(payload)
+
+    def _raw(self, name: str, sig: SignalLayout, value: Any, strict: bool) -> int:
+        """The raw integer of ``value`` in signal ``sig`` of message ``name``: rounded to the
+        signal's step; beyond its range it raises (``strict``) or saturates and is counted."""
+        try:
+            raw = round((value - sig.offset) / sig.scale)
+        except (TypeError, ValueError, OverflowError):
+            if not strict and isinstance(value, float) and not math.isnan(value):
+                self._count_saturated(name, sig.name)
+                return sig.raw_max if value > 0 else sig.raw_min
+            raise SignalRangeError(name, sig.name, value) from None
+        if raw < sig.raw_min or raw > sig.raw_max:
+            if strict:
+                raise SignalRangeError(name, sig.name, value, sig.minimum, sig.maximum)
+            self._count_saturated(name, sig.name)
+            return sig.raw_min if raw < sig.raw_min else sig.raw_max
+        return raw
+
+    def quantize(self, name: str, values: Mapping[str, float], *, strict: bool = True,
+                 fill: float | None = None) -> dict[str, float | int]:
+        """``values`` as the receiver of frame ``name`` reads them, without a payload: each
+        signal rounded to its step and saturated (unless ``strict``) as
+        :meth:`encode_payload` does, then scaled back as :meth:`decode_payload` does (the
+        same numbers and the same :attr:`saturated` counts). ``fill``: the value of a
+        signal absent from ``values`` (None: an absent signal raises)."""
+        layout = self.layout(name)
+        out: dict[str, float | int] = {}
+        for sig in layout.signals:
+            try:
+                value = values[sig.name]
+            except KeyError:
+                if fill is None:
+                    raise SignalRangeError(name, sig.name, "<missing>") from None
+                value = fill
+            out[sig.name] = _scaled(sig, self._raw(name, sig, value, strict))
+        return out
 
     def _count_saturated(self, message: str, signal: str) -> None:
         key = f"{message}.{signal}"

@@ -12,20 +12,18 @@ from hil.ecu_link.command import ActuatorCommand
 
 
 class FrameScaling:
-    """The DBC's scaling of every frame without a bus: values encoded into a frame's payload
-    and decoded again, so that the offline ECU sees (and the plant gets) exactly the numbers
-    of a real-time run; values beyond a signal's range saturate and are counted
-    (``codec.saturated``), as on the bus."""
+    """The DBC's scaling of every frame without a bus: values quantized as encoding them into
+    a frame's payload and decoding it again would (:meth:`FrameCodec.quantize`), so that the
+    offline ECU sees (and the plant gets) exactly the numbers of a real-time run; values
+    beyond a signal's range saturate and are counted (``codec.saturated``), as on the bus."""
 
     def __init__(self, codec: FrameCodec):
         self.codec = codec
 
     def through(self, frame: str, values: Mapping[str, float]) -> dict[str, float]:
-        """``values`` as the receiver of ``frame`` reads them."""
-        layout = self.codec.layout(frame)
-        full = {s.name: values.get(s.name, 0) for s in layout.signals}
-        payload = self.codec.encode_payload(frame, full, 0, strict=False)
-        return self.codec.decode_payload(frame, payload)
+        """``values`` as the receiver of ``frame`` reads them (a signal absent from
+        ``values`` is sent as 0)."""
+        return self.codec.quantize(frame, values, strict=False, fill=0)
 
 
 class InProcessLink:

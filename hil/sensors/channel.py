@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 from hil.sensors.spec import ChannelSpec
 
@@ -51,6 +50,8 @@ class SensorChannel:
         self.saturated = 0  # readings beyond the range
         self._filter = None
         if spec.bandwidth_hz is not None:
+            from scipy import signal  # lazy: ~0.7 s of start-up that a run without one saves
+
             b, a = signal.butter(2, spec.bandwidth_hz, fs=1.0 / h)
             self._filter = (tuple(float(x) for x in b), tuple(float(x) for x in a[1:]))
         self._z = (0.0, 0.0)

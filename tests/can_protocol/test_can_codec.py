@@ -235,3 +235,49 @@ def test_unknown_message_name() -> None:
         CODEC.encode("Nope", {})
     with pytest.raises(KeyError):  # also a KeyError
         CODEC.layout("Nope")
+
+
+def _signal_values(sig) -> list[float]:
+    """Values across a signal's range and beyond: the limits, the half steps next to them
+    (where rounding decides), a grid over the range, one step beyond, far beyond, +-inf."""
+    step = 1.0 if sig.integer else sig.scale
+    lo, hi = sig.minimum, sig.maximum
+    grid = [lo + (hi - lo) * i / 37 for i in range(38)]
+    edges = [lo - step, lo - step / 2, lo, lo + step / 2, hi - step / 2, hi, hi + step / 2,
+             hi + step, 10 * (hi - lo) + hi, lo - 10 * (hi - lo), math.inf, -math.inf, 0.0]
+    return [float(v) for v in grid + edges]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_quantize_is_the_payload_round_trip_with_the_same_saturation_counts(name: str) -> None:
+    via_payload, direct = FrameCodec(DB), FrameCodec(DB)
+    layout = via_payload.layout(name)
+    columns = {sig.name: _signal_values(sig) for sig in layout.signals}
+    rows = max(len(c) for c in columns.values())
+    for i in range(rows):  # every signal swept at once, each over its own values
+        values = {n: c[i % len(c)] for n, c in columns.items()}
+        if i % 3 == 0:  # integer signals also given as ints, as the ECU sends them
+            values = {s.name: int(values[s.name]) if s.integer and math.isfinite(
+                values[s.name]) else values[s.name] for s in layout.signals}
+        payload = via_payload.encode_payload(name, values, 0, strict=False)
+        expected = via_payload.decode_payload(name, payload)
+        got = direct.quantize(name, values, strict=False)
+        assert got == expected and [type(v) for v in got.values()] == [
+            type(v) for v in expected.values()]
+    assert direct.saturated == via_payload.saturated
+    assert all(via_payload.saturated.get(f"{name}.{s.name}", 0) > 0 for s in layout.signals)
+
+
+def test_quantize_refuses_what_the_payload_refuses() -> None:
+    codec = FrameCodec(DB)
+    bad = {"body_acc": math.nan, "wheel_acc": 0.0, "susp_defl": 0.0}
+    for call in (lambda: codec.encode_payload("Sensors", bad, 0, strict=False),
+                 lambda: codec.quantize("Sensors", bad, strict=False),
+                 lambda: codec.quantize("Sensors", {"body_acc": 70.0, "wheel_acc": 0.0,
+                                                    "susp_defl": 0.0}),
+                 lambda: codec.quantize("Sensors", {"body_acc": 0.0})):
+        with pytest.raises(SignalRangeError):
+            call()
+    assert codec.quantize("Sensors", {"body_acc": 1.0}, fill=0) == {
+        "body_acc": 1.0, "wheel_acc": 0.0, "susp_defl": 0.0}
+    assert codec.saturated == {}
