@@ -95,16 +95,16 @@ class LoopCoefficients:
         return cls(tuple(arr[0]), tuple(arr[1]), tuple(arr[2]))
 
 
+def _horner5(r: tuple[float, ...], v: float) -> float:
+    """r[0] + r[1] v + ... + r[5] v^5 by Horner's rule, from 0 (scalar)."""
+    return (((((0.0 * v + r[5]) * v + r[4]) * v + r[3]) * v + r[2]) * v + r[1]) * v + r[0]
+
+
 def _parts(coef: tuple[tuple[float, ...], ...], v: float) -> tuple[float, ...]:
     """(Nb, Nc, Nd, Db, Dc, Dd) at v for one loop (scalar)."""
-    out = []
-    for row in coef:  # b, c, d
-        n = 0.0
-        for k in range(5, -1, -1):  # Horner
-            n = n * v + row[k]
-        out.append(n)
     b, c, d = coef
-    return (*out, b[6] * v + b[7], c[6] * v + c[7], v * v + d[6] * v + d[7])
+    return (_horner5(b, v), _horner5(c, v), _horner5(d, v),
+            b[6] * v + b[7], c[6] * v + c[7], v * v + d[6] * v + d[7])
 
 
 def _quadratic_roots(a: float, b: float, c: float) -> tuple[float, ...]:
@@ -113,12 +113,9 @@ def _quadratic_roots(a: float, b: float, c: float) -> tuple[float, ...]:
     if disc < 0.0:
         return ()
     q = -0.5 * (b + math.copysign(math.sqrt(disc), b))
-    roots = []
-    if a != 0.0:
-        roots.append(q / a)
-    if q != 0.0:
-        roots.append(c / q)
-    return tuple(roots)
+    if a == 0.0:
+        return (c / q,) if q != 0.0 else ()
+    return (q / a, c / q) if q != 0.0 else (q / a,)
 
 
 @dataclass(frozen=True)
@@ -191,7 +188,7 @@ class MRInverseModel:
         for cand in candidates:
             if not (-tol <= cand <= i_max + tol):
                 continue
-            cand = min(max(cand, 0.0), i_max)
+            cand = 0.0 if cand < 0.0 else (i_max if cand > i_max else cand)
             den = db * cand * cand + dc * cand + dd
             if den == 0.0:
                 continue
