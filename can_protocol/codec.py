@@ -12,7 +12,7 @@ filled by :meth:`FrameCodec.encode` and checked by :meth:`FrameCodec.decode`.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -295,15 +295,19 @@ class FrameCodec:
         return raw
 
     def quantize(self, name: str, values: Mapping[str, float], *, strict: bool = True,
-                 fill: float | None = None) -> dict[str, float | int]:
+                 fill: float | None = None, signals: Collection[str] | None = None
+                 ) -> dict[str, float | int]:
         """``values`` as the receiver of frame ``name`` reads them, without a payload: each
         signal rounded to its step and saturated (unless ``strict``) as
         :meth:`encode_payload` does, then scaled back as :meth:`decode_payload` does (the
         same numbers and the same :attr:`saturated` counts). ``fill``: the value of a
-        signal absent from ``values`` (None: an absent signal raises)."""
+        signal absent from ``values`` (None: an absent signal raises); ``signals``: only
+        these of the frame's signals (None: all)."""
         layout = self.layout(name)
         out: dict[str, float | int] = {}
         for sig in layout.signals:
+            if signals is not None and sig.name not in signals:
+                continue
             try:
                 value = values[sig.name]
             except KeyError:

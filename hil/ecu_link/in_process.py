@@ -3,12 +3,15 @@ and a constant command (the passive baseline needs no ECU)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 
-from can_protocol import ECU_STATES, FrameCodec
+from can_protocol import FrameCodec
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu.timing import CommandQueue, EcuTiming, TaskClock
 from hil.ecu_link.command import ActuatorCommand
+
+#: The signals of the CurrentCommand frame that the plant applies.
+_APPLIED = frozenset({"current", "c_demand"})
 
 
 class FrameScaling:
@@ -20,10 +23,11 @@ class FrameScaling:
     def __init__(self, codec: FrameCodec):
         self.codec = codec
 
-    def through(self, frame: str, values: Mapping[str, float]) -> dict[str, float]:
+    def through(self, frame: str, values: Mapping[str, float],
+                signals: Collection[str] | None = None) -> dict[str, float]:
         """``values`` as the receiver of ``frame`` reads them (a signal absent from
-        ``values`` is sent as 0)."""
-        return self.codec.quantize(frame, values, strict=False, fill=0)
+        ``values`` is sent as 0); only ``signals`` of the frame (None: all)."""
+        return self.codec.quantize(frame, values, strict=False, fill=0, signals=signals)
 
 
 class InProcessLink:
@@ -41,6 +45,9 @@ class InProcessLink:
         self.core = core
         self.dt = dt
         self.names = SENSOR_SIGNALS + (TRUE_VEL_SIGNALS if ideal_sensors else ())
+        #: the Sensors frame alone carries exactly what the ECU reads, in its order
+        self._frame_is_names = scaling is not None and not ideal_sensors and (
+            scaling.codec.layout("Sensors").signal_names == self.names)
         self.ideal_sensors = ideal_sensors
         self.scaling = scaling
         self.timing = timing or EcuTiming()
@@ -82,6 +89,8 @@ class InProcessLink:
         if self.scaling is None:
             return {n: outputs[n] for n in self.names}
         values = self.scaling.through("Sensors", outputs)
+        if self._frame_is_names:
+            return values
         if self.ideal_sensors:
             values.update(self.scaling.through("SensorsTrueVel", outputs))
         return {n: values[n] for n in self.names}
@@ -91,9 +100,9 @@ class InProcessLink:
         cmd = self.core.step(measurement, dt)
         current, c_demand = cmd.current, cmd.c_demand
         if self.scaling is not None:
-            got = self.scaling.through("CurrentCommand", {
-                "current": current, "c_demand": c_demand,
-                "ecu_state": ECU_STATES["normal"], "sensors_ideal": int(self.ideal_sensors)})
+            got = self.scaling.through("CurrentCommand", {"current": current,
+                                                          "c_demand": c_demand},
+                                       _APPLIED)
             current, c_demand = float(got["current"]), float(got["c_demand"])
         self._queue.hold(at + self.timing.compute_delay,
                          ActuatorCommand(current, c_demand, self.dt, False))

@@ -49,6 +49,7 @@ class PlantLoop:
         self.recorder = recorder
         self.h = h
         self._in_roles = [r for r in DRIVEN_INPUTS if r in binding.inputs]
+        self._in_slots = [DRIVEN_INPUTS.index(r) for r in self._in_roles]
         self._in_conv = [(binding.inputs[r].scale, binding.inputs[r].offset)
                          for r in self._in_roles]
         self._write = plant.real_writer([binding.inputs[r].name for r in self._in_roles])
@@ -56,6 +57,7 @@ class PlantLoop:
         self._out_conv = [(binding.outputs[r].scale, binding.outputs[r].offset)
                           for r in self.output_names]
         self._identity = all(c == (1.0, 0.0) for c in self._in_conv + self._out_conv)
+        self._all_driven = self._identity and self._in_roles == list(DRIVEN_INPUTS)
         self._read_raw = plant.real_reader([binding.outputs[r].name for r in self.output_names])
         self._slots = [self.output_names.index(r) if r in binding.outputs else -1
                        for r in OUTPUT_ROLES]
@@ -96,17 +98,19 @@ class PlantLoop:
         t = k * h
         cmd = self.link.command(t)
         zr = self._road(k)
-        zr_end = zr
-        values = {"zr": zr, "current": cmd.current, "c_cmd": cmd.c_demand}
+        zr_end, zr_rate = zr, 0.0
         if self._with_rate:
             zr_end = self.road_height((k + 1) * h)
             self._zr_next = (k + 1, zr_end)
-            values["zr_rate"] = (zr_end - zr) / h
-        if self._identity:
-            self._write([values[r] for r in self._in_roles])
+            zr_rate = (zr_end - zr) / h
+        driven = (zr, zr_rate, cmd.current, cmd.c_demand)  # in the order of DRIVEN_INPUTS
+        if self._all_driven:
+            self._write(driven)
+        elif self._identity:
+            self._write([driven[i] for i in self._in_slots])
         else:
-            self._write([(values[r] - o) / s
-                         for r, (s, o) in zip(self._in_roles, self._in_conv, strict=True)])
+            self._write([(driven[i] - o) / s
+                         for i, (s, o) in zip(self._in_slots, self._in_conv, strict=True)])
         self.plant.do_step(t, h)
         y = self._read()
         t_next = (k + 1) * h

@@ -253,8 +253,7 @@ class FmuInstance:
         call, vals = self._prepared_call(names, getter=False)
 
         def write(values: Sequence[float]) -> None:
-            for i, v in enumerate(values):
-                vals[i] = v
+            vals[:] = values
             try:
                 call()
             except FMICallException as exc:

@@ -281,3 +281,7 @@ def test_quantize_refuses_what_the_payload_refuses() -> None:
     assert codec.quantize("Sensors", {"body_acc": 1.0}, fill=0) == {
         "body_acc": 1.0, "wheel_acc": 0.0, "susp_defl": 0.0}
     assert codec.saturated == {}
+    cmd = {"current": 7.0, "c_demand": 1234.56, "ecu_state": 9}  # ecu_state beyond 0..3
+    got = codec.quantize("CurrentCommand", cmd, strict=False, signals={"current", "c_demand"})
+    assert got == {"current": 65535 * 0.0001, "c_demand": 12346 * 0.1}  # raw x scale
+    assert codec.saturated == {"CurrentCommand.current": 1}  # only the signals asked for
