@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from ecu.errors import ParameterError
 from ecu.estimation import Estimator
@@ -19,9 +19,8 @@ from ecu.params import SuspensionParams
 __all__ = ["Command", "EcuCore"]
 
 
-@dataclass(frozen=True)
-class Command:
-    """What the ECU commands for one tick.
+class Command(NamedTuple):
+    """What the ECU commands for one tick (immutable; a named tuple, cheap to make each tick).
 
     Attributes:
         current: MR coil current [A] in [0, i_max] (0 when the core has no MR model).
@@ -104,7 +103,7 @@ class EcuCore:
             acc = signals["body_acc"] - signals["wheel_acc"]
             current = self.inverse_model.current_scalar(force, v, acc)
         self.signals = signals
-        command = Command(current=current, c_demand=c, force_demand=force)
+        command = Command(current, c, force)
         self.last = command
         return command
 

@@ -61,6 +61,7 @@ class PlantLoop:
         self._read_raw = plant.real_reader([binding.outputs[r].name for r in self.output_names])
         self._slots = [self.output_names.index(r) if r in binding.outputs else -1
                        for r in OUTPUT_ROLES]
+        self._every_output = self._slots == list(range(len(OUTPUT_ROLES)))  # y is the row
         self.sensors = sensors
         self._with_rate = "zr_rate" in self._in_roles  # else the road is held over the step
         self._zr_next = (-1, 0.0)  # (tick, road height at its start) computed one tick ahead
@@ -120,7 +121,7 @@ class PlantLoop:
         measured = outputs if self.sensors is None else self.sensors.measure(outputs, t_next)
         self.link.send(measured, t_next)
         nan = math.nan
-        row = [y[i] if i >= 0 else nan for i in self._slots]
+        row = y if self._every_output else [y[i] if i >= 0 else nan for i in self._slots]
         self.recorder.record((t_next, zr_end, *row, cmd.current, cmd.c_demand, cmd.age_s,
                               1.0 if cmd.failsafe else 0.0,
                               *(measured[n] for n in REQUIRED_OUTPUTS)))
