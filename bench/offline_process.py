@@ -10,7 +10,8 @@ FMU loading and the run folder included, as a user waits for them):
 - ``fmpy.simulate_fmu`` of the same FMU open loop (MR damper), an output every step.
 
 The ratio is simulate_fmu's wall time over ours (>= 1: the goal of issue 15 met). Both are
-measured back to back in this session, with the load averages before each.
+measured back to back in this session, with the load averages before each; so is a third
+process that only imports what an offline run imports (its floor before the first step).
 """
 
 from __future__ import annotations
@@ -42,6 +43,16 @@ def hil_command(duration: float, out: Path) -> list[str]:
     return [sys.executable, "-m", "hil.cli", "--offline", "--road", "iso8608",
             "--road-class", "C", "--duration", f"{duration:g}", "--no-plots",
             "--compare", "none", "--quiet", "--out", str(out)]
+
+
+#: What every offline run imports before it steps (the road and the comfort metrics need
+#: scipy.signal, channels.mf4 needs asammdf): the process floor of ``hil-run --offline``.
+IMPORT_FLOOR_CODE = "import hil.cli.run, scipy.signal, asammdf"
+
+
+def import_floor_command() -> list[str]:
+    """The command line of a process that only imports what an offline run imports."""
+    return [sys.executable, "-c", IMPORT_FLOOR_CODE]
 
 
 def simulate_fmu_command(duration: float) -> list[str]:
@@ -83,10 +94,14 @@ def measure(duration: float = 60.0, repeats: int = 3, say=print) -> dict:
         ours = best_wall(lambda i: hil_command(duration, Path(tmp) / f"run{i}"), repeats,
                          timeout_s)
     theirs = best_wall(lambda i: simulate_fmu_command(duration), repeats, timeout_s)
+    floor = best_wall(lambda i: import_floor_command(), repeats, timeout_s)
     for r in (ours, theirs):
         r["steps_per_s"] = round(steps / r["wall_s"], 1)
     res["hil-run --offline (closed loop, whole process)"] = ours
     res["fmpy.simulate_fmu (open loop, whole process)"] = theirs
+    res[f"imports only: python -c '{IMPORT_FLOOR_CODE}'"] = floor
+    res["ours minus imports, per step [us]"] = round(
+        (ours["wall_s"] - floor["wall_s"]) / steps * 1e6, 2)
     res["ratio simulate_fmu wall / ours"] = round(theirs["wall_s"] / ours["wall_s"], 3)
     res["goal_met"] = ours["wall_s"] <= theirs["wall_s"]
     res["load_average_end"] = [round(v, 2) for v in load_average()]
@@ -101,11 +116,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     res = measure(a.duration, a.repeats)
-    for label in ("hil-run --offline (closed loop, whole process)",
-                  "fmpy.simulate_fmu (open loop, whole process)"):
-        r = res[label]
-        print(f"{r['wall_s']:8.3f} s  {r['steps_per_s']:10.1f} steps/s  {label}  "
-              f"(all {r['all_wall_s']}, load before {r['load_before']})")
+    for label, r in res.items():
+        if isinstance(r, dict):
+            rate = f"{r['steps_per_s']:10.1f} steps/s" if "steps_per_s" in r else " " * 18
+            print(f"{r['wall_s']:8.3f} s  {rate}  {label}  (all {r['all_wall_s']}, "
+                  f"load before {r['load_before']})")
+    print(f"ours minus the imports: {res['ours minus imports, per step [us]']} us per step")
     print(f"ratio simulate_fmu wall / ours: {res['ratio simulate_fmu wall / ours']:.3f} "
           f"(goal >= 1: {'met' if res['goal_met'] else 'NOT met'}); load average "
           f"{res['load_average_start']} -> {res['load_average_end']}")

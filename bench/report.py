@@ -292,13 +292,15 @@ def _offline_process(res: dict) -> list[str]:
              f"`bench/offline_process.py`: {_fmt(op['duration_s'])} s of simulated time at "
              f"1 ms, best of {op['repeats']} processes each, back to back (start-up, "
              "imports, FMU loading and the run folder included):", ""]
-    rows = [[label, _fmt(r["wall_s"], "{:.3f}"), _fmt(r["steps_per_s"], "{:,.0f}"),
+    rows = [[label, _fmt(r["wall_s"], "{:.3f}"), _fmt(r.get("steps_per_s"), "{:,.0f}"),
              _fmt(r["load_before"])]
             for label, r in op.items() if isinstance(r, dict) and "wall_s" in r]
     lines += _table(["process", "wall [s]", "steps/s", "load before"], rows)
     ratio = _fmt(op["ratio simulate_fmu wall / ours"])
     met = "met" if op["goal_met"] else "not met"
-    return lines + ["", f"- simulate_fmu wall / ours: **{ratio}** (goal >= 1 {met})", ""]
+    per_step = op.get("ours minus imports, per step [us]")
+    return lines + ["", f"- simulate_fmu wall / ours: **{ratio}** (goal >= 1 {met})",
+                    f"- ours minus the imports: {_fmt(per_step)} us per step", ""]
 
 
 def _bus_latency(res: dict) -> list[str]:
