@@ -22,7 +22,6 @@ kind                    the frame ...
                         socket: an answer would come too late to be used
 ``echo_unknown``        (a command) answers no Sensors frame the bench sent
 ``late_answer``         (a command) answers a Sensors frame older than the echo window
-``repeated_answer``     (a command) answers a Sensors frame that was already answered
 ======================  =================================================================
 """
 
@@ -63,7 +62,6 @@ class Reject(enum.StrEnum):
     STALE_INPUT = "stale_input"
     ECHO_UNKNOWN = "echo_unknown"
     LATE_ANSWER = "late_answer"
-    REPEATED_ANSWER = "repeated_answer"
 
 
 _OF_STATUS = {E2EStatus.WRONG_LENGTH: Reject.WRONG_LENGTH, E2EStatus.WRONG_CRC: Reject.WRONG_CRC,

@@ -32,8 +32,7 @@ from hil.errors import EcuProcessError
 from hil.record.trace import TraceRecorder
 
 _UNREADABLE = object()  # what _recv returns for a datagram python-can could not unpack
-_ECHO_REJECTS = {Echo.LATE: Reject.LATE_ANSWER, Echo.ANSWERED: Reject.REPEATED_ANSWER,
-                 Echo.UNKNOWN: Reject.ECHO_UNKNOWN}
+_ECHO_REJECTS = {Echo.LATE: Reject.LATE_ANSWER, Echo.UNKNOWN: Reject.ECHO_UNKNOWN}
 _FAILSAFE = ECU_STATES["failsafe"]
 
 
@@ -57,6 +56,7 @@ class BusLinkStats:
     ecu_failsafe_commands: int = 0  # the ECU's own failsafe commands: no answers, not applied
     kernel_filter: bool = False  # the kernel passes only the bench's IDs (SocketCAN)
     own_echoes: int = 0  # the bench's own frames handed back by the bus (UDP multicast)
+    answers_repeated: int = 0  # accepted commands answering a frame answered already
 
 
 class BusLink:
@@ -220,7 +220,7 @@ class BusLink:
             return
         counter, crc = int(v["sensor_counter"]), int(v["sensor_crc"])
         echo, sent = self._history.match(counter, crc, msg.timestamp)
-        if echo is not Echo.PENDING:
+        if echo in _ECHO_REJECTS:
             if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
                 self.stats.ecu_failsafe_commands += 1
@@ -230,6 +230,9 @@ class BusLink:
         self.codec.accept(dec)
         self._history.answer(counter, crc)
         self.stats.commands_accepted += 1
+        if echo is Echo.AGAIN:
+            self.stats.answers_repeated += 1
+            sent = None  # the turnaround is the first answer's
         self._held = ActuatorCommand(current, c_demand)
         self._held_rx_ns = time.perf_counter_ns()
         self._fresh = True
@@ -238,6 +241,11 @@ class BusLink:
         if sent is not None and st.turnaround_n < st.turnaround_s.size:
             st.turnaround_s[st.turnaround_n] = msg.timestamp - sent
             st.turnaround_n += 1
+
+    def receive(self) -> None:
+        """Read what is waiting (within the tick's budget) and apply nothing: the newest
+        valid command is held for the next :meth:`command`."""
+        self._drain()
 
     def _drain(self) -> None:
         """Read what is waiting, within the tick's budget of frames and wall clock."""

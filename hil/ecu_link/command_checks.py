@@ -7,8 +7,10 @@ in this order:
   command stays held; the watchdog ends the hold as for a silent ECU.
 - **Echo (freshness)**: a command is an answer only if its ``sensor_counter`` and
   ``sensor_crc`` name a Sensors frame the bench really sent, among the last ``window`` ones,
-  that no other command has answered yet, and it was received after that frame was sent (an
-  answer to an older one is late; one that names none of the last 4096 frames is unknown).
+  and it was received after that frame was sent (an answer to an older one is late; one that
+  names none of the last 4096 frames is unknown). A second answer to the same frame is
+  taken (an ECU on its own clock, faster than the bench, computes twice on one sample; its
+  E2E counter still has to move on) and counted as ``answers_repeated``.
   With the counter and the CRC of a frame whose values change every tick, an old command (a
   replay) or the answer to forged Sensors frames names none (but for a chance of 1 in 4096
   that its 12 bits match). The causality check keeps an old answer that waited in the socket
@@ -63,8 +65,8 @@ class Echo(enum.Enum):
     """What a command's echo names."""
 
     PENDING = "pending"  # a recent Sensors frame not answered yet: an answer
+    AGAIN = "again"  # a recent Sensors frame answered already: another answer (own clock)
     LATE = "late"  # a Sensors frame older than the window
-    ANSWERED = "answered"  # a Sensors frame answered already
     UNKNOWN = "unknown"  # no Sensors frame the bench sent
 
 
@@ -109,11 +111,9 @@ class SensorHistory:
         entry = self._sent.get((counter, crc))
         if entry is None:
             return Echo.UNKNOWN, None
-        if entry.answered:
-            return Echo.ANSWERED, entry.wall_s
         if self._index - entry.index >= self.window or received_s < entry.wall_s:
             return Echo.LATE, entry.wall_s
-        return Echo.PENDING, entry.wall_s
+        return (Echo.AGAIN if entry.answered else Echo.PENDING), entry.wall_s
 
     def answer(self, counter: int, crc: int) -> None:
         """The frame with this counter and CRC got its answer."""

@@ -224,12 +224,15 @@ def _standstill(link: BusLink, readings: list[tuple[float, dict]], config: RunCo
                 h: float) -> None:
     """The car at rest before tick 0, one frame per step of wall clock (the rate the ECU
     and the bus expect), each answered before the next (an ECU on its own clock answers no
-    frame in particular: not waited for)."""
+    frame in particular: not waited for, but what it sent is read, so that tick 0 finds no
+    backlog of old answers)."""
     due = time.perf_counter()
     for t, reading in readings:
         link.send(reading, t)
         if config.ecu_period_s is None:
             link.wait_for_answer(config.watchdog_s)
+        else:
+            link.receive()
         due += h
         pause = due - time.perf_counter()
         if pause > 0:

@@ -21,6 +21,7 @@ def reception_report(link: BusLink, codec: FrameCodec, trace: TraceRecorder,
     return {
         "rejected": link.rejections.as_dict(),
         "command_frames_accepted": st.commands_accepted,
+        "answers_repeated": st.answers_repeated,
         "command_frames_rejected": link.command_errors,
         "own_frames_heard": st.own_echoes,
         "ecu_failsafe_commands": st.ecu_failsafe_commands,

@@ -70,6 +70,19 @@ def test_a_clean_run_is_completed_with_exit_0(tmp_path):
     assert isinstance(s["config"]["faults"], dict)  # JSON, not a Python repr
 
 
+def test_an_ecu_on_its_own_faster_clock_is_a_clean_run(tmp_path):
+    # the ECU computes every 2.5 ms on the newest sample, the bench steps every 5 ms: two
+    # answers to most Sensors frames, from the standstill on; both are genuine
+    out = tmp_path / "own"
+    res = hil(["--road", "bump", "--duration", "1", "--rate", "200", "--watchdog-ms", "200",
+               "--ecu-period-ms", "2.5", *QUICK, "--out", out])
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    can_summary = summary(out)["can"]
+    assert can_summary["rejected"]["by_message"] == {}
+    assert can_summary["answers_repeated"] > 200  # of 200 ticks and 200 standstill frames
+    assert can_summary["failsafe_ticks"] == 0
+
+
 def test_overruns_beyond_the_limit_make_a_degraded_run(tmp_path):
     # 20 kHz: a tick that waits for the ECU's answer over the bus cannot keep 50 us
     args = ["--road", "bump", "--duration", "0.05", "--rate", "20000", "--force-bus-load",
