@@ -7,8 +7,10 @@ multicast on loopback, ISO 8608 class C road, MR damper, estimated sensors). Per
 lateness p50/p99/p99.9/max [us], overruns per 10,000 ticks, task execution time p50/p99 [us],
 ECU turnaround inside the ECU and the bus round trip seen by the bench (sensor frame sent ->
 command received) p50/p99 [us], age of the command at use p50/p99 [us], CPU use of the bench
-and ECU processes [% of one core]. The sustainable rate is the highest rate with at most one
-overrun per 10,000 ticks.
+and ECU processes [% of one core]. Each run is the default ``hil-run`` (progress line on) and
+measures the machine's floor right after it (``--floor``: a bare loop as long as the run, same
+rate, CPU and priority). The sustainable rate is the highest rate whose run completed with no
+failsafe tick, no ECU failsafe entry and at most the floor's overruns + 1 per 10,000 ticks.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from bench.common import (
     start_hog,
 )
 
-GOAL_OVERRUNS_PER_10K = 1.0
+GOAL_OVERRUNS_PER_10K = 1.0  # per 10,000 ticks, above the machine's floor at the same rate
 GOAL_P99_US_AT_1K = 100.0
 BITRATE = 1_000_000  # UDP multicast has no bit rate; this keeps the bus-load check quiet
 
@@ -42,7 +44,7 @@ def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
     """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``)."""
     args = ["--road", road, "--duration", f"{duration:g}", "--rate", f"{rate:g}",
             "--damper", damper, "--sensors", sensors, "--bitrate", str(BITRATE),
-            "--force-bus-load", "--compare", "none", "--no-plots", "--quiet"]
+            "--force-bus-load", "--compare", "none", "--no-plots", "--floor", f"{duration:g}"]
     return args + (["--cpu-hog"] if hog else [])
 
 
@@ -75,6 +77,8 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "ticks": rt.get("ticks"), "overruns": rt.get("overruns"),
             "overruns_per_10k": rt.get("overruns_per_10k"),
             "lateness_us": rt.get("lateness_us"), "exec_us": rt.get("exec_us"),
+            "floor": rt.get("floor"), "failsafe_ticks": can_part.get("failsafe_ticks"),
+            "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
             "ecu_turnaround_us": {
                 "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
             "bus_round_trip_us": ta_bus or None,
@@ -132,11 +136,19 @@ def _ms_to_us(v: float | None) -> float | None:
     return None if v is None else round(1e3 * v, 1)
 
 
+def meets_floor_rule(r: dict) -> bool:
+    """The run completed with no failsafe tick, no ECU failsafe entry and at most its floor's
+    overruns + ``GOAL_OVERRUNS_PER_10K`` per 10,000 ticks."""
+    floor = r.get("floor") or {}
+    if r["status"] != "completed" or r["overruns_per_10k"] is None or not floor:
+        return False
+    return (r.get("failsafe_ticks") == 0 and r.get("ecu_failsafe_entries") == 0
+            and r["overruns_per_10k"] <= floor["overruns_per_10k"] + GOAL_OVERRUNS_PER_10K)
+
+
 def sustainable_rate(runs: list[dict], hog: bool = False) -> float | None:
-    """Highest rate whose run completed with <= 1 overrun per 10,000 ticks."""
-    ok = [r["rate_hz"] for r in runs if r["cpu_hog"] == hog and r["status"] == "completed"
-          and r["overruns_per_10k"] is not None
-          and r["overruns_per_10k"] <= GOAL_OVERRUNS_PER_10K]
+    """Highest rate whose run meets :func:`meets_floor_rule`."""
+    ok = [r["rate_hz"] for r in runs if r["cpu_hog"] == hog and meets_floor_rule(r)]
     return max(ok) if ok else None
 
 
@@ -177,7 +189,8 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
             "p99_us": r["lateness_us"]["p99"],
             "p99_met": r["lateness_us"]["p99"] <= GOAL_P99_US_AT_1K,
             "overruns_per_10k": r["overruns_per_10k"],
-            "overruns_met": r["overruns_per_10k"] <= GOAL_OVERRUNS_PER_10K}
+            "floor_overruns_per_10k": (r.get("floor") or {}).get("overruns_per_10k"),
+            "overruns_met": meets_floor_rule(r)}
     return res
 
 
@@ -192,7 +205,10 @@ def row_text(r: dict) -> str:
             f"exec p50/p99 {ex.get('p50')}/{ex.get('p99')} us, ECU turnaround p50/p99 "
             f"{ta['p50']}/{ta['p99']} us, bus round trip p50/p99 {bus.get('p50')}/"
             f"{bus.get('p99')} us, cmd age p50/p99 {age.get('p50')}/{age.get('p99')} us, "
-            f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, {r['status']}, "
+            f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
+            f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
+            f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}, "
+            f"{r['status']}, "
             f"load {r['load_before']}")
 
 
@@ -216,14 +232,16 @@ def main(argv: list[str] | None = None) -> int:
     hogs = {"both": (False, True), "off": (False,), "only": (True,)}[args.hog]
     res = measure(rates, args.duration, hogs, args.workdir, args.damper, args.sensors,
                   args.hog_mode)
-    print(f"sustainable rate (<= 1 overrun per 10,000 ticks): {res['sustainable_rate_hz']} Hz"
+    print("sustainable rate (no failsafe, <= the floor's overruns + 1 per 10,000 ticks): "
+          f"{res['sustainable_rate_hz']} Hz"
           + (f"; with the CPU hog: {res['sustainable_rate_hz_hog']} Hz"
              if res.get("sustainable_rate_hz_hog") is not None or True in hogs else ""))
     if "goal_1k" in res:
         g = res["goal_1k"]
         print(f"goal at 1 kHz: p99 {g['p99_us']} us <= 100 us "
               f"{'met' if g['p99_met'] else 'NOT met'}; overruns {g['overruns_per_10k']}/10k "
-              f"<= 1 {'met' if g['overruns_met'] else 'NOT met'}")
+              f"<= floor {g['floor_overruns_per_10k']}/10k + 1, no failsafe: "
+              f"{'met' if g['overruns_met'] else 'NOT met'}")
     if args.json:
         args.json.write_text(json.dumps(res, indent=1))
     return 0

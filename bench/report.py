@@ -192,11 +192,15 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
              "seen by the bench; command age: how old the command applied by a tick is. "
              "CPU: % of one core over the run.", ""]
     lines += _table(["rate", "CPU hog", "lateness p50/p99/p99.9/max [us]", "overruns /10k",
+                     "floor: overruns /10k, p99 [us]", "failsafe ticks / ECU entries",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
                      "CPU bench/ECU [%]", "load before", "status"],
                     [_realtime_row(r) for r in rt["runs"]])
-    lines += ["", f"Sustainable rate (highest with <= 1 overrun per 10,000 ticks): "
+    lines += ["", "Floor: right after each run, in the same process, a bare loop as long as "
+              "the run at the same rate, CPU and priority (`hil-run --floor`).", "",
+              "Sustainable rate (highest that completed with no failsafe tick, no ECU failsafe "
+              "entry and at most the floor's overruns + 1 per 10,000 ticks): "
               f"**{_rate(rt.get('sustainable_rate_hz'))}** without extra load, "
               f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog.", ""]
     lines += _realtime_diagnostic(res.get("realtime_diagnostic"))
@@ -210,8 +214,13 @@ def _realtime_row(r: dict) -> list[str]:
     lat, ex = r.get("lateness_us") or {}, r.get("exec_us") or {}
     ta, bus = r.get("ecu_turnaround_us") or {}, r.get("bus_round_trip_us") or {}
     age, cpu = r.get("cmd_age_us") or {}, r.get("cpu_percent") or {}
+    floor = r.get("floor") or {}
+    floor_text = (f"{_fmt(floor.get('overruns_per_10k'))}, "
+                  f"{_fmt((floor.get('lateness_us') or {}).get('p99'))}" if floor else "-")
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
-            _quantiles(lat), _fmt(r.get("overruns_per_10k")), _p50_p99(ex), _p50_p99(ta),
+            _quantiles(lat), _fmt(r.get("overruns_per_10k")), floor_text,
+            f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}",
+            _p50_p99(ex), _p50_p99(ta),
             _p50_p99(bus), _p50_p99(age), f"{_fmt(cpu.get('bench'))} / {_fmt(cpu.get('ecu'))}",
             _fmt(r.get("load_before")), _fmt(r.get("status"))]
 
@@ -361,8 +370,9 @@ def _goals(res: dict) -> list[str]:
     if g:
         rows.append(["1 kHz: p99 lateness <= 100 us", f"{_fmt(g['p99_us'])} us",
                      _fmt(g["p99_met"])])
-        rows.append(["1 kHz: overruns <= 1 per 10,000 ticks", _fmt(g["overruns_per_10k"]),
-                     _fmt(g["overruns_met"])])
+        rows.append(["1 kHz: overruns <= the floor's + 1 per 10,000 ticks, no failsafe",
+                     f"{_fmt(g['overruns_per_10k'])} (floor "
+                     f"{_fmt(g.get('floor_overruns_per_10k'))})", _fmt(g["overruns_met"])])
     if rt:
         s = rt.get("sustainable_rate_hz")
         rows.append(["sustainable rate >= 5 kHz", _rate(s),

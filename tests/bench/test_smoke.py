@@ -34,11 +34,19 @@ def ordered(stats: dict) -> bool:
     return stats["p50"] <= stats["p99"] <= stats["p999"] <= stats["max"]
 
 
-def test_sustainable_rate_is_the_highest_rate_within_the_overrun_limit():
-    runs = [{"rate_hz": r, "cpu_hog": False, "status": "completed", "overruns_per_10k": o}
-            for r, o in ((1000, 0.0), (2000, 1.0), (5000, 1.2), (10000, 0.5))]
-    runs[3]["status"] = "aborted"
-    assert realtime_quality.sustainable_rate(runs) == 2000
+def test_sustainable_rate_is_the_highest_rate_within_the_floor_rule():
+    def run(rate, overruns, floor, failsafe=0, ecu_entries=0, status="completed"):
+        return {"rate_hz": rate, "cpu_hog": False, "status": status,
+                "overruns_per_10k": overruns, "floor": {"overruns_per_10k": floor},
+                "failsafe_ticks": failsafe, "ecu_failsafe_entries": ecu_entries}
+
+    runs = [run(1000, 3.0, 2.0), run(2000, 4.0, 3.0), run(5000, 3.5, 2.0),
+            run(10000, 0.5, 0.0, status="aborted")]
+    assert realtime_quality.sustainable_rate(runs) == 2000  # 5 kHz: 1.5 above its floor
+    runs[1]["ecu_failsafe_entries"] = 1  # the ECU went to failsafe once: not sustainable
+    assert realtime_quality.sustainable_rate(runs) == 1000
+    runs[0]["failsafe_ticks"] = 2
+    assert realtime_quality.sustainable_rate(runs) is None
     assert realtime_quality.sustainable_rate(runs, hog=True) is None
 
 
@@ -68,6 +76,7 @@ def test_realtime_quality_one_short_run(tmp_path, capsys):
     (run,) = res["runs"]
     assert run["status"] in ("completed", "degraded") and run["ticks"] == 300  # a shared machine
     assert ordered(run["lateness_us"]) and 0 <= run["overruns"] <= run["ticks"]
+    assert run["floor"]["ticks"] == 300 and run["failsafe_ticks"] >= 0  # measured, not absent
     assert run["cmd_age_us"]["p50"] <= run["cmd_age_us"]["p99"]
     assert sum(run["lateness_hist"]["counts"]) == run["ticks"]
     assert "sustainable rate" in capsys.readouterr().out
