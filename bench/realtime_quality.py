@@ -40,11 +40,13 @@ BITRATE = 1_000_000  # UDP multicast has no bit rate; this keeps the bus-load ch
 
 
 def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
-             road: str = "iso8608") -> list[str]:
-    """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``)."""
+             road: str = "iso8608", floor: bool = False) -> list[str]:
+    """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``;
+    ``floor``: the machine's floor measured after the run, as long as the run)."""
     args = ["--road", road, "--duration", f"{duration:g}", "--rate", f"{rate:g}",
             "--damper", damper, "--sensors", sensors, "--bitrate", str(BITRATE),
-            "--force-bus-load", "--compare", "none", "--no-plots", "--floor", f"{duration:g}"]
+            "--force-bus-load", "--compare", "none", "--no-plots"]
+    args += ["--floor", f"{duration:g}"] if floor else []
     return args + (["--cpu-hog"] if hog else [])
 
 
@@ -54,7 +56,8 @@ def _run_hil_with_hog(rate: float, duration: float, hog: bool, folder: Path, dam
     while it runs when ``hog`` and ``hog_mode == "own"``."""
     own = start_hog(cpu) if hog and hog_mode == "own" else None
     try:
-        return run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors),
+        return run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors,
+                                floor=True),
                        folder, timeout_s=max(120.0, 6 * duration + 60))
     finally:
         if own is not None:
