@@ -328,10 +328,13 @@ def _soak(res: dict) -> list[str]:
                     [[name, _fmt(g["at_start_mb"]), _fmt(g["at_end_mb"]), _fmt(g["growth_mb"]),
                       _fmt(g["slope_mb_per_min"])]
                      for name, g in (soak.get("memory") or {}).items() if g])
-    lines += [""]
-    lines += _table(["frame", "sent", "received by the other side", "missing",
-                     "E2E lost (counter gaps)"],
-                    [[msg, _fmt(f["sent"]), _fmt(f["received"]), _fmt(f["missing"]),
+    lines += ["", "The RSS at end is taken when the run's ticks end (the bench then writes "
+              "`channels.mf4` from its in-memory rows); the bench's peak over its whole life: "
+              f"{_fmt(soak.get('bench_peak_mb'))} MB.", ""]
+    lines += _table(["frame", "sent", "received by the other side",
+                     "refused before E2E (counted)", "missing", "E2E lost (counter gaps)"],
+                    [[msg, _fmt(f["sent"]), _fmt(f["received"]),
+                      _fmt(f.get("refused_before_e2e")), _fmt(f["missing"]),
                       _fmt(f["e2e_lost"])] for msg, f in soak["frames"].items()])
     rt = soak.get("realtime") or {}
     lat = rt.get("lateness_us") or {}

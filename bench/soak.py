@@ -3,10 +3,13 @@
     python -m bench.soak [--duration 600] [--rate 1000]
 
 Resident memory (``/proc/<pid>/statm``) of the bench and the ECU process is sampled every
-second; growth is the last sample while the ECU lives minus the sample ``settle_s`` after
-the ECU appeared (start-up allocations excluded). Goal: < 10 MB each. Frames: what each side
-sent against what the other received (summary.json and the ECU's own counters), and the
-E2E counters' lost frames (gaps in the rolling counter). Goal: none lost (see
+second; growth is the sample ``duration`` after the ECU appeared (or its last, if earlier)
+minus the sample ``settle_s`` after it appeared: start-up allocations and the end of the run
+(the bench writes ``channels.mf4`` from its in-memory rows while the ECU still lives) are
+excluded; the bench's peak over its whole life is reported beside. Goal: < 10 MB each.
+Frames: what each side sent against what the other read (received through E2E, or refused
+before it and counted, e.g. the ECU's ``stale_input``; summary.json and the ECU's own
+counters), and the E2E counters' lost frames (gaps in the rolling counter). Goal: none lost (see
 :func:`frames_ok` for the frames the ECU sends after the bench has stopped listening).
 """
 
@@ -24,6 +27,9 @@ from bench.common import ProcTrack, load_average, run_hil
 from bench.realtime_quality import hil_args
 
 GOAL_GROWTH_MB = 10.0
+#: Refusals a node makes before its E2E check (can_protocol.reception): not in its rx count.
+EARLY_REFUSALS = frozenset({"foreign_id", "own_id", "undecodable", "not_secured", "bad_mac",
+                            "replayed", "untimely", "stale_input"})
 
 
 def growth_mb(track: ProcTrack, t_from: float, t_to: float) -> dict | None:
@@ -40,32 +46,45 @@ def growth_mb(track: ProcTrack, t_from: float, t_to: float) -> dict | None:
             "window_s": round(float(ts[-1] - ts[0]), 1), "samples": int(ts.size)}
 
 
+def _refused_before_e2e(rejected: dict, msg: str) -> int:
+    """Frames of ``msg`` a node read and refused before its E2E check (e.g. the ECU's
+    ``stale_input``: a frame that waited too long in its socket); they are not in ``rx``."""
+    kinds = ((rejected or {}).get("by_message") or {}).get(msg) or {}
+    return sum(n for kind, n in kinds.items() if kind in EARLY_REFUSALS)
+
+
 def frame_balance(summary: dict) -> dict:
-    """Frames sent by one side against frames received by the other, and E2E losses."""
-    e2e = (summary.get("can") or {}).get("e2e") or {}
+    """Frames sent by one side against frames read by the other (received through E2E, or
+    refused before it), and E2E losses (counter gaps, which a refused frame also leaves)."""
+    can_part = summary.get("can") or {}
+    e2e = can_part.get("e2e") or {}
     ecu = summary.get("ecu") if isinstance(summary.get("ecu"), dict) else {}
     ecu_c = (ecu or {}).get("counters") or {}
+    bench = (e2e, can_part.get("rejected"))  # (E2E counters, refusals) of each node
+    ecu_node = (ecu_c, (ecu or {}).get("rejected"))
 
     def get(d: dict, msg: str, key: str) -> int | None:
         return (d.get(msg) or {}).get(key)
 
     out = {}
-    for msg, tx_side, rx_side in (("Sensors", e2e, ecu_c), ("CurrentCommand", ecu_c, e2e),
-                                  ("BenchStatus", e2e, ecu_c), ("EcuStatus", ecu_c, e2e)):
+    for msg, (tx_side, _), (rx_side, rx_refused) in (
+            ("Sensors", bench, ecu_node), ("CurrentCommand", ecu_node, bench),
+            ("BenchStatus", bench, ecu_node), ("EcuStatus", ecu_node, bench)):
         tx, rx = get(tx_side, msg, "tx"), get(rx_side, msg, "rx")
-        out[msg] = {"sent": tx, "received": rx,
-                    "missing": None if tx is None or rx is None else tx - rx,
+        refused = _refused_before_e2e(rx_refused, msg)
+        out[msg] = {"sent": tx, "received": rx, "refused_before_e2e": refused,
+                    "missing": None if tx is None or rx is None else tx - rx - refused,
                     "e2e_lost": get(rx_side, msg, "lost_frames"),
                     "e2e_wrong_crc": get(rx_side, msg, "wrong_crc")}
     return out
 
 
 def frames_ok(frames: dict, failsafe_commands: int | None) -> bool:
-    """No E2E counter gap on either side, every bench frame received by the ECU, and no
-    more commands missing than the ECU sent in failsafe: once the bench stops listening at
-    the end, the ECU's watchdog trips and it sends failsafe commands (100 Hz) and status
-    frames (10 Hz) that nobody receives any more."""
-    if any(f["e2e_lost"] for f in frames.values()):
+    """No E2E counter gap on either side beyond the frames refused before E2E, every bench
+    frame read by the ECU, and no more commands missing than the ECU sent in failsafe: once
+    the bench stops listening at the end, the ECU's watchdog trips and it sends failsafe
+    commands (100 Hz) and status frames (10 Hz) that nobody receives any more."""
+    if any((f["e2e_lost"] or 0) > f["refused_before_e2e"] for f in frames.values()):
         return False
     for msg in ("Sensors", "BenchStatus"):
         if frames[msg]["missing"] not in (0, None):
@@ -97,9 +116,10 @@ def measure(duration: float = 600.0, rate: float = 1000.0, settle_s: float = 5.0
                  "load_before": [round(v, 2) for v in la]}
     if ecus and benches:
         e = ecus[0]
-        t_from, t_to = e.t[0] + settle_s, e.t[-1]
+        t_from, t_to = e.t[0] + settle_s, min(e.t[-1], e.t[0] + duration)
         res["memory"] = {"bench": growth_mb(benches[0], t_from, t_to),
                          "ecu": growth_mb(e, t_from, t_to)}
+        res["bench_peak_mb"] = round(max(benches[0].rss) / 1e6, 2)
     rt = s.get("realtime") or {}
     res["realtime"] = {k: rt.get(k) for k in ("ticks", "overruns", "overruns_per_10k",
                                               "lateness_us")}
@@ -117,9 +137,11 @@ def measure(duration: float = 600.0, rate: float = 1000.0, settle_s: float = 5.0
             say(f"  {name}: RSS {m['at_start_mb']} -> {m['at_end_mb']} MB "
                 f"(growth {m['growth_mb']} MB, {m['slope_mb_per_min']} MB/min over "
                 f"{m['window_s']} s)")
+    if "bench_peak_mb" in res:
+        say(f"  bench: peak RSS {res['bench_peak_mb']} MB (the end of the run included)")
     for msg, f in res["frames"].items():
-        say(f"  {msg}: sent {f['sent']}, received {f['received']}, missing {f['missing']}, "
-            f"E2E lost {f['e2e_lost']}")
+        say(f"  {msg}: sent {f['sent']}, received {f['received']}, refused before E2E "
+            f"{f['refused_before_e2e']}, missing {f['missing']}, E2E lost {f['e2e_lost']}")
     say(f"  ECU failsafe commands (sent once the bench stopped): {res['ecu_failsafe_commands']}"
         f"; bench watchdog trips {res['bench_watchdog_trips']}")
     say(f"  memory goal (< {GOAL_GROWTH_MB:g} MB): {'met' if res['goal_memory_met'] else 'NOT met'}"
