@@ -44,7 +44,8 @@ def sizes(quick: bool) -> dict:
 
 
 def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
-        calm: float, wait_calm_s: float, say=print) -> dict:
+        calm: float, wait_calm_s: float, say=print, hogs: tuple[bool, ...] = (False, True)
+        ) -> dict:
     """Run the chosen parts; the results dict."""
     z = sizes(quick)
     info = machine_info()
@@ -65,7 +66,7 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
         say("platform_latency ...")
         res["platform_latency"] = platform_latency.measure(1000.0, z["platform_s"])
     if "realtime" in parts:
-        res["realtime_quality"] = realtime_quality.measure(rates, z["rt_s"],
+        res["realtime_quality"] = realtime_quality.measure(rates, z["rt_s"], hogs,
                                                            before_run=calm_wait, say=say)
     if "peers" in parts:
         res["peers"] = peers.measure(1000.0, z["peers_s"], z["offline_s"],
@@ -97,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=",".join(PARTS),
                     help=f"comma-separated parts of {','.join(PARTS)}")
     ap.add_argument("--rates", default="1000,2000,5000,10000", help="loop rates [Hz]")
+    ap.add_argument("--hog", choices=("both", "off"), default="both",
+                    help="real-time runs with a CPU hog as well (both, default) or not (off)")
     ap.add_argument("--guest", action="store_true",
                     help="also the SocketCAN round trip in the QEMU guest (slow)")
     ap.add_argument("--calm", type=float, default=0.7, help="load average deemed calm")
@@ -118,9 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"unknown part(s) {', '.join(bad)}; choose from {', '.join(PARTS)}")
     rates = [float(r) for r in a.rates.split(",") if r]
-    res = run(parts, a.quick, rates, a.guest, a.calm, a.wait_calm)
+    res = run(parts, a.quick, rates, a.guest, a.calm, a.wait_calm,
+              hogs=(False,) if a.hog == "off" else (False, True))
     res["command"] = "python -m bench.run_all" + (" --quick" if a.quick else "") + (
-        " --guest" if a.guest else "")
+        " --guest" if a.guest else "") + (" --hog off" if a.hog == "off" else "")
     if a.merge and a.results.exists():
         old = json.loads(a.results.read_text())
         keep = ("machine", "mode", "sizes", "command")
