@@ -77,6 +77,7 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
     return {"rate_hz": rate, "cpu_hog": hog, "hog_mode": hog_mode if hog else None,
             "duration_s": duration,
             "status": s.get("status"), "load_before": round(load_before, 2),
+            "verdict_reasons": (s.get("verdict") or {}).get("reasons"),
             "ticks": rt.get("ticks"), "overruns": rt.get("overruns"),
             "overruns_per_10k": rt.get("overruns_per_10k"),
             "lateness_us": rt.get("lateness_us"), "exec_us": rt.get("exec_us"),
@@ -197,6 +198,12 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
     return res
 
 
+def _status_text(r: dict) -> str:
+    """The run's status, with the verdict's reasons when it was not completed."""
+    reasons = r.get("verdict_reasons")
+    return f"{r['status']} ({'; '.join(reasons)})" if reasons else str(r["status"])
+
+
 def row_text(r: dict) -> str:
     """One line of figures of a run."""
     lat, ex = r["lateness_us"] or {}, r["exec_us"] or {}
@@ -211,7 +218,7 @@ def row_text(r: dict) -> str:
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
             f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
             f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}, "
-            f"{r['status']}, "
+            f"{_status_text(r)}, "
             f"load {r['load_before']}")
 
 

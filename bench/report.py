@@ -222,7 +222,9 @@ def _realtime_row(r: dict) -> list[str]:
             f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}",
             _p50_p99(ex), _p50_p99(ta),
             _p50_p99(bus), _p50_p99(age), f"{_fmt(cpu.get('bench'))} / {_fmt(cpu.get('ecu'))}",
-            _fmt(r.get("load_before")), _fmt(r.get("status"))]
+            _fmt(r.get("load_before")),
+            _fmt(r.get("status")) + (f" ({'; '.join(r['verdict_reasons'])})"
+                                     if r.get("verdict_reasons") else "")]
 
 
 def _realtime_diagnostic(diag: dict | None) -> list[str]:
@@ -352,10 +354,12 @@ def _soak(res: dict) -> list[str]:
               "`channels.mf4` from its in-memory rows); the bench's peak over its whole life: "
               f"{_fmt(soak.get('bench_peak_mb'))} MB.", ""]
     lines += _table(["frame", "sent", "received by the other side",
-                     "refused before E2E (counted)", "missing", "E2E lost (counter gaps)"],
+                     "refused before E2E (counted)", "missing", "E2E lost (counter gaps)",
+                     "refused in all (each leaves a gap)"],
                     [[msg, _fmt(f["sent"]), _fmt(f["received"]),
                       _fmt(f.get("refused_before_e2e")), _fmt(f["missing"]),
-                      _fmt(f["e2e_lost"])] for msg, f in soak["frames"].items()])
+                      _fmt(f["e2e_lost"]), _fmt(f.get("refused"))]
+                     for msg, f in soak["frames"].items()])
     rt = soak.get("realtime") or {}
     lat = rt.get("lateness_us") or {}
     return lines + ["", f"Over the soak: {rt.get('ticks')} ticks, {rt.get('overruns')} "

@@ -46,11 +46,13 @@ def growth_mb(track: ProcTrack, t_from: float, t_to: float) -> dict | None:
             "window_s": round(float(ts[-1] - ts[0]), 1), "samples": int(ts.size)}
 
 
-def _refused_before_e2e(rejected: dict, msg: str) -> int:
-    """Frames of ``msg`` a node read and refused before its E2E check (e.g. the ECU's
-    ``stale_input``: a frame that waited too long in its socket); they are not in ``rx``."""
+def _refused(rejected: dict, msg: str) -> tuple[int, int]:
+    """Frames of ``msg`` a node read and refused: (before its E2E check, e.g. the ECU's
+    ``stale_input``, which are not in ``rx``; of any kind). A refused frame moves no E2E
+    counter on, so the next one accepted shows a gap: each refusal explains one E2E loss."""
     kinds = ((rejected or {}).get("by_message") or {}).get(msg) or {}
-    return sum(n for kind, n in kinds.items() if kind in EARLY_REFUSALS)
+    early = sum(n for kind, n in kinds.items() if kind in EARLY_REFUSALS)
+    return early, sum(kinds.values())
 
 
 def frame_balance(summary: dict) -> dict:
@@ -71,20 +73,21 @@ def frame_balance(summary: dict) -> dict:
             ("Sensors", bench, ecu_node), ("CurrentCommand", ecu_node, bench),
             ("BenchStatus", bench, ecu_node), ("EcuStatus", ecu_node, bench)):
         tx, rx = get(tx_side, msg, "tx"), get(rx_side, msg, "rx")
-        refused = _refused_before_e2e(rx_refused, msg)
-        out[msg] = {"sent": tx, "received": rx, "refused_before_e2e": refused,
-                    "missing": None if tx is None or rx is None else tx - rx - refused,
+        early, refused = _refused(rx_refused, msg)
+        out[msg] = {"sent": tx, "received": rx, "refused_before_e2e": early,
+                    "refused": refused,
+                    "missing": None if tx is None or rx is None else tx - rx - early,
                     "e2e_lost": get(rx_side, msg, "lost_frames"),
                     "e2e_wrong_crc": get(rx_side, msg, "wrong_crc")}
     return out
 
 
 def frames_ok(frames: dict, failsafe_commands: int | None) -> bool:
-    """No E2E counter gap on either side beyond the frames refused before E2E, every bench
-    frame read by the ECU, and no more commands missing than the ECU sent in failsafe: once
+    """No E2E counter gap on either side beyond the frames it refused (and counted), every
+    bench frame read by the ECU, and no more commands missing than the ECU sent in failsafe: once
     the bench stops listening at the end, the ECU's watchdog trips and it sends failsafe
     commands (100 Hz) and status frames (10 Hz) that nobody receives any more."""
-    if any((f["e2e_lost"] or 0) > f["refused_before_e2e"] for f in frames.values()):
+    if any((f["e2e_lost"] or 0) > f["refused"] for f in frames.values()):
         return False
     for msg in ("Sensors", "BenchStatus"):
         if frames[msg]["missing"] not in (0, None):
@@ -141,7 +144,8 @@ def measure(duration: float = 600.0, rate: float = 1000.0, settle_s: float = 5.0
         say(f"  bench: peak RSS {res['bench_peak_mb']} MB (the end of the run included)")
     for msg, f in res["frames"].items():
         say(f"  {msg}: sent {f['sent']}, received {f['received']}, refused before E2E "
-            f"{f['refused_before_e2e']}, missing {f['missing']}, E2E lost {f['e2e_lost']}")
+            f"{f['refused_before_e2e']}, missing {f['missing']}, E2E lost {f['e2e_lost']} "
+            f"(refused in all {f['refused']})")
     say(f"  ECU failsafe commands (sent once the bench stopped): {res['ecu_failsafe_commands']}"
         f"; bench watchdog trips {res['bench_watchdog_trips']}")
     say(f"  memory goal (< {GOAL_GROWTH_MB:g} MB): {'met' if res['goal_memory_met'] else 'NOT met'}"
