@@ -150,7 +150,7 @@ def test_the_bench_uses_only_commands_that_obey_the_rules(secured: bool, data) -
         secoc = SecOc(KEY) if secured else None
         link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=10.0,
                        policy=ReceptionPolicy(secoc=secoc))
-        codec, sent, answered = FrameCodec(), [], set()
+        codec, sent = FrameCodec(), []
         rule, last_fv = SequenceRule(), {}
         frames = Frames(data.draw, codec, sent, SecOc(KEY) if secured else None)
         for k in range(data.draw(st.integers(1, 40))):
@@ -181,8 +181,9 @@ def test_the_bench_uses_only_commands_that_obey_the_rules(secured: bool, data) -
             assert 0 <= values["current"] <= 3.5 and 1200 <= values["c_demand"] <= 3500
             echo = (values["sensor_counter"], values["sensor_crc"])
             if took:
-                assert echo in sent[-8:] and echo not in answered
-                answered.add(echo)
+                # one of the last 8 Sensors frames (answered already or not: an ECU on its
+                # own, faster clock answers one twice)
+                assert echo in sent[-8:]
             else:
                 assert values["ecu_state"] == 1  # the ECU's own failsafe command
     finally:
