@@ -25,11 +25,9 @@ import numpy as np
 
 from bench.common import ProcTrack, load_average, run_hil
 from bench.realtime_quality import hil_args
+from can_protocol.reception import BEFORE_E2E
 
 GOAL_GROWTH_MB = 10.0
-#: Refusals a node makes before its E2E check (can_protocol.reception): not in its rx count.
-EARLY_REFUSALS = frozenset({"foreign_id", "own_id", "undecodable", "not_secured", "bad_mac",
-                            "replayed", "untimely", "stale_input"})
 
 
 def growth_mb(track: ProcTrack, t_from: float, t_to: float) -> dict | None:
@@ -51,7 +49,7 @@ def _refused(rejected: dict, msg: str) -> tuple[int, int]:
     ``stale_input``, which are not in ``rx``; of any kind). A refused frame moves no E2E
     counter on, so the next one accepted shows a gap: each refusal explains one E2E loss."""
     kinds = ((rejected or {}).get("by_message") or {}).get(msg) or {}
-    early = sum(n for kind, n in kinds.items() if kind in EARLY_REFUSALS)
+    early = sum(n for kind, n in kinds.items() if kind in BEFORE_E2E)
     return early, sum(kinds.values())
 
 

@@ -35,7 +35,8 @@ import can
 
 from can_protocol.e2e import E2EStatus
 
-__all__ = ["ECHO_WINDOW", "OwnEchoes", "Reject", "Rejections", "id_key", "reject_of_status"]
+__all__ = ["BEFORE_E2E", "ECHO_WINDOW", "OwnEchoes", "Reject", "Rejections", "id_key",
+           "reject_of_status"]
 
 #: Ticks an answer may lag behind the Sensors frame it answers: the bench takes no older
 #: answer, and the ECU answers no Sensors frame that waited longer in its socket. Within that
@@ -63,6 +64,10 @@ class Reject(enum.StrEnum):
     ECHO_UNKNOWN = "echo_unknown"
     LATE_ANSWER = "late_answer"
 
+
+#: The kinds a node finds before its E2E check: frames it read that its E2E counters never see.
+BEFORE_E2E = frozenset({Reject.FOREIGN_ID, Reject.OWN_ID, Reject.UNDECODABLE, Reject.STALE_INPUT,
+                        Reject.NOT_SECURED, Reject.BAD_MAC, Reject.REPLAYED, Reject.UNTIMELY})
 
 _OF_STATUS = {E2EStatus.WRONG_LENGTH: Reject.WRONG_LENGTH, E2EStatus.WRONG_CRC: Reject.WRONG_CRC,
               E2EStatus.REPEATED: Reject.REPEATED,

@@ -243,12 +243,8 @@ class BusLink:
             st.turnaround_n += 1
 
     def receive(self) -> None:
-        """Read what is waiting (within the tick's budget) and apply nothing: the newest
-        valid command is held for the next :meth:`command`."""
-        self._drain()
-
-    def _drain(self) -> None:
-        """Read what is waiting, within the tick's budget of frames and wall clock."""
+        """Read what is waiting, within the tick's budget of frames and wall clock, and apply
+        nothing: the newest valid command is held for the next :meth:`command`."""
         budget, floor = self.policy.drain_frames, self.policy.drain_floor
         deadline = time.perf_counter_ns() + int(self.policy.drain_s * 1e9)
         n = 0
@@ -298,7 +294,7 @@ class BusLink:
         stall of the platform does not make the bench race ahead of the ECU (see docs/hil.md,
         "catch-up"); a flood ends the wait like a silent ECU does."""
         if self._gave_up:  # the ECU did not answer last time: do not stall every tick
-            self._drain()
+            self.receive()
             if self._gave_up:
                 return False
         deadline = time.monotonic() + timeout_s
@@ -318,7 +314,7 @@ class BusLink:
 
     def command(self, t: float) -> ActuatorCommand:
         """The newest valid command (sample and hold), or the failsafe after the watchdog."""
-        self._drain()
+        self.receive()
         if self._fresh:  # a valid command came since the last tick (drained or awaited)
             self._last_valid_t = t
             self._fresh = False
