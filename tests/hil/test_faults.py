@@ -74,10 +74,12 @@ def test_dropped_and_corrupted_frames_are_counted_and_metrics_hold(tmp_path):
     # every frame corrupted on its way to the bench was caught by the bench's CRC check
     bench_crc = sum(c.get("wrong_crc", 0) for c in s["can"]["e2e"].values())
     assert bench_crc == injected["to_bench"]["corrupted"]
-    # and every one on its way to the ECU by the ECU's
+    # and every one on its way to the ECU by the ECU's, unless the ECU refused it before
+    # its CRC check as stale (it waited too long in the socket: docs/can.md, "Receiving")
     ecu_counts = s["ecu"]["counters"]
-    assert sum(c.get("wrong_crc", 0) for c in ecu_counts.values()) == \
-        injected["to_ecu"]["corrupted"]
+    ecu_crc = sum(c.get("wrong_crc", 0) for c in ecu_counts.values())
+    stale = s["ecu"]["rejected"]["by_message"].get("Sensors", {}).get("stale_input", 0)
+    assert ecu_crc <= injected["to_ecu"]["corrupted"] <= ecu_crc + stale
     # the ECU answered only frames that passed: never more commands than good Sensors frames
     assert ecu_counts["CurrentCommand"]["tx"] <= ecu_counts["Sensors"]["rx"] - \
         ecu_counts["Sensors"]["wrong_crc"] + s["ecu"]["failsafe_commands"]
