@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from can_protocol.reception import ECHO_WINDOW
 from can_protocol.secoc import SecOcKeyError, load_key
 from ecu.factory import SENSOR_MODES
 from ecu.laws import LAW_NAMES
@@ -16,6 +17,9 @@ from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K
 MAX_RATE_HZ = 20_000.0
 ECU_MODES = ("spawn", "external")
 CATCH_UP_MODES = ("wait", "race", "lockstep")
+#: Sensors frames the ECU may be behind before a late tick waits for it (``--catch-up wait``):
+#: 1 lets the ECU answer frame k while the bench computes tick k + 1, as it does on time.
+DEFAULT_CATCH_UP_LAG = 1
 TRACE_FORMATS = ("asc", "blf", "mf4")
 
 
@@ -59,6 +63,7 @@ class RunConfig:
     dbc: Path | None = None
     ecu_start_timeout_s: float = 30.0
     catch_up: str = "wait"
+    catch_up_lag: int = DEFAULT_CATCH_UP_LAG  # Sensors frames the ECU may be behind a late tick
     overrun_limit_per_10k: float = DEFAULT_OVERRUN_LIMIT_PER_10K
     accept_degraded: bool = False
     floor_s: float = 0.0
@@ -100,6 +105,10 @@ class RunConfig:
                               f"{', '.join(TRACE_FORMATS)}")
         if self.catch_up not in CATCH_UP_MODES:
             raise ConfigError(f"unknown --catch-up '{self.catch_up}'; choose wait or race")
+        if not 0 <= self.catch_up_lag < ECHO_WINDOW:
+            raise ConfigError(f"--catch-up-lag must be 0..{ECHO_WINDOW - 1} frames (an answer "
+                              f"later than {ECHO_WINDOW} frames is refused), got "
+                              f"{self.catch_up_lag}")
         if not self.overrun_limit_per_10k >= 0:
             raise ConfigError("--overrun-limit must be >= 0 overruns per 10,000 ticks")
         if not self.floor_s >= 0:

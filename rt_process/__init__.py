@@ -17,6 +17,7 @@ import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_PDEATHSIG = 1
@@ -36,6 +37,9 @@ def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = Tr
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
             notes.append(f"SCHED_FIFO priority {priority}")
+            throttle = rt_throttle()
+            if throttle is not None:
+                notes.append(throttle)
         except OSError as exc:
             notes.append(f"SCHED_FIFO not permitted ({exc.strerror}); running SCHED_OTHER "
                          "(run as root or grant CAP_SYS_NICE for better timing)")
@@ -51,6 +55,25 @@ def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = Tr
     gc.disable()
     notes.append("garbage collector frozen and disabled for the run")
     return notes
+
+
+RT_SYSCTL = "/proc/sys/kernel/sched_rt_{}_us"
+
+
+def rt_throttle() -> str | None:
+    """A note on the kernel's real-time throttling when it is on (None when it is off or
+    unknown): a SCHED_FIFO task that runs for ``sched_rt_runtime_us`` of every
+    ``sched_rt_period_us`` is stopped for the rest of that period."""
+    try:
+        runtime, period = (int(Path(RT_SYSCTL.format(n)).read_text())
+                           for n in ("runtime", "period"))
+    except (OSError, ValueError):
+        return None
+    if runtime < 0 or runtime >= period:
+        return None
+    return (f"real-time throttling on: a SCHED_FIFO task that keeps its CPU busy is stopped "
+            f"for {(period - runtime) / 1e3:g} ms of every {period / 1e3:g} ms "
+            f"(kernel.sched_rt_runtime_us = {runtime})")
 
 
 def release_realtime() -> None:

@@ -8,7 +8,15 @@ from pathlib import Path
 
 from can.cli import add_bus_arguments
 
-from hil.config import CATCH_UP_MODES, DAMPERS, ECU_MODES, SENSOR_MODES, TRACE_FORMATS, RunConfig
+from hil.config import (
+    CATCH_UP_MODES,
+    DAMPERS,
+    DEFAULT_CATCH_UP_LAG,
+    ECU_MODES,
+    SENSOR_MODES,
+    TRACE_FORMATS,
+    RunConfig,
+)
 from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
 from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict
 from hil.run import execute
@@ -107,9 +115,14 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
     rt.add_argument("--ecu-start-timeout", type=float, default=30.0,
                     help="how long to wait for the spawned ECU to come up [s] (default 30)")
     rt.add_argument("--catch-up", default="wait", choices=CATCH_UP_MODES,
-                    help="a late tick waits (up to the watchdog time) for the ECU's answer to "
-                         "the previous one (wait, default), or runs at once (race); lockstep: "
-                         "every tick waits (deterministic, as offline)")
+                    help="a late tick waits (up to the watchdog time) while the ECU is more "
+                         "than --catch-up-lag frames behind (wait, default), or runs at once "
+                         "(race); lockstep: every tick waits for the answer to the previous "
+                         "frame (deterministic, as offline)")
+    rt.add_argument("--catch-up-lag", type=int, default=DEFAULT_CATCH_UP_LAG, metavar="FRAMES",
+                    help="with --catch-up wait: Sensors frames the ECU may be behind a late "
+                         f"tick before it waits (default {DEFAULT_CATCH_UP_LAG}; 0: the answer "
+                         "to the previous frame)")
     rt.add_argument("--overrun-limit", type=float, default=DEFAULT_OVERRUN_LIMIT_PER_10K,
                     metavar="PER_10K", help="more overruns per 10,000 ticks than this make the "
                     f"run degraded (default {DEFAULT_OVERRUN_LIMIT_PER_10K:g})")
@@ -214,6 +227,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
         coefficients=args.coefficients, dbc=args.dbc,
         ecu_start_timeout_s=args.ecu_start_timeout, catch_up=args.catch_up,
+        catch_up_lag=args.catch_up_lag,
         faults=fault_plan_from_args(args), sensor_model=args.sensor_model,
         frame_scaling=not args.no_frame_scaling, ecu_compute_delay_s=args.ecu_delay_ms / 1e3,
         standstill_s=args.standstill,

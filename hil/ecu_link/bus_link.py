@@ -288,18 +288,19 @@ class BusLink:
         raise EcuProcessError(f"no answer from the ECU within {timeout_s:.0f} s on the bus; "
                        "is ecu-run started on the same interface and channel?")
 
-    def wait_for_answer(self, timeout_s: float) -> bool:
-        """Block until the last Sensors frame is answered, at most ``timeout_s`` [s] of wall
-        clock and the read budget of frames; True if it was. Used by a late tick, so that a
-        stall of the platform does not make the bench race ahead of the ECU (see docs/hil.md,
-        "catch-up"); a flood ends the wait like a silent ECU does."""
+    def wait_for_answer(self, timeout_s: float, lag: int = 0) -> bool:
+        """Block until the ECU is at most ``lag`` Sensors frames behind (0: the last one is
+        answered), at most ``timeout_s`` [s] of wall clock and the read budget of frames;
+        True if it is. Used by a late tick, so that a stall of the platform does not make the
+        bench race ahead of the ECU (see docs/hil.md, "catch-up"); a flood ends the wait like
+        a silent ECU does."""
         if self._gave_up:  # the ECU did not answer last time: do not stall every tick
             self.receive()
             if self._gave_up:
                 return False
         deadline = time.monotonic() + timeout_s
         n = 0
-        while self._history.awaiting:
+        while self._history.behind > lag:
             remaining = deadline - time.monotonic()
             if remaining <= 0 or n >= self.policy.drain_frames:
                 self._gave_up = True

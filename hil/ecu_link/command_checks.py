@@ -91,6 +91,7 @@ class SensorHistory:
         self._sent: dict[tuple[int, int], _Sent] = {}
         self._order: deque[tuple[int, int]] = deque()
         self._index = 0
+        self._answered = 0  # index of the newest frame answered (or given up on)
         self._latest: tuple[int, int] | None = None
 
     def sent(self, counter: int, crc: int, wall_s: float) -> None:
@@ -117,7 +118,9 @@ class SensorHistory:
 
     def answer(self, counter: int, crc: int) -> None:
         """The frame with this counter and CRC got its answer."""
-        self._sent[(counter, crc)].answered = True
+        entry = self._sent[(counter, crc)]
+        entry.answered = True
+        self._answered = max(self._answered, entry.index)
 
     def stop_awaiting(self) -> None:
         """No answer will come for the newest frame (fault injection harmed it or its
@@ -125,12 +128,18 @@ class SensorHistory:
         latest = self._sent.get(self._latest) if self._latest is not None else None
         if latest is not None:
             latest.answered = True
+            self._answered = latest.index
 
     @property
     def awaiting(self) -> bool:
         """True while the newest Sensors frame is not answered."""
-        latest = self._sent.get(self._latest) if self._latest is not None else None
-        return latest is not None and not latest.answered
+        return self.behind > 0
+
+    @property
+    def behind(self) -> int:
+        """Sensors frames sent after the newest one answered (0: the newest is answered, or
+        none was sent)."""
+        return self._index - self._answered if self._latest is not None else 0
 
 
 @dataclass(frozen=True)

@@ -39,10 +39,11 @@ def make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: 
     # an ECU on its own period answers no frame in particular: nothing to wait for
     waits = config.ecu_period_s is None and config.catch_up in ("wait", "lockstep")
     every_tick = config.catch_up == "lockstep"
+    lag = 0 if every_tick else config.catch_up_lag
 
     def task(k: int) -> None:
         if waits and (every_tick or sched.late_ns >= period_ns):
-            link.wait_for_answer(config.watchdog_s)
+            link.wait_for_answer(config.watchdog_s, lag)
         loop.tick(k)
         if k == kill_tick:
             ecus.kill()

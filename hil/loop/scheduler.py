@@ -47,20 +47,37 @@ def _percentiles_us(values_ns: np.ndarray) -> dict[str, float]:
             "p999": round(float(p999), 2), "max": round(float(values_ns.max()) / 1e3, 2)}
 
 
+#: How long before a deadline the loop stops sleeping and spins [ns]: a wake-up from sleep
+#: is late by tens of microseconds on a VM, a spin is not.
+SPIN_NS = 150_000
+#: The most of a period the spin may take. Linux stops a SCHED_FIFO task for the rest of each
+#: second once it has run for ``kernel.sched_rt_runtime_us`` of it (950 ms by default): a
+#: loop whose tick and spin fill its CPU would stop for 50 ms every second.
+SPIN_SHARE = 0.25
+
+
+def default_spin_ns(period_ns: int) -> int:
+    """The spin before each deadline [ns] for a period [ns]: :data:`SPIN_NS`, at most
+    :data:`SPIN_SHARE` of the period."""
+    return min(SPIN_NS, int(SPIN_SHARE * period_ns))
+
+
 class RealtimeScheduler:
     """Run a task at a fixed rate on absolute deadlines.
 
     ``task(k)`` runs once per tick; returning False stops the loop after that tick.
-    ``spin_ns`` is how long before a deadline the scheduler stops sleeping and spins.
+    ``spin_ns`` is how long before a deadline the scheduler stops sleeping and spins; None:
+    :data:`SPIN_NS`, at most :data:`SPIN_SHARE` of the period (see there).
     """
 
-    def __init__(self, rate_hz: float, *, spin_ns: int = 150_000, max_overruns: int | None = None,
+    def __init__(self, rate_hz: float, *, spin_ns: int | None = None,
+                 max_overruns: int | None = None,
                  clock: Callable[[], int] = time.perf_counter_ns,
                  sleep: Callable[[float], None] = time.sleep):
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
         self.period_ns = round(1e9 / rate_hz)
-        self.spin_ns = spin_ns
+        self.spin_ns = spin_ns if spin_ns is not None else default_spin_ns(self.period_ns)
         self.max_overruns = max_overruns
         self._clock = clock
         self._sleep = sleep

@@ -78,11 +78,7 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
                       ("watchdog_trips", "watchdog trips")):
         if can.get(key):
             reasons.append(f"{can[key]} {what}")
-    cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
-    bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
-    if any(bad.values()):
-        reasons.append("command frames " + ", ".join(f"{k.replace('_', ' ')} {v}"
-                                                     for k, v in bad.items() if v))
+    reasons += _command_frame_reasons(can)
     saturated = can.get("saturated") or {}
     if saturated:
         reasons.append("sensor values saturated to the DBC range: " + ", ".join(
@@ -92,6 +88,23 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
         if event.get("fault") == "ECU process killed":
             reasons.append(f"ECU process killed at t = {event['t']:g} s (fault injection)")
     return reasons
+
+
+def _command_frame_reasons(can: dict) -> list[str]:
+    """The command frames that went missing from the E2E sequence or came broken, and of
+    those the ones the bench read and refused (by kind: a refused frame leaves a gap in the
+    sequence too)."""
+    cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
+    bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
+    if not any(bad.values()):
+        return []
+    reason = "command frames " + ", ".join(f"{k.replace('_', ' ')} {v}"
+                                           for k, v in bad.items() if v)
+    refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
+    if refused:
+        reason += " (read and refused: " + ", ".join(
+            f"{kind.replace('_', ' ')} {n}" for kind, n in sorted(refused.items())) + ")"
+    return [reason]
 
 
 def verdict_of(summary: dict, overrun_limit_per_10k: float) -> Verdict:

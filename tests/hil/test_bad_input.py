@@ -87,3 +87,17 @@ def test_sched_fifo_not_permitted_is_a_note_not_an_error(monkeypatch):
     assert any("SCHED_FIFO not permitted" in n for n in notes)
 
 
+
+
+@pytest.mark.parametrize("runtime, period, note", [
+    ("950000", "1000000", "stopped for 50 ms of every 1000 ms"),
+    ("-1", "1000000", None),  # throttling off
+    ("1000000", "1000000", None),
+])
+def test_the_kernels_rt_throttling_is_named_in_the_setup(tmp_path, monkeypatch, runtime,
+                                                         period, note):
+    (tmp_path / "sched_rt_runtime_us").write_text(runtime + "\n")
+    (tmp_path / "sched_rt_period_us").write_text(period + "\n")
+    monkeypatch.setattr(rt_setup, "RT_SYSCTL", str(tmp_path / "sched_rt_{}_us"))
+    found = rt_setup.rt_throttle()
+    assert found is None if note is None else note in found

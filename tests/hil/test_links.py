@@ -8,7 +8,7 @@ import pytest
 from can_protocol import FrameCodec
 from can_protocol.secoc import SecOc
 from hil.ecu_link.bus_link import BusLink
-from hil.ecu_link.command_checks import ReceptionPolicy
+from hil.ecu_link.command_checks import ReceptionPolicy, SensorHistory
 from hil.record.trace import TraceRecorder
 
 OUTPUTS = {"body_acc": 0.5, "wheel_acc": -2.0, "susp_defl": 0.01, "body_vel": 0.1,
@@ -76,6 +76,42 @@ def test_a_late_tick_waits_for_the_answer_but_not_for_a_dead_ecu(buses):
     link.send(OUTPUTS, 0.002)
     _answer(ecu_bus, ecu_codec)
     assert link.wait_for_answer(0.5)  # answers again: waiting is back on
+
+
+def test_a_late_tick_with_a_lag_of_one_waits_only_for_an_ecu_two_frames_behind(buses):
+    """--catch-up-lag 1: the ECU answers frame k while the bench computes tick k + 1; a late
+    tick waits only once the ECU falls two frames behind, and then for any answer that brings
+    it back within one."""
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0)
+    ecu_codec = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    _answer(ecu_bus, ecu_codec)
+    link.send(OUTPUTS, 0.001)  # one frame behind: no wait at all
+    t0 = time.monotonic()
+    assert link.wait_for_answer(0.05, lag=1)
+    assert time.monotonic() - t0 < 0.01
+    assert not link.wait_for_answer(0.05, lag=0)  # the strict wait still waits, and gives up
+    sensors = _newest_sensors(ecu_bus, ecu_codec)  # the ECU reads frame 1 ...
+    link.send(OUTPUTS, 0.002)  # ... the bench sends frame 2: two behind
+    ecu_bus.send(_command(ecu_codec, sensors, counter=1))  # the answer to frame 1
+    assert link.wait_for_answer(0.5, lag=1)  # one behind again
+    assert link.command(0.003).current == pytest.approx(2.0, abs=1e-4)
+    assert not link.wait_for_answer(0.05, lag=0)  # frame 2 itself is not answered
+
+
+def test_the_history_counts_the_frames_since_the_newest_answer():
+    history = SensorHistory()
+    assert history.behind == 0 and not history.awaiting  # nothing sent
+    for counter in range(3):
+        history.sent(counter, 0x100 + counter, time.time())
+    assert history.behind == 3
+    history.answer(1, 0x101)
+    assert history.behind == 1 and history.awaiting
+    history.answer(0, 0x100)  # an older answer later: the ECU is no further behind
+    assert history.behind == 1
+    history.stop_awaiting()  # the newest will get no answer (fault injection)
+    assert history.behind == 0 and not history.awaiting
 
 
 def _newest_sensors(ecu_bus, ecu_codec):

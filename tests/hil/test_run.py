@@ -96,6 +96,7 @@ def test_offline_and_realtime_agree_within_5_percent(tmp_path):
     (["--road", "iso8608", "--road-class", "Z"], "class"),
     (["--fmu", "/nonexistent.fmu"], "does not exist"),
     (["--interface", "nosuchbus"], "unknown CAN interface"),
+    (["--catch-up-lag", "8"], "--catch-up-lag must be 0..7 frames"),
 ])
 def test_bad_options_give_one_line_and_exit_code_2(args, words, tmp_path):
     res = _run_cli([*args, "--out", str(tmp_path / "x")], timeout=60)

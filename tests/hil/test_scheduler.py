@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hil.errors import RealtimeAbort
-from hil.loop.scheduler import RealtimeScheduler
+from hil.loop.scheduler import SPIN_NS, SPIN_SHARE, RealtimeScheduler
 
 
 class FakeClock:
@@ -84,3 +84,29 @@ def test_wall_clock_run_paces_itself():
 def test_rate_must_be_positive():
     with pytest.raises(ValueError):
         RealtimeScheduler(0)
+
+
+def test_the_spin_leaves_most_of_a_short_period_asleep():
+    """The kernel stops a SCHED_FIFO task that fills its CPU for 50 ms of every second
+    (kernel.sched_rt_runtime_us): at 5 and 10 kHz the spin must not fill the period."""
+    assert RealtimeScheduler(1000).spin_ns == SPIN_NS  # 1 kHz: the full spin
+    for rate in (5000, 10_000, 20_000):
+        sched = RealtimeScheduler(rate)
+        assert sched.spin_ns == pytest.approx(SPIN_SHARE * sched.period_ns, abs=1)
+    assert RealtimeScheduler(10_000, spin_ns=90_000).spin_ns == 90_000  # asked for: kept
+
+
+def test_a_short_period_sleeps_before_it_spins():
+    clock = FakeClock()
+    sleeps = []
+
+    def sleep(seconds):
+        sleeps.append(seconds)
+        clock.sleep(seconds)
+
+    sched = RealtimeScheduler(5000, clock=clock, sleep=sleep)
+    rec = sched.run(1000, lambda k: setattr(clock, "now", clock.now + 80_000), start_delay_ns=0)
+    assert rec.overruns == 0
+    # 200 us period, 80 us of work, 50 us of spin: each wait sleeps about 70 us of its 120 us
+    assert len(sleeps) >= 990
+    assert np.median(sleeps) == pytest.approx(70e-6, abs=2e-6)

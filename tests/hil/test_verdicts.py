@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from hil.record.channels import load_channels
+from hil.record.verdict import degradation_reasons
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
@@ -200,3 +201,16 @@ def test_a_run_stopped_at_its_first_tick_still_gets_a_verdict(tmp_path, tp):
     s = summary(out)
     assert s["status"] == "stopped" and s["ticks_recorded"] == 0 and s["metrics"] == {}
     assert s["metrics_span"]["partial"] is True
+
+
+def test_command_frames_the_bench_read_and_refused_are_named_beside_the_gap():
+    """A refused command leaves a gap in the E2E sequence like a lost one; the reason says
+    how many of the missing frames were read and refused, and why."""
+    can = {"e2e": {"CurrentCommand": {"lost_frames": 4, "wrong_crc": 0, "repeated": 0}},
+           "rejected": {"by_message": {"CurrentCommand": {"late_answer": 3}}}}
+    assert degradation_reasons({"can": can}, 100) == [
+        "command frames lost frames 4 (read and refused: late answer 3)"]
+    can["rejected"] = {"by_message": {}}
+    assert degradation_reasons({"can": can}, 100) == ["command frames lost frames 4"]
+    can["e2e"]["CurrentCommand"]["lost_frames"] = 0
+    assert degradation_reasons({"can": can}, 100) == []
