@@ -7,7 +7,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from can_protocol import BENCH_STATES
-from can_protocol.reception import ECHO_WINDOW
 from hil.config import RunConfig
 from hil.ecu_link.bus_link import BusLink
 from hil.ecu_link.ecu_process import EcuSupervisor
@@ -15,10 +14,6 @@ from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop
 
 STATUS_PERIOD_S = 0.1  # the bench heartbeat (BenchStatus) [s]
-#: A late tick waits for the ECU at most this many echo windows of ticks (and at most the
-#: watchdog time): the ECU refuses a Sensors frame that waited longer than one window in its
-#: socket, so no answer to it can come later than that and its turnaround.
-ANSWER_WAIT_WINDOWS = 2
 
 
 def heartbeat(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler, state: str) -> None:
@@ -29,11 +24,6 @@ def heartbeat(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler, state: s
                       "sim_time": min(loop.last_t, 16777.0),
                       "overruns": min(rec.overruns if rec is not None else 0, 65535),
                       "cmd_e2e_errors": min(link.command_errors, 255)})
-
-
-def answer_wait_s(watchdog_s: float, h: float) -> float:
-    """The longest a late tick waits for the ECU [s], for the watchdog time and step h [s]."""
-    return min(watchdog_s, ANSWER_WAIT_WINDOWS * ECHO_WINDOW * h)
 
 
 def make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: RunConfig,
@@ -50,11 +40,10 @@ def make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: 
     waits = config.ecu_period_s is None and config.catch_up in ("wait", "lockstep")
     every_tick = config.catch_up == "lockstep"
     lag = 0 if every_tick else config.catch_up_lag
-    wait_s = answer_wait_s(config.watchdog_s, h)
 
     def task(k: int) -> None:
         if waits and (every_tick or sched.late_ns >= period_ns):
-            link.wait_for_answer(wait_s, lag)
+            link.wait_for_answer(config.watchdog_s, lag)
         loop.tick(k)
         if k == kill_tick:
             ecus.kill()

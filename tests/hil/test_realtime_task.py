@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from hil.loop.realtime_task import answer_wait_s
 from hil.record.channels import load_channels
 
 REPO = Path(__file__).resolve().parents[2]
@@ -95,11 +94,3 @@ def test_the_task_allocates_no_array_formats_no_text_and_starts_clean(tmp_path):
     # the records written in the idle time are complete
     assert load_channels(out)["t"].size == 2000
     assert len((out / "candump.log").read_text().splitlines()) == s["can"]["trace_frames"]
-
-
-def test_a_late_tick_waits_no_longer_than_an_answer_can_come():
-    """The ECU refuses a Sensors frame that waited an echo window in its socket: a late tick
-    waits at most two windows of ticks, and never longer than the watchdog."""
-    assert answer_wait_s(0.020, 1e-3) == pytest.approx(0.016)  # 1 kHz: 16 ms
-    assert answer_wait_s(0.020, 2e-4) == pytest.approx(0.0032)  # 5 kHz: 3.2 ms
-    assert answer_wait_s(0.020, 1e-2) == pytest.approx(0.020)  # 100 Hz: the watchdog
