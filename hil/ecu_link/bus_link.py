@@ -220,6 +220,8 @@ class BusLink:
             return
         counter, crc = int(v["sensor_counter"]), int(v["sensor_crc"])
         echo, sent = self._history.match(counter, crc, msg.timestamp)
+        if echo is Echo.LATE:
+            self._gave_up = False  # the ECU is alive, only behind: a late tick waits for it
         if echo in _ECHO_REJECTS:
             if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same

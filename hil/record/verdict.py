@@ -91,16 +91,19 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
 
 
 def _command_frame_reasons(can: dict) -> list[str]:
-    """The command frames that went missing from the E2E sequence or came broken, and of
-    those the ones the bench read and refused (by kind: a refused frame leaves a gap in the
-    sequence too)."""
+    """The command frames that went missing from the E2E sequence (but for the answers read
+    and refused as late) or came broken, and the frames the bench read and refused (by kind:
+    a refused frame leaves a gap in the sequence too)."""
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
+    refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
+    # an answer that came too late was not lost: it is counted (can.rejected), the held
+    # command stayed, like a late tick that stayed within the overrun limit
+    bad["lost_frames"] = max(0, bad["lost_frames"] - refused.get("late_answer", 0))
     if not any(bad.values()):
         return []
     reason = "command frames " + ", ".join(f"{k.replace('_', ' ')} {v}"
                                            for k, v in bad.items() if v)
-    refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
     if refused:
         reason += " (read and refused: " + ", ".join(
             f"{kind.replace('_', ' ')} {n}" for kind, n in sorted(refused.items())) + ")"

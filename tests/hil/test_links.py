@@ -100,6 +100,28 @@ def test_a_late_tick_with_a_lag_of_one_waits_only_for_an_ecu_two_frames_behind(b
     assert not link.wait_for_answer(0.05, lag=0)  # frame 2 itself is not answered
 
 
+def test_a_late_answer_ends_the_giving_up(buses):
+    """A bench that gave up waiting races ahead of the ECU; the first answer from it, even a
+    late one, shows it alive and behind, and the next late tick waits for it again."""
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0)
+    ecu_codec = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    _answer(ecu_bus, ecu_codec)
+    link.send(OUTPUTS, 0.001)
+    sensors = _newest_sensors(ecu_bus, ecu_codec)  # the ECU read frame 1, then stalled
+    assert not link.wait_for_answer(0.02)  # gave up
+    for k in range(2, 11):  # the bench races on: frame 1 is now older than the window
+        link.send(OUTPUTS, k * 0.001)
+        assert not link.wait_for_answer(0.02)
+    ecu_bus.send(_command(ecu_codec, sensors, counter=1))  # its answer to frame 1: late
+    link.receive()
+    assert link.rejections.total("CurrentCommand") == 1
+    t0 = time.monotonic()
+    assert not link.wait_for_answer(0.05)  # waits again (and gives up again: no answer)
+    assert time.monotonic() - t0 >= 0.05
+
+
 def test_the_history_counts_the_frames_since_the_newest_answer():
     history = SensorHistory()
     assert history.behind == 0 and not history.awaiting  # nothing sent

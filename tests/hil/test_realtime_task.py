@@ -79,17 +79,18 @@ def _instrumented_run(out):
 
 def test_the_task_allocates_no_array_formats_no_text_and_starts_clean(tmp_path):
     # every run must call nothing forbidden; a pause of this shared VM longer than the 20 ms
-    # watchdog trips it whatever the bench does, so up to 3 runs for one without a pause
+    # watchdog trips one side's watchdog whatever the bench does (the bench's on simulated
+    # time, the ECU's on wall clock), so up to 3 runs for one without such a pause
     for attempt in range(3):
         out = tmp_path / f"run{attempt}"
         seen, s = _instrumented_run(out)
         assert seen == [], seen
         assert s["realtime"]["ticks"] == 2000
-        if s["can"]["watchdog_trips"] == 0:
+        ecu = json.loads((out / "ecu_summary.json").read_text())
+        if s["can"]["watchdog_trips"] == 0 and ecu["failsafe_entries"] == 0:
             break
     # a clean start and end: no failsafe on the bench's side, none on the ECU's
     assert s["can"]["failsafe_ticks"] == 0 and s["can"]["watchdog_trips"] == 0, s["verdict"]
-    ecu = json.loads((out / "ecu_summary.json").read_text())
     assert ecu["failsafe_entries"] == 0 and ecu["state"] == "normal"
     # the records written in the idle time are complete
     assert load_channels(out)["t"].size == 2000
