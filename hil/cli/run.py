@@ -115,7 +115,7 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
     rt.add_argument("--ecu-start-timeout", type=float, default=30.0,
                     help="how long to wait for the spawned ECU to come up [s] (default 30)")
     rt.add_argument("--catch-up", default="wait", choices=CATCH_UP_MODES,
-                    help="a late tick waits (up to the watchdog time) while the ECU is more "
+                    help="a late tick waits (up to half the watchdog time) while the ECU is more "
                          "than --catch-up-lag frames behind (wait, default), or runs at once "
                          "(race); lockstep: every tick waits for the answer to the previous "
                          "frame (deterministic, as offline)")

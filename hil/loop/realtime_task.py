@@ -14,6 +14,9 @@ from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop
 
 STATUS_PERIOD_S = 0.1  # the bench heartbeat (BenchStatus) [s]
+#: A late tick waits for the ECU at most this share of the watchdog time: the ECU's watchdog
+#: runs on wall clock, and a bench that waited the whole of it would send it into failsafe.
+WAIT_SHARE_OF_WATCHDOG = 0.5
 
 
 def heartbeat(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler, state: str) -> None:
@@ -40,10 +43,11 @@ def make_task(loop: PlantLoop, link: BusLink, sched: RealtimeScheduler, config: 
     waits = config.ecu_period_s is None and config.catch_up in ("wait", "lockstep")
     every_tick = config.catch_up == "lockstep"
     lag = 0 if every_tick else config.catch_up_lag
+    wait_s = WAIT_SHARE_OF_WATCHDOG * config.watchdog_s
 
     def task(k: int) -> None:
         if waits and (every_tick or sched.late_ns >= period_ns):
-            link.wait_for_answer(config.watchdog_s, lag)
+            link.wait_for_answer(wait_s, lag)
         loop.tick(k)
         if k == kill_tick:
             ecus.kill()
