@@ -32,6 +32,7 @@ from hil.config import RunConfig
 from hil.errors import HilError
 from hil.record.channels import load_channels
 from hil.record.metrics import percent_changes, summarize
+from hil.record.verdict import lost_command_frames
 from hil.road import make_road
 from hil.run import execute
 from mr_rig import characterize as mr_rig
@@ -249,8 +250,7 @@ def _execute(sub: SubRun) -> dict:
                            "interface": can_part.get("interface"),
                            "turnaround_us": can_part.get("turnaround_us"),
                            "frames_received": can_part.get("frames_received"),
-                           "lost_command_frames": ((can_part.get("e2e") or {}).get(
-                               "CurrentCommand") or {}).get("lost_frames")}
+                           "lost_command_frames": lost_command_frames(can_part)}
     note = f"body acc RMS {m['body_acc_rms']:.4f} m/s2" if m.get("body_acc_rms") else ""
     if rt:
         note += f", overruns {rt.get('overruns')}"

@@ -90,16 +90,27 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
     return reasons
 
 
+def _refused_commands(can: dict) -> dict[str, int]:
+    return ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
+
+
+def lost_command_frames(can: dict) -> int:
+    """Command frames missing from the E2E sequence of a run's ``can`` summary, but for the
+    answers the bench read and refused as late: those were not lost (they are counted in
+    ``can.rejected``, and the held command stayed, like a late tick within the overrun
+    limit)."""
+    lost = ((can.get("e2e") or {}).get("CurrentCommand") or {}).get("lost_frames") or 0
+    return max(0, lost - _refused_commands(can).get("late_answer", 0))
+
+
 def _command_frame_reasons(can: dict) -> list[str]:
     """The command frames that went missing from the E2E sequence (but for the answers read
     and refused as late) or came broken, and the frames the bench read and refused (by kind:
     a refused frame leaves a gap in the sequence too)."""
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
-    refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
+    refused = _refused_commands(can)
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
-    # an answer that came too late was not lost: it is counted (can.rejected), the held
-    # command stayed, like a late tick that stayed within the overrun limit
-    bad["lost_frames"] = max(0, bad["lost_frames"] - refused.get("late_answer", 0))
+    bad["lost_frames"] = lost_command_frames(can)
     if not any(bad.values()):
         return []
     reason = "command frames " + ", ".join(f"{k.replace('_', ' ')} {v}"

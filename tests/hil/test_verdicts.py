@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hil.record.channels import load_channels
-from hil.record.verdict import degradation_reasons
+from hil.record.verdict import degradation_reasons, lost_command_frames
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
@@ -210,8 +210,9 @@ def test_command_frames_the_bench_read_and_refused_are_named_beside_the_gap():
            "rejected": {"by_message": {"CurrentCommand": {"late_answer": 3, "implausible": 1}}}}
     assert degradation_reasons({"can": can}, 100) == [
         "command frames lost frames 1 (read and refused: implausible 1, late answer 3)"]
+    assert lost_command_frames(can) == 1  # what the paper experiment takes for cross-talk
     can["rejected"]["by_message"]["CurrentCommand"] = {"late_answer": 4}
-    assert degradation_reasons({"can": can}, 100) == []
+    assert degradation_reasons({"can": can}, 100) == [] and lost_command_frames(can) == 0
     can["rejected"] = {"by_message": {}}
     assert degradation_reasons({"can": can}, 100) == ["command frames lost frames 4"]
     can["e2e"]["CurrentCommand"]["lost_frames"] = 0
