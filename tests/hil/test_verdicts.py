@@ -75,9 +75,13 @@ def test_an_ecu_on_its_own_faster_clock_is_a_clean_run(tmp_path):
     # the ECU computes every 2.5 ms on the newest sample, the bench steps every 5 ms: two
     # answers to most Sensors frames, from the standstill on; both are genuine
     out = tmp_path / "own"
+    # (200 ticks: one pause of this shared VM of 20 ms is 4 overruns, 200 per 10,000, over
+    # the limit; overruns are not what this test is about, every other reason is)
     res = hil(["--road", "bump", "--duration", "1", "--rate", "200", "--watchdog-ms", "200",
-               "--ecu-period-ms", "2.5", *QUICK, "--out", out])
+               "--ecu-period-ms", "2.5", "--accept-degraded", *QUICK, "--out", out])
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    reasons = summary(out)["verdict"].get("reasons", [])
+    assert all(" overruns in " in r for r in reasons), reasons
     can_summary = summary(out)["can"]
     assert can_summary["rejected"]["by_message"] == {}
     assert can_summary["answers_repeated"] > 200  # of 200 ticks and 200 standstill frames
