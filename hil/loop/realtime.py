@@ -38,7 +38,7 @@ from hil.loop.idle import IdleWriter
 from hil.loop.interrupts import Interrupts
 from hil.loop.plan import RunPlan
 from hil.loop.progress import ProgressLine
-from hil.loop.realtime_task import heartbeat, make_task
+from hil.loop.realtime_task import WAIT_SHARE_OF_WATCHDOG, heartbeat, make_task
 from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import open_plant, start_values_for
@@ -230,7 +230,7 @@ def _standstill(link: BusLink, readings: list[tuple[float, dict]], config: RunCo
     for t, reading in readings:
         link.send(reading, t)
         if config.ecu_period_s is None:
-            link.wait_for_answer(config.watchdog_s)
+            link.wait_for_answer(WAIT_SHARE_OF_WATCHDOG * config.watchdog_s)
         else:
             link.receive()
         due += h

@@ -14,8 +14,9 @@ from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop
 
 STATUS_PERIOD_S = 0.1  # the bench heartbeat (BenchStatus) [s]
-#: A late tick waits for the ECU at most this share of the watchdog time: the ECU's watchdog
-#: runs on wall clock, and a bench that waited the whole of it would send it into failsafe.
+#: A tick (late, or of the standstill) waits for the ECU at most this share of the watchdog
+#: time: the ECU's watchdog runs on wall clock, and a bench that waited the whole of it, not
+#: sending, would send the ECU into failsafe.
 WAIT_SHARE_OF_WATCHDOG = 0.5
 
 

@@ -87,8 +87,6 @@ def test_sched_fifo_not_permitted_is_a_note_not_an_error(monkeypatch):
     assert any("SCHED_FIFO not permitted" in n for n in notes)
 
 
-
-
 @pytest.mark.parametrize("runtime, period, note", [
     ("950000", "1000000", "stopped for 50 ms of every 1000 ms"),
     ("-1", "1000000", None),  # throttling off

@@ -65,7 +65,6 @@ INSTRUMENTED_RUN = textwrap.dedent("""
 """)
 
 
-@pytest.mark.realtime
 def _instrumented_run(out):
     """One instrumented 2 s run into ``out``: (what the task called that it must not, the
     summary)."""
@@ -77,6 +76,7 @@ def _instrumented_run(out):
     return json.loads(line[2:])["seen"], json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.realtime
 def test_the_task_allocates_no_array_formats_no_text_and_starts_clean(tmp_path):
     # every run must call nothing forbidden; a pause of this shared VM longer than the 20 ms
     # watchdog trips one side's watchdog whatever the bench does (the bench's on simulated
