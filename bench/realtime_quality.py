@@ -33,6 +33,7 @@ from bench.common import (
     stalls,
     start_hog,
 )
+from hil.loop.scheduler import OVERRUN_STRATEGIES
 
 GOAL_OVERRUNS_PER_10K = 1.0  # per 10,000 ticks, above the machine's floor at the same rate
 GOAL_P99_US_AT_1K = 100.0
@@ -40,24 +41,26 @@ BITRATE = 1_000_000  # UDP multicast has no bit rate; this keeps the bus-load ch
 
 
 def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
-             road: str = "iso8608", floor: bool = False) -> list[str]:
+             road: str = "iso8608", floor: bool = False, strategy: str = "queue") -> list[str]:
     """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``;
-    ``floor``: the machine's floor measured after the run, as long as the run)."""
+    ``floor``: the machine's floor measured after the run, as long as the run; ``strategy``:
+    ``--overrun-strategy``)."""
     args = ["--road", road, "--duration", f"{duration:g}", "--rate", f"{rate:g}",
             "--damper", damper, "--sensors", sensors, "--bitrate", str(BITRATE),
-            "--force-bus-load", "--compare", "none", "--no-plots"]
+            "--force-bus-load", "--compare", "none", "--no-plots",
+            "--overrun-strategy", strategy]
     args += ["--floor", f"{duration:g}"] if floor else []
     return args + (["--cpu-hog"] if hog else [])
 
 
 def _run_hil_with_hog(rate: float, duration: float, hog: bool, folder: Path, damper: str,
-                      sensors: str, hog_mode: str, cpu):
+                      sensors: str, hog_mode: str, cpu, strategy: str):
     """One ``hil-run`` at rate [Hz] for duration [s], with our own busy process on ``cpu``
     while it runs when ``hog`` and ``hog_mode == "own"``."""
     own = start_hog(cpu) if hog and hog_mode == "own" else None
     try:
         return run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors,
-                                floor=True),
+                                floor=True, strategy=strategy),
                        folder, timeout_s=max(120.0, 6 * duration + 60))
     finally:
         if own is not None:
@@ -82,6 +85,9 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "overruns_per_10k": rt.get("overruns_per_10k"),
             "lateness_us": rt.get("lateness_us"), "exec_us": rt.get("exec_us"),
             "floor": rt.get("floor"), "failsafe_ticks": can_part.get("failsafe_ticks"),
+            "overrun_strategy": rt.get("overrun_strategy"),
+            "skipped_instants": rt.get("skipped_instants"),
+            "longest_skip_s": rt.get("longest_skip_s"),
             "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
             "ecu_turnaround_us": {
                 "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
@@ -116,7 +122,8 @@ def _lateness_figures(run, rate: float) -> dict:
 
 
 def measure_run(rate: float, duration: float, hog: bool, folder: Path, damper: str = "mr",
-                sensors: str = "estimated", hog_mode: str = "own") -> dict:
+                sensors: str = "estimated", hog_mode: str = "own",
+                strategy: str = "queue") -> dict:
     """One ``hil-run`` at rate [Hz] for duration [s]; its figures as a flat dict.
 
     ``hog_mode`` ``own``: the benchmark starts a busy SCHED_OTHER process on the bench's CPU
@@ -125,7 +132,8 @@ def measure_run(rate: float, duration: float, hog: bool, folder: Path, damper: s
     la = load_average()
     cpu = bench_cpu()
     before = cpu_times(cpu)
-    run = _run_hil_with_hog(rate, duration, hog, folder, damper, sensors, hog_mode, cpu)
+    run = _run_hil_with_hog(rate, duration, hog, folder, damper, sensors, hog_mode, cpu,
+                            strategy)
     after = cpu_times(cpu)
     out = _summary_figures(run, rate, duration, hog, hog_mode, la[0])
     out["cmd_age_us"] = _cmd_age_us(run)
@@ -158,7 +166,7 @@ def sustainable_rate(runs: list[dict], hog: bool = False) -> float | None:
 
 def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False, True),
             workdir: Path | None = None, damper: str = "mr", sensors: str = "estimated",
-            hog_mode: str = "own", before_run=None, say=print) -> dict:
+            hog_mode: str = "own", before_run=None, say=print, strategy: str = "queue") -> dict:
     """Every (rate, hog) run; the sustainable rates and the 1 kHz goals.
 
     ``before_run()`` (e.g. a wait for a calm machine) runs before each run; what it returns
@@ -176,14 +184,14 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
                 say(f"realtime_quality: {rate:g} Hz, {duration:g} s"
                     + (", CPU hog" if hog else "") + " ...")
                 r = measure_run(rate, duration, hog, Path(workdir) / f"r{rate:g}_{int(hog)}",
-                                damper, sensors, hog_mode)
+                                damper, sensors, hog_mode, strategy)
                 r["calm"] = calm
                 say("  " + row_text(r))
                 runs.append(r)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    res = {"runs": runs, "damper": damper, "sensors": sensors,
+    res = {"runs": runs, "damper": damper, "sensors": sensors, "overrun_strategy": strategy,
            "sustainable_rate_hz": sustainable_rate(runs, False),
            "sustainable_rate_hz_hog": sustainable_rate(runs, True) if True in hogs else None}
     one_k = [r for r in runs if r["rate_hz"] == 1000 and not r["cpu_hog"]]
@@ -204,6 +212,14 @@ def _status_text(r: dict) -> str:
     return f"{r['status']} ({'; '.join(reasons)})" if reasons else str(r["status"])
 
 
+def _skip_text(r: dict) -> str:
+    """The dropped instants of a run with ``--overrun-strategy skip``, else nothing."""
+    if r.get("overrun_strategy") != "skip":
+        return ""
+    return (f"skipped {r.get('skipped_instants')} (longest "
+            f"{1e3 * (r.get('longest_skip_s') or 0):.1f} ms), ")
+
+
 def row_text(r: dict) -> str:
     """One line of figures of a run."""
     lat, ex = r["lateness_us"] or {}, r["exec_us"] or {}
@@ -218,7 +234,7 @@ def row_text(r: dict) -> str:
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
             f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
             f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}, "
-            f"{_status_text(r)}, "
+            f"{_skip_text(r)}{_status_text(r)}, "
             f"load {r['load_before']}")
 
 
@@ -235,13 +251,15 @@ def main(argv: list[str] | None = None) -> int:
                          "script (default); hil: hil-run --cpu-hog")
     ap.add_argument("--damper", default="mr", choices=("mr", "ideal", "passive"))
     ap.add_argument("--sensors", default="estimated", choices=("estimated", "ideal"))
+    ap.add_argument("--overrun-strategy", default="queue", choices=OVERRUN_STRATEGIES,
+                    help="hil-run's --overrun-strategy (default queue)")
     ap.add_argument("--workdir", type=Path, help="keep the run folders here")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     args = ap.parse_args(argv)
     rates = [float(r) for r in args.rates.split(",") if r]
     hogs = {"both": (False, True), "off": (False,), "only": (True,)}[args.hog]
     res = measure(rates, args.duration, hogs, args.workdir, args.damper, args.sensors,
-                  args.hog_mode)
+                  args.hog_mode, strategy=args.overrun_strategy)
     print("sustainable rate (no failsafe, <= the floor's overruns + 1 per 10,000 ticks): "
           f"{res['sustainable_rate_hz']} Hz"
           + (f"; with the CPU hog: {res['sustainable_rate_hz_hog']} Hz"

@@ -11,6 +11,7 @@ from ecu.factory import SENSOR_MODES
 from ecu.laws import LAW_NAMES
 from hil.ecu_link.fault_injection import FaultPlan
 from hil.errors import ConfigError
+from hil.loop.scheduler import OVERRUN_STRATEGIES
 from hil.plant.factory import DAMPERS
 from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K
 
@@ -51,6 +52,7 @@ class RunConfig:
     ecu: str = "spawn"
     compare: str | None = "passive"
     max_overruns: int | None = None
+    overrun_strategy: str = "queue"  # hil.loop.scheduler.OVERRUN_STRATEGIES
     watchdog_s: float = 0.020
     failsafe_current: float = 1.0
     trace_format: str | None = None
@@ -103,6 +105,9 @@ class RunConfig:
         if self.trace_format is not None and self.trace_format not in TRACE_FORMATS:
             raise ConfigError(f"unknown --trace-format '{self.trace_format}'; choose one of "
                               f"{', '.join(TRACE_FORMATS)}")
+        if self.overrun_strategy not in OVERRUN_STRATEGIES:
+            raise ConfigError(f"unknown --overrun-strategy '{self.overrun_strategy}'; choose "
+                              f"{' or '.join(OVERRUN_STRATEGIES)}")
         if self.catch_up not in CATCH_UP_MODES:
             raise ConfigError(f"unknown --catch-up '{self.catch_up}'; choose wait or race")
         if not 0 <= self.catch_up_lag < ECHO_WINDOW:

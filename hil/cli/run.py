@@ -18,6 +18,7 @@ from hil.config import (
     RunConfig,
 )
 from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
+from hil.loop.scheduler import OVERRUN_STRATEGIES
 from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict
 from hil.run import execute
 
@@ -131,6 +132,11 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
                          "the same rate, CPU and priority, reported beside the run's overruns")
     rt.add_argument("--accept-degraded", action="store_true",
                     help="exit 0 for a degraded run (the verdict still says degraded)")
+    rt.add_argument("--overrun-strategy", default="queue", choices=OVERRUN_STRATEGIES,
+                    help="after a stall longer than a period: run the late ticks back to back "
+                         "until on schedule (queue, default: simulated time keeps to wall "
+                         "clock) or drop the sampling instants that passed (skip: each one an "
+                         "overrun, simulated time falls behind by them)")
     rt.add_argument("--max-overruns", type=int,
                     help="abort after this many overruns (default: continue and report)")
     rt.add_argument("--watchdog-ms", type=float, default=20.0,
@@ -221,7 +227,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         data_bitrate=getattr(args, "data_bitrate", None) or DEFAULT_DATA_BITRATE,
         force_bus_load=args.force_bus_load,
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
-        max_overruns=args.max_overruns, watchdog_s=args.watchdog_ms / 1e3,
+        max_overruns=args.max_overruns, overrun_strategy=args.overrun_strategy,
+        watchdog_s=args.watchdog_ms / 1e3,
         failsafe_current=args.failsafe_current, trace_format=args.trace_format,
         channels_csv=args.csv,
         realtime_setup=not args.no_rt_setup, plots=not args.no_plots, quiet=args.quiet,
@@ -314,6 +321,10 @@ def _print_timing(summary: dict) -> None:
               f"{lat['p999']}/{lat['max']} us; ECU turnaround p50 {ta.get('p50')} us; "
               f"frames sent {can_part.get('frames_sent')}, received "
               f"{can_part.get('frames_received')}; {can_part.get('bus_load_percent')} % bus load")
+        if rt.get("skipped_instants"):
+            print(f"overrun strategy skip: {rt['skipped_instants']} sampling instants dropped, "
+                  f"simulated time {rt['behind_wall_clock_s']:g} s behind wall clock (the "
+                  f"longest gap {1e3 * rt['longest_skip_s']:.1f} ms)")
         floor = rt.get("floor")
         if floor:
             print(f"machine floor: a bare loop of {floor['seconds']:g} s on the same CPU and "

@@ -7,10 +7,11 @@ from __future__ import annotations
 from hil.loop.scheduler import RealtimeScheduler
 
 
-def measure_floor(rate_hz: float, seconds: float) -> dict:
-    """Run an empty task for ``seconds`` [s] at ``rate_hz`` [Hz] in this thread (call it with
-    the run's real-time set-up in force); its overruns and lateness [us]."""
-    sched = RealtimeScheduler(rate_hz)
+def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue") -> dict:
+    """Run an empty task for ``seconds`` [s] at ``rate_hz`` [Hz] with the run's overrun
+    ``strategy`` in this thread (call it with the run's real-time set-up in force); its
+    overruns and lateness [us]."""
+    sched = RealtimeScheduler(rate_hz, strategy=strategy)
     n = max(1, int(round(seconds * rate_hz)))
     rec = sched.run(n, lambda k: None)
     return {"seconds": n / rate_hz, "ticks": rec.ticks, "overruns": rec.overruns,

@@ -144,7 +144,8 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
     """Run ``plan.n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
     config = plan.config
     session = RealtimeSession(plan, summary, say)
-    sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns)
+    sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns,
+                              strategy=config.overrun_strategy)
     state: dict = {"stop": None, "link": None, "interrupts": None}
     events: list[dict] = []
     summary["phase"] = "start-up"
@@ -275,7 +276,8 @@ def _after_ticks(plan: RunPlan, link: BusLink, loop: PlantLoop, sched: RealtimeS
     if plan.config.floor_s > 0:
         say(f"machine floor: a bare loop for {plan.config.floor_s:g} s at "
             f"{plan.config.rate_hz:g} Hz ...")
-        state["floor"] = measure_floor(plan.config.rate_hz, plan.config.floor_s)
+        state["floor"] = measure_floor(plan.config.rate_hz, plan.config.floor_s,
+                                       plan.config.overrun_strategy)
 
 
 def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,

@@ -4,8 +4,16 @@ Tick ``k`` is due at ``t0 + k * period`` (integer nanoseconds from ``perf_counte
 is never accumulated). The scheduler sleeps until shortly before the deadline, then spins.
 Every tick records its lateness (start minus deadline) and its execution time. A tick that
 cannot start before the next tick's deadline is an overrun; like xPC Target, the default
-policy is to continue and report, or to abort after ``max_overruns``. Late ticks are never
-skipped: simulated time advances by exactly one step per tick.
+policy is to continue and report, or to abort after ``max_overruns``.
+
+What a loop held up for longer than a period does next is its overrun strategy (the names
+are dSPACE's): ``queue`` (default) runs the late ticks back to back until it is on schedule
+again, so wall clock and simulated time stay together; ``skip`` drops the sampling instants
+that passed and runs the next tick at the newest one, so each missed instant is one overrun
+and simulated time falls behind wall clock by the missed periods. Either way simulated time
+advances by exactly one step per tick run. A queued loop whose tick takes ``tau`` of a period
+``P`` needs ``P / (P - tau)`` times the overruns of an empty loop to catch up after the same
+stall; a skipping loop needs the same count as the empty one.
 """
 
 from __future__ import annotations
@@ -18,6 +26,9 @@ import numpy as np
 
 from hil.errors import RealtimeAbort
 
+#: What a loop does after missing deadlines (see the module's docstring).
+OVERRUN_STRATEGIES = ("queue", "skip")
+
 
 @dataclass
 class TickRecord:
@@ -28,6 +39,8 @@ class TickRecord:
     ticks: int = 0
     overruns: int = 0
     overrun_ticks: list[int] = field(default_factory=list)
+    skipped: int = 0  # sampling instants dropped by the ``skip`` strategy (each an overrun)
+    longest_skip: int = 0  # the most instants dropped at once (the longest stall, in periods)
 
     def lateness_stats_us(self) -> dict[str, float]:
         """Lateness percentiles p50/p99/p99.9 and max [us] over the recorded ticks."""
@@ -67,15 +80,20 @@ class RealtimeScheduler:
 
     ``task(k)`` runs once per tick; returning False stops the loop after that tick.
     ``spin_ns`` is how long before a deadline the scheduler stops sleeping and spins; None:
-    :data:`SPIN_NS`, at most :data:`SPIN_SHARE` of the period (see there).
+    :data:`SPIN_NS`, at most :data:`SPIN_SHARE` of the period (see there). ``strategy`` is one
+    of :data:`OVERRUN_STRATEGIES`.
     """
 
     def __init__(self, rate_hz: float, *, spin_ns: int | None = None,
-                 max_overruns: int | None = None,
+                 max_overruns: int | None = None, strategy: str = "queue",
                  clock: Callable[[], int] = time.perf_counter_ns,
                  sleep: Callable[[float], None] = time.sleep):
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
+        if strategy not in OVERRUN_STRATEGIES:
+            raise ValueError(f"unknown overrun strategy {strategy!r}; choose "
+                             f"{' or '.join(OVERRUN_STRATEGIES)}")
+        self.skips = strategy == "skip"
         self.period_ns = round(1e9 / rate_hz)
         self.spin_ns = spin_ns if spin_ns is not None else default_spin_ns(self.period_ns)
         self.max_overruns = max_overruns
@@ -98,9 +116,8 @@ class RealtimeScheduler:
         rec = TickRecord(np.zeros(n_ticks, np.int64), np.zeros(n_ticks, np.int64))
         self.record = rec
         clock, sleep, period, spin = self._clock, self._sleep, self.period_ns, self.spin_ns
-        t0 = clock() + start_delay_ns
+        deadline = clock() + start_delay_ns
         for k in range(n_ticks):
-            deadline = t0 + k * period
             now = clock()
             remaining = deadline - now
             if remaining > spin:
@@ -108,24 +125,33 @@ class RealtimeScheduler:
             while clock() < deadline:
                 pass
             start = clock()
-            self.late_ns = start - deadline
+            late = start - deadline
+            missed = late // period if late >= period else 0
+            if missed and self.skips:  # the instants that passed are dropped
+                deadline += missed * period
+                late -= missed * period
+                rec.skipped += missed
+                rec.longest_skip = max(rec.longest_skip, missed)
+            self.late_ns = late
             keep_going = task(k)
             end = clock()
-            late = start - deadline
             rec.lateness_ns[k] = late
             rec.exec_ns[k] = end - start
             rec.ticks = k + 1
-            if late >= period:
-                rec.overruns += 1
-                if len(rec.overrun_ticks) < 1000:
-                    rec.overrun_ticks.append(k)
-                if self.max_overruns is not None and rec.overruns > self.max_overruns:
-                    raise RealtimeAbort(
-                        f"{rec.overruns} overruns by tick {k} exceed the limit of "
-                        f"{self.max_overruns} (--max-overruns)"
-                    )
+            if missed:  # queue: this tick is one overrun; skip: each dropped instant is one
+                self._overrun(rec, k, missed if self.skips else 1)
             if keep_going is False or self.stop_requested:
                 break
-            if idle is not None and t0 + (k + 1) * period - clock() > idle_min_ns:
+            deadline += period
+            if idle is not None and deadline - clock() > idle_min_ns:
                 idle()
         return rec
+
+    def _overrun(self, rec: TickRecord, k: int, count: int) -> None:
+        """Count ``count`` overruns at tick k; abort past ``max_overruns``."""
+        rec.overruns += count
+        if len(rec.overrun_ticks) < 1000:
+            rec.overrun_ticks.append(k)
+        if self.max_overruns is not None and rec.overruns > self.max_overruns:
+            raise RealtimeAbort(f"{rec.overruns} overruns by tick {k} exceed the limit of "
+                                f"{self.max_overruns} (--max-overruns)")

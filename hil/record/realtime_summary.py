@@ -49,6 +49,10 @@ def _timing(rec: TickRecord, config: RunConfig, h: float) -> dict:
         "sim_time_s": rec.ticks * h,
         "overruns": rec.overruns,
         "overruns_per_10k": round(1e4 * rec.overruns / rec.ticks, 3) if rec.ticks else 0,
+        "overrun_strategy": config.overrun_strategy,
+        "skipped_instants": rec.skipped,
+        "behind_wall_clock_s": round(rec.skipped / config.rate_hz, 6),
+        "longest_skip_s": round(rec.longest_skip / config.rate_hz, 6),
         "lateness_us": rec.lateness_stats_us(),
         "exec_us": rec.exec_stats_us(),
     }

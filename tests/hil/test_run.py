@@ -87,6 +87,27 @@ def test_offline_and_realtime_agree_within_5_percent(tmp_path):
     assert b["body_acc_rms"] == pytest.approx(a["body_acc_rms"], rel=0.05)
 
 
+@pytest.mark.realtime
+def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dropped(tmp_path):
+    out = tmp_path / "skip"
+    res = _run_cli(["--road", "bump", "--duration", "2", "--quiet", "--no-plots", "--compare",
+                    "none", "--overrun-strategy", "skip", "--floor", "1", "--accept-degraded",
+                    "--out", str(out)])
+    assert res.returncode == 0, res.stderr[-2000:]
+    rt = json.loads((out / "summary.json").read_text())["realtime"]
+    assert rt["overrun_strategy"] == "skip" and rt["ticks"] == 2000
+    # every overrun of a skipping loop is a dropped sampling instant, and the plant is behind
+    # wall clock by exactly those periods; no tick (the run's or the floor's: it uses the
+    # run's strategy) starts a whole period after its instant
+    assert rt["skipped_instants"] == rt["overruns"]
+    assert rt["behind_wall_clock_s"] == pytest.approx(rt["skipped_instants"] / 1000.0)
+    assert rt["longest_skip_s"] <= rt["behind_wall_clock_s"]
+    assert rt["lateness_us"]["max"] < 1000.0
+    assert rt["floor"]["lateness_us"]["max"] < 1000.0 and rt["floor"]["ticks"] == 1000
+    timing = np.load(out / "timing.npz")
+    assert timing["lateness_ns"].size == 2000 and timing["lateness_ns"].max() < 1_000_000
+
+
 @pytest.mark.parametrize("args, words", [
     (["--rate", "0"], "--rate must be > 0"),
     (["--rate", "1e6"], "above the maximum"),
@@ -97,6 +118,7 @@ def test_offline_and_realtime_agree_within_5_percent(tmp_path):
     (["--fmu", "/nonexistent.fmu"], "does not exist"),
     (["--interface", "nosuchbus"], "unknown CAN interface"),
     (["--catch-up-lag", "8"], "--catch-up-lag must be 0..7 frames"),
+    (["--overrun-strategy", "drop"], "invalid choice: 'drop'"),
 ])
 def test_bad_options_give_one_line_and_exit_code_2(args, words, tmp_path):
     res = _run_cli([*args, "--out", str(tmp_path / "x")], timeout=60)

@@ -110,3 +110,69 @@ def test_a_short_period_sleeps_before_it_spins():
     # 200 us period, 80 us of work, 50 us of spin: each wait sleeps about 70 us of its 120 us
     assert len(sleeps) >= 990
     assert np.median(sleeps) == pytest.approx(70e-6, abs=2e-6)
+
+
+def test_skip_drops_the_missed_instants_and_counts_each_one():
+    clock = FakeClock()
+    sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep, strategy="skip")
+    starts = []
+
+    def task(k):
+        starts.append(clock.now)
+        clock.now += 3_500_000 if k == 100 else 200_000
+
+    rec = sched.run(300, task, start_delay_ns=0)
+    # tick 100 ran 3.5 ms from deadline 100: tick 101 wakes 2.5 ms late, so instants 101 and
+    # 102 are dropped and it runs for instant 103 (0.5 ms late, under a period); the queue
+    # strategy counts the same two overruns (the test above)
+    assert rec.skipped == 2
+    assert rec.longest_skip == 2
+    assert rec.overruns == 2
+    assert rec.overrun_ticks == [101]
+    assert rec.lateness_ns[101] / 1e6 == pytest.approx(0.5, abs=0.01)
+    assert np.all(rec.lateness_ns[102:] < 10_000)
+    # every tick ran (300), each a step of simulated time; wall clock is 2 periods ahead
+    assert rec.ticks == 300
+    assert (starts[-1] - starts[0]) / 1e6 == pytest.approx(299 + 2, abs=0.01)
+
+
+def test_an_empty_loop_misses_as_many_deadlines_under_either_strategy():
+    """The floor is the same whichever strategy the run uses: a tick held up 3.5 periods costs
+    an empty loop two overruns when it queues (the next ticks late by 2.5 and 1.5 periods) and
+    two dropped instants when it skips."""
+    counts = {}
+    for strategy in ("queue", "skip"):
+        clock = FakeClock()
+
+        def task(k, clock=clock):
+            if k == 10:
+                clock.now += 3_500_000
+
+        sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep, strategy=strategy)
+        counts[strategy] = sched.run(100, task, start_delay_ns=0).overruns
+    assert counts == {"queue": 2, "skip": 2}
+
+
+def test_a_queued_loop_pays_period_over_slack_times_the_overruns_of_an_empty_one():
+    """After the same stall, a loop whose tick takes tau of the period P catches up only by
+    P - tau per tick: about P / (P - tau) times the empty loop's overruns (queue); skipping,
+    it loses only the instants the stall took."""
+    def overruns(strategy: str, tau_ns: int) -> int:
+        clock = FakeClock()
+
+        def task(k):
+            clock.now += tau_ns + (20_000_000 if k == 10 else 0)  # one 20 ms stall
+
+        sched = RealtimeScheduler(1000, clock=clock, sleep=clock.sleep, strategy=strategy)
+        return sched.run(400, task, start_delay_ns=0).overruns
+
+    empty = overruns("queue", 0)
+    assert empty == 19  # the ticks after the stalled one, late by 19, 18, ..., 1 ms
+    assert overruns("queue", 500_000) == pytest.approx(2 * empty, abs=2)  # P / (P - P/2) = 2
+    assert overruns("queue", 750_000) == pytest.approx(4 * empty, abs=4)
+    assert overruns("skip", 750_000) == empty
+
+
+def test_an_unknown_strategy_is_refused():
+    with pytest.raises(ValueError, match="queue or skip"):
+        RealtimeScheduler(1000, strategy="drop")
