@@ -78,6 +78,7 @@ class Options:
     seed: int = 0
     rate_hz: float = 1000.0
     flutter_rates: tuple[float, ...] = (1000.0, 10000.0)
+    mr_step_check_hz: float | None = 10000.0  # the MR bump runs again at this rate (step check)
     fig4_points: int = 25
     fig4_rate_hz: float = 2000.0
     processes: int = 2
@@ -136,6 +137,11 @@ def _duration(road: str, opts: Options) -> float:
     return opts.c_duration if road == "C" else ROADS[road][2]
 
 
+def step_check_column(rate_hz: float) -> str:
+    """The column of the MR bump runs repeated at ``rate_hz`` [Hz] (the step check)."""
+    return f"sim_mr_{rate_hz:g}hz"
+
+
 def hil_setting(mr: bool) -> tuple[str, str]:
     """(damper, sensors) of the HIL column and of the simulation it is compared with."""
     return ("mr", "estimated") if mr else ("ideal", "ideal")
@@ -167,6 +173,11 @@ def plan(opts: Options, mr: bool | None = None) -> list[SubRun]:
             for ctl in CONTROLLERS[1:]:
                 add("sim_mr_true", road, ctl, "mr", "ideal", _duration(road, opts),
                     rate_hz=opts.rate_hz)
+        rate = opts.mr_step_check_hz
+        if rate is not None and rate != opts.rate_hz:  # is the MR bump converged in the step?
+            for ctl in CONTROLLERS:
+                add(step_check_column(rate), "bump", ctl, "mr", "estimated",
+                    _duration("bump", opts), rate_hz=rate)
     for seed in opts.extra_seeds:
         for ctl in CONTROLLERS:
             out = runs_dir / f"seed{seed}_C_{ctl}"
@@ -545,7 +556,11 @@ def _meta(opts: Options, mr: bool) -> dict:
             "mr_coefficients": mr, "cpus": os.cpu_count(),
             "load_average_start": _loadavg(),
             "hil_setting": {"damper": hil_damper, "sensors": hil_sensors},
-            "sim_for_hil": "sim_mr" if mr else "sim_ideal"}
+            "sim_for_hil": "sim_mr" if mr else "sim_ideal",
+            "mr_step_check": (None if not mr or opts.mr_step_check_hz is None
+                              or opts.mr_step_check_hz == opts.rate_hz
+                              else {"column": step_check_column(opts.mr_step_check_hz),
+                                    "rate_hz": opts.mr_step_check_hz})}
 
 
 def _analyses(runs: dict, opts: Options, sim_for_hil: str) -> dict:

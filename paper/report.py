@@ -130,9 +130,49 @@ def checks(results: dict) -> list[dict]:
             e = row["error_percent"]["body_acc_rms"]
             out.append({"name": name, "passed": abs(e) < 5.0,
                         "detail": f"{e:+.2f} % over {row['window_s']:g} s"})
+    out.extend(step_checks(results))
     fig4 = results.get("fig4") or {}
     if fig4.get("gains"):
         out.extend(fig4_checks(fig4))
+    return out
+
+
+#: How close the MR bump RMS at the run's rate must be to the finer step's to call it converged.
+STEP_TOLERANCE_PERCENT = 1.0
+
+
+def _step_check_runs(results: dict) -> tuple[float, dict, dict] | None:
+    """(finer rate [Hz], metrics by law at the run's rate, at the finer rate) of the MR bump
+    step check, or None when it was not run."""
+    check = (results.get("meta") or {}).get("mr_step_check")
+    if not check:
+        return None
+    laws = ("mixed", "sh-add", "passive")
+    coarse = {c: _metrics(results, "sim_mr", "bump", c) for c in laws}
+    fine = {c: _metrics(results, check["column"], "bump", c) for c in laws}
+    if not (all(coarse.values()) and all(fine.values())):
+        return None
+    return check["rate_hz"], coarse, fine
+
+
+def step_checks(results: dict) -> list[dict]:
+    """The MR bump order at a finer step, and the run's rate within STEP_TOLERANCE_PERCENT of
+    it: whether the simulation's order is the model's, not the step's."""
+    runs = _step_check_runs(results)
+    if runs is None:
+        return []
+    rate, coarse, fine = runs
+    khz = f"{rate / 1e3:g} kHz"
+    v = [fine[c]["body_acc_rms"] for c in ("mixed", "sh-add", "passive")]
+    out = [{"name": f"simulation (MR damper, estimated velocities) at {khz}, bump: mixed < "
+                    "SH-ADD < passive (RMS body acc)", "passed": v[0] < v[1] < v[2],
+            "detail": f"{v[0]:.4f} / {v[1]:.4f} / {v[2]:.4f} m/s2"}]
+    diffs = {c: 100.0 * (coarse[c]["body_acc_rms"] / fine[c]["body_acc_rms"] - 1.0)
+             for c in coarse}
+    out.append({"name": f"simulation (MR damper, estimated velocities), bump: RMS body acc "
+                        f"within {STEP_TOLERANCE_PERCENT:g} % of {khz}'s (the step converged)",
+                "passed": all(abs(d) <= STEP_TOLERANCE_PERCENT for d in diffs.values()),
+                "detail": ", ".join(f"{CTL_TITLES[c]} {d:+.2f} %" for c, d in diffs.items())})
     return out
 
 
@@ -916,24 +956,41 @@ def _note_sim_vs_hil(results: dict) -> list[str]:
             f"{_get(results, 'meta', 'load_average_end')} at the end)."]
 
 
+def _gap_percent(a: dict, b: dict) -> str:
+    """Mixed's RMS body acceleration against SH-ADD's, as a signed percentage."""
+    return f"{100 * (a['body_acc_rms'] / b['body_acc_rms'] - 1):+.2f} %"
+
+
 def _note_mixed_vs_sh_add(results: dict) -> list[str]:
-    """With the MR damper, mixed beats SH-ADD by a margin of the order of the HIL errors."""
+    """With the MR damper, mixed and SH-ADD differ by a margin of the order of the HIL
+    errors; the finer step says whether the bump's order is the model's."""
     gaps = []
     for road in ("bump", "C"):
         a = _metrics(results, "sim_mr", road, "mixed")
         b = _metrics(results, "sim_mr", road, "sh-add")
         if a and b:
-            gaps.append(f"{100 * (a['body_acc_rms'] / b['body_acc_rms'] - 1):+.2f} % on the "
+            gaps.append(f"{_gap_percent(a, b)} on the "
                         f"{'bump' if road == 'bump' else 'class C road'}")
     if not (gaps and results.get("sim_vs_hil")):
         return []
-    return ["- **Mixed vs SH-ADD with the MR damper.** In the HIL configuration (MR damper, "
+    text = ("- **Mixed vs SH-ADD with the MR damper.** In the HIL configuration (MR damper, "
             "inverse model, estimated velocities) the mixed law's RMS body acceleration is "
-            f"only {' and '.join(gaps)} against SH-ADD's in simulation, of the order of the "
-            "sim-vs-HIL errors of a real-time run on this machine, so the HIL order of the "
-            "two (see the verdicts) rests on a small margin; the paper's HIL gap (-18.19 % vs "
-            "-13.50 % on the bump) is much larger than ours. With the idealised damper the gap "
-            "is clear (see the simulation rows)."]
+            f"{' and '.join(gaps)} against SH-ADD's in simulation, of the order of the "
+            "sim-vs-HIL errors of a real-time run on this machine, so the order of the two "
+            "rests on a small margin; the paper's HIL gap (-18.19 % vs -13.50 % on the bump) "
+            "is much larger than ours. With the idealised damper the gap is clear (see the "
+            "simulation rows).")
+    runs = _step_check_runs(results)
+    if runs is not None:
+        rate, _coarse, fine = runs
+        gap = _gap_percent(fine["mixed"], fine["sh-add"])
+        text += (f" At {rate / 1e3:g} kHz the bump gap is {gap} (see the step check in the "
+                 "verdicts): the order on the bump is that of the model, not of the step. "
+                 "The inverse model picks its hysteresis loop by the sign of the piston "
+                 "acceleration, so near rest, as the bump begins, a small change of the input "
+                 "(such as holding the road over each step instead of ramping it) decides "
+                 "between 0 A and about 2 A for the same demand.")
+    return [text]
 
 
 def _note_flutter(results: dict) -> list[str]:

@@ -20,6 +20,7 @@ from paper.experiment import (
     plan,
     reductions,
     run_paper,
+    step_check_column,
 )
 from paper.freq_response import measure_gain, passive_gains
 from paper.report import PAPER_REDUCTIONS, PAPER_TABLE3, publish
@@ -170,6 +171,19 @@ def test_plan_real_time_runs_are_capped_and_skippable(tmp_path):
     assert all(s.config.sensors == "estimated" for s in mr_hil)
 
 
+def test_plan_repeats_the_mr_bump_at_the_step_check_rate(tmp_path):
+    subs = plan(Options(out=tmp_path, skip_realtime=True), mr=True)
+    check = [s for s in subs if s.column == step_check_column(10000.0)]
+    assert {s.controller for s in check} == {"passive", "sh-add", "mixed"}
+    assert all(s.road == "bump" and s.config.rate_hz == 10000.0 and s.config.offline
+               and s.config.damper in ("mr", "passive") and s.config.sensors == "estimated"
+               for s in check)
+    for opts in (Options(out=tmp_path, mr_step_check_hz=None),
+                 Options(out=tmp_path, mr_step_check_hz=1000.0)):  # the run's own rate
+        assert not any(s.column.endswith("hz") for s in plan(opts, mr=True))
+    assert not any(s.column.startswith("sim_mr") for s in plan(Options(out=tmp_path), mr=False))
+
+
 @pytest.mark.slow
 def test_experiment_writes_and_publishes_the_report(tmp_path):
     opts = Options(out=tmp_path / "run", c_duration=3.0, skip_realtime=True, skip_fig4=True,
@@ -181,6 +195,7 @@ def test_experiment_writes_and_publishes_the_report(tmp_path):
     md = (tmp_path / "run" / "report.md").read_text()
     ours = results["runs"]["sim_ideal"]["bump"]["passive"]["metrics"]["body_acc_rms"]
     assert f"| Passive | {ours:.4f} (1.21) |" in md  # ours beside the paper's, Table 3 layout
+    assert "bump: RMS body acc within 1 % of 10 kHz's (the step converged) | yes |" in md
     docs = tmp_path / "docs"
     out = publish(tmp_path / "run", docs)
     text = out.read_text()
@@ -194,9 +209,10 @@ def test_experiment_writes_and_publishes_the_report(tmp_path):
 def test_hil_bump_keeps_the_order_and_agrees_with_simulation(tmp_path):
     """Real time over the bus (udp_multicast unless vcan0 exists), idealised damper.
 
-    With the MR damper and estimated velocities mixed and SH-ADD differ by only ~0.1 % in
-    simulation (see docs/paper-comparison.md), below the bench's timing noise; with the
-    idealised damper they differ by ~1.6 %, so the order can be checked in real time.
+    With the MR damper and estimated velocities mixed and SH-ADD differ by only ~0.5 % in
+    simulation (SH-ADD ahead on the bump; see docs/paper-comparison.md), below the bench's
+    timing noise; with the idealised damper they differ by ~1.6 %, so the order can be
+    checked in real time.
     """
     from paper.experiment import sim_vs_hil
 
