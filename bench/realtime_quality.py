@@ -158,16 +158,20 @@ def meets_floor_rule(r: dict) -> bool:
             and r["overruns_per_10k"] <= floor["overruns_per_10k"] + GOAL_OVERRUNS_PER_10K)
 
 
-def sustainable_rate(runs: list[dict], hog: bool = False) -> float | None:
-    """Highest rate whose run meets :func:`meets_floor_rule`."""
-    ok = [r["rate_hz"] for r in runs if r["cpu_hog"] == hog and meets_floor_rule(r)]
+def sustainable_rate(runs: list[dict], hog: bool = False,
+                     strategy: str = "queue") -> float | None:
+    """Highest rate whose run with ``strategy`` meets :func:`meets_floor_rule`."""
+    ok = [r["rate_hz"] for r in runs if r["cpu_hog"] == hog and meets_floor_rule(r)
+          and r.get("overrun_strategy", "queue") == strategy]
     return max(ok) if ok else None
 
 
 def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False, True),
             workdir: Path | None = None, damper: str = "mr", sensors: str = "estimated",
-            hog_mode: str = "own", before_run=None, say=print, strategy: str = "queue") -> dict:
-    """Every (rate, hog) run; the sustainable rates and the 1 kHz goals.
+            hog_mode: str = "own", before_run=None, say=print,
+            strategies: tuple[str, ...] = ("queue",)) -> dict:
+    """Every (rate, hog, overrun strategy) run, the strategies of one rate back to back; the
+    sustainable rates and the 1 kHz goals (of the first strategy, the default queue).
 
     ``before_run()`` (e.g. a wait for a calm machine) runs before each run; what it returns
     is kept with the run as ``calm``.
@@ -180,21 +184,28 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
     try:
         for hog in hogs:
             for rate in rates:
-                calm = before_run() if before_run else None
-                say(f"realtime_quality: {rate:g} Hz, {duration:g} s"
-                    + (", CPU hog" if hog else "") + " ...")
-                r = measure_run(rate, duration, hog, Path(workdir) / f"r{rate:g}_{int(hog)}",
-                                damper, sensors, hog_mode, strategy)
-                r["calm"] = calm
-                say("  " + row_text(r))
-                runs.append(r)
+                for strategy in strategies:
+                    calm = before_run() if before_run else None
+                    say(f"realtime_quality: {rate:g} Hz, {duration:g} s, {strategy}"
+                        + (", CPU hog" if hog else "") + " ...")
+                    r = measure_run(rate, duration, hog,
+                                    Path(workdir) / f"r{rate:g}_{int(hog)}_{strategy}",
+                                    damper, sensors, hog_mode, strategy)
+                    r["calm"] = calm
+                    say("  " + row_text(r))
+                    runs.append(r)
     finally:
         if tmp is not None:
             tmp.cleanup()
-    res = {"runs": runs, "damper": damper, "sensors": sensors, "overrun_strategy": strategy,
-           "sustainable_rate_hz": sustainable_rate(runs, False),
-           "sustainable_rate_hz_hog": sustainable_rate(runs, True) if True in hogs else None}
-    one_k = [r for r in runs if r["rate_hz"] == 1000 and not r["cpu_hog"]]
+    first = strategies[0]
+    res = {"runs": runs, "damper": damper, "sensors": sensors, "strategies": list(strategies),
+           "sustainable_rate_hz": sustainable_rate(runs, False, first),
+           "sustainable_rate_hz_hog": (sustainable_rate(runs, True, first) if True in hogs
+                                       else None),
+           "sustainable_rate_hz_by_strategy": {s: sustainable_rate(runs, False, s)
+                                               for s in strategies}}
+    one_k = [r for r in runs if r["rate_hz"] == 1000 and not r["cpu_hog"]
+             and r["overrun_strategy"] == first]
     if one_k:
         r = one_k[0]
         res["goal_1k"] = {
@@ -212,12 +223,12 @@ def _status_text(r: dict) -> str:
     return f"{r['status']} ({'; '.join(reasons)})" if reasons else str(r["status"])
 
 
-def _skip_text(r: dict) -> str:
+def skip_text(r: dict) -> str:
     """The dropped instants of a run with ``--overrun-strategy skip``, else nothing."""
     if r.get("overrun_strategy") != "skip":
         return ""
     return (f"skipped {r.get('skipped_instants')} (longest "
-            f"{1e3 * (r.get('longest_skip_s') or 0):.1f} ms), ")
+            f"{1e3 * (r.get('longest_skip_s') or 0):.1f} ms)")
 
 
 def row_text(r: dict) -> str:
@@ -234,7 +245,8 @@ def row_text(r: dict) -> str:
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
             f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
             f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}, "
-            f"{_skip_text(r)}{_status_text(r)}, "
+            f"{r.get('overrun_strategy')}{', ' + skip_text(r) if skip_text(r) else ''}, "
+            f"{_status_text(r)}, "
             f"load {r['load_before']}")
 
 
@@ -251,17 +263,23 @@ def main(argv: list[str] | None = None) -> int:
                          "script (default); hil: hil-run --cpu-hog")
     ap.add_argument("--damper", default="mr", choices=("mr", "ideal", "passive"))
     ap.add_argument("--sensors", default="estimated", choices=("estimated", "ideal"))
-    ap.add_argument("--overrun-strategy", default="queue", choices=OVERRUN_STRATEGIES,
-                    help="hil-run's --overrun-strategy (default queue)")
+    ap.add_argument("--overrun-strategies", default="queue",
+                    help="comma-separated hil-run --overrun-strategy values, each run at every "
+                         f"rate back to back ({', '.join(OVERRUN_STRATEGIES)}; default queue)")
     ap.add_argument("--workdir", type=Path, help="keep the run folders here")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     args = ap.parse_args(argv)
     rates = [float(r) for r in args.rates.split(",") if r]
     hogs = {"both": (False, True), "off": (False,), "only": (True,)}[args.hog]
+    strategies = tuple(s for s in args.overrun_strategies.split(",") if s)
+    unknown = [s for s in strategies if s not in OVERRUN_STRATEGIES]
+    if unknown or not strategies:
+        ap.error(f"--overrun-strategies: unknown {', '.join(unknown) or '(none given)'}; "
+                 f"choose from {', '.join(OVERRUN_STRATEGIES)}")
     res = measure(rates, args.duration, hogs, args.workdir, args.damper, args.sensors,
-                  args.hog_mode, strategy=args.overrun_strategy)
+                  args.hog_mode, strategies=strategies)
     print("sustainable rate (no failsafe, <= the floor's overruns + 1 per 10,000 ticks): "
-          f"{res['sustainable_rate_hz']} Hz"
+          + ", ".join(f"{s} {r} Hz" for s, r in res["sustainable_rate_hz_by_strategy"].items())
           + (f"; with the CPU hog: {res['sustainable_rate_hz_hog']} Hz"
              if res.get("sustainable_rate_hz_hog") is not None or True in hogs else ""))
     if "goal_1k" in res:

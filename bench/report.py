@@ -65,7 +65,8 @@ def plot_lateness(rt: dict, path: Path) -> bool:
             h = r["lateness_hist"]
             edges, counts = h["edges_us"], h["counts"]
             total = max(1, sum(counts))
-            ax.stairs([c / total for c in counts], edges, label=f"{r['rate_hz'] / 1e3:g} kHz")
+            ax.stairs([c / total for c in counts], edges,
+                      label=f"{r['rate_hz'] / 1e3:g} kHz, {r.get('overrun_strategy') or 'queue'}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("tick lateness [us] (< 0.1 us in the first bin, > 100 ms in the last)")
@@ -187,11 +188,14 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
              f"class C road, {rt.get('damper')} damper, {rt.get('sensors')} sensors, ECU in "
              "its own process over UDP multicast on loopback, `--bitrate 1000000 "
              "--force-bus-load`). Lateness = tick start minus its deadline; an overrun is a "
-             "tick that starts a whole period late. ECU turnaround: inside the ECU, frame "
+             "tick that starts a whole period late; with `--overrun-strategy skip` each "
+             "sampling instant dropped after a stall is one (the skipped column: how many, "
+             "and the longest gap). ECU turnaround: inside the ECU, frame "
              "in to command out; bus round trip: sensor frame sent to command received, "
              "seen by the bench; command age: how old the command applied by a tick is. "
              "CPU: % of one core over the run.", ""]
-    lines += _table(["rate", "CPU hog", "lateness p50/p99/p99.9/max [us]", "overruns /10k",
+    lines += _table(["rate", "CPU hog", "overrun strategy", "skipped (longest)",
+                     "lateness p50/p99/p99.9/max [us]", "overruns /10k",
                      "floor: overruns /10k, p99 [us]", "failsafe ticks / ECU entries",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
@@ -202,11 +206,27 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
               "Sustainable rate (highest that completed with no failsafe tick, no ECU failsafe "
               "entry and at most the floor's overruns + 1 per 10,000 ticks): "
               f"**{_rate(rt.get('sustainable_rate_hz'))}** without extra load, "
-              f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog.", ""]
+              f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog"
+              f"{_by_strategy(rt)}.", ""]
     lines += _realtime_diagnostic(res.get("realtime_diagnostic"))
     if plot_lateness(rt, img_dir / "bench_lateness.png"):
         lines += [f"![lateness histograms]({img_rel}/bench_lateness.png)", ""]
     return lines
+
+
+def _by_strategy(rt: dict) -> str:
+    """The sustainable rate of each overrun strategy (without extra load), if several ran."""
+    by = rt.get("sustainable_rate_hz_by_strategy") or {}
+    if len(by) < 2:
+        return ""
+    return " (by overrun strategy: " + ", ".join(f"{s} {_rate(v)}" for s, v in by.items()) + ")"
+
+
+def _skipped(r: dict) -> str:
+    """Dropped sampling instants and the longest gap of a skipping run, "-" otherwise."""
+    if r.get("overrun_strategy") != "skip":
+        return "-"
+    return f"{_fmt(r.get('skipped_instants'))} ({1e3 * (r.get('longest_skip_s') or 0):.1f} ms)"
 
 
 def _realtime_row(r: dict) -> list[str]:
@@ -218,7 +238,8 @@ def _realtime_row(r: dict) -> list[str]:
     floor_text = (f"{_fmt(floor.get('overruns_per_10k'))}, "
                   f"{_fmt((floor.get('lateness_us') or {}).get('p99'))}" if floor else "-")
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
-            _quantiles(lat), _fmt(r.get("overruns_per_10k")), floor_text,
+            r.get("overrun_strategy") or "queue", _skipped(r), _quantiles(lat),
+            _fmt(r.get("overruns_per_10k")), floor_text,
             f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}",
             _p50_p99(ex), _p50_p99(ta),
             _p50_p99(bus), _p50_p99(age), f"{_fmt(cpu.get('bench'))} / {_fmt(cpu.get('ecu'))}",

@@ -28,6 +28,7 @@ from bench import (
 )
 from bench.common import REPO, load_average, machine_info, steal_percent, wait_for_calm
 from bench.report import render
+from hil.loop.scheduler import OVERRUN_STRATEGIES
 
 PARTS = ("fmu", "breakdown", "process", "platform", "realtime", "peers", "bus", "soak")
 RESULTS = REPO / "bench" / "results" / "latest.json"
@@ -47,9 +48,10 @@ def sizes(quick: bool) -> dict:
 
 
 def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
-        calm: float, wait_calm_s: float, say=print, hogs: tuple[bool, ...] = (False, True)
-        ) -> dict:
-    """Run the chosen parts; the results dict."""
+        calm: float, wait_calm_s: float, say=print, hogs: tuple[bool, ...] = (False, True),
+        strategies: tuple[str, ...] = OVERRUN_STRATEGIES) -> dict:
+    """Run the chosen parts (the real-time runs with each overrun strategy); the results
+    dict."""
     z = sizes(quick)
     info = machine_info()
     info["steal_percent"] = steal_percent()
@@ -72,7 +74,8 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
         res["platform_latency"] = platform_latency.measure(1000.0, z["platform_s"])
     if "realtime" in parts:
         res["realtime_quality"] = realtime_quality.measure(rates, z["rt_s"], hogs,
-                                                           before_run=calm_wait, say=say)
+                                                           before_run=calm_wait, say=say,
+                                                           strategies=strategies)
     if "peers" in parts:
         res["peers"] = peers.measure(1000.0, z["peers_s"], z["offline_s"],
                                      before_run=calm_wait, say=say)
@@ -105,6 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rates", default="1000,2000,5000,10000", help="loop rates [Hz]")
     ap.add_argument("--hog", choices=("both", "off"), default="both",
                     help="real-time runs with a CPU hog as well (both, default) or not (off)")
+    ap.add_argument("--overrun-strategies", default=",".join(OVERRUN_STRATEGIES),
+                    help="real-time runs with each of these hil-run --overrun-strategy values, "
+                         f"back to back at each rate (default {','.join(OVERRUN_STRATEGIES)})")
     ap.add_argument("--guest", action="store_true",
                     help="also the SocketCAN round trip in the QEMU guest (slow)")
     ap.add_argument("--calm", type=float, default=0.7, help="load average deemed calm")
@@ -126,8 +132,11 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"unknown part(s) {', '.join(bad)}; choose from {', '.join(PARTS)}")
     rates = [float(r) for r in a.rates.split(",") if r]
+    strategies = tuple(s for s in a.overrun_strategies.split(",") if s)
+    if not strategies or any(s not in OVERRUN_STRATEGIES for s in strategies):
+        ap.error(f"--overrun-strategies: choose from {', '.join(OVERRUN_STRATEGIES)}")
     res = run(parts, a.quick, rates, a.guest, a.calm, a.wait_calm,
-              hogs=(False,) if a.hog == "off" else (False, True))
+              hogs=(False,) if a.hog == "off" else (False, True), strategies=strategies)
     res["command"] = "python -m bench.run_all" + (" --quick" if a.quick else "") + (
         " --guest" if a.guest else "") + (" --hog off" if a.hog == "off" else "")
     if a.merge and a.results.exists():

@@ -49,6 +49,10 @@ def test_sustainable_rate_is_the_highest_rate_within_the_floor_rule():
     runs[0]["failsafe_ticks"] = 2
     assert realtime_quality.sustainable_rate(runs) is None
     assert realtime_quality.sustainable_rate(runs, hog=True) is None
+    # each strategy has its own sustainable rate; a run without the key is a queueing one
+    runs.append({**run(5000, 2.0, 2.0), "overrun_strategy": "skip"})
+    assert realtime_quality.sustainable_rate(runs, strategy="skip") == 5000
+    assert realtime_quality.sustainable_rate(runs) is None
 
 
 def test_log_histogram_keeps_every_value():
@@ -72,9 +76,13 @@ def test_proc_sampler_sees_this_process_cpu_and_memory():
 def test_realtime_quality_one_short_run(tmp_path, capsys):
     out = tmp_path / "rt.json"
     assert realtime_quality.main(["--rates", "1000", "--duration", "0.3", "--hog", "off",
+                                  "--overrun-strategies", "queue,skip",
                                   "--json", str(out)]) == 0
     res = json.loads(out.read_text())
-    (run,) = res["runs"]
+    run, skipping = res["runs"]
+    assert (run["overrun_strategy"], skipping["overrun_strategy"]) == ("queue", "skip")
+    assert skipping["skipped_instants"] == skipping["overruns"] and skipping["ticks"] == 300
+    assert set(res["sustainable_rate_hz_by_strategy"]) == {"queue", "skip"}
     assert run["status"] in ("completed", "degraded") and run["ticks"] == 300  # a shared machine
     assert ordered(run["lateness_us"]) and 0 <= run["overruns"] <= run["ticks"]
     assert run["floor"]["ticks"] == 300 and run["failsafe_ticks"] >= 0  # measured, not absent
