@@ -206,8 +206,9 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
               "Sustainable rate (highest that completed with no failsafe tick, no ECU failsafe "
               "entry and at most the floor's overruns + 1 per 10,000 ticks): "
               f"**{_rate(rt.get('sustainable_rate_hz'))}** without extra load, "
-              f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog"
-              f"{_by_strategy(rt)}.", ""]
+              + (f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog"
+                 if any(r["cpu_hog"] for r in rt["runs"]) else "no runs with the CPU hog")
+              + f"{_by_strategy(rt)}.", ""]
     lines += _realtime_diagnostic(res.get("realtime_diagnostic"))
     if plot_lateness(rt, img_dir / "bench_lateness.png"):
         lines += [f"![lateness histograms]({img_rel}/bench_lateness.png)", ""]

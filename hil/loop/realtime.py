@@ -161,7 +161,8 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
         rec = sched.record
         if rec is not None:
             np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
-                     exec_ns=rec.exec_ns[: rec.ticks])
+                     exec_ns=rec.exec_ns[: rec.ticks],
+                     dropped_instants=rec.dropped[: rec.ticks])
     return {n: session.recorder.column(n) for n in session.recorder.names}
 
 

@@ -32,10 +32,12 @@ OVERRUN_STRATEGIES = ("queue", "skip")
 
 @dataclass
 class TickRecord:
-    """Per-tick timing records [ns], filled up to ``ticks``."""
+    """Per-tick timing records [ns], filled up to ``ticks``; ``dropped`` counts the sampling
+    instants the ``skip`` strategy dropped before each tick (0 when queueing)."""
 
     lateness_ns: np.ndarray
     exec_ns: np.ndarray
+    dropped: np.ndarray
     ticks: int = 0
     overruns: int = 0
     overrun_ticks: list[int] = field(default_factory=list)
@@ -113,7 +115,8 @@ class RealtimeScheduler:
         period, never in the task and never past a deadline it can see coming; it must do a
         bounded piece of work per call.
         """
-        rec = TickRecord(np.zeros(n_ticks, np.int64), np.zeros(n_ticks, np.int64))
+        rec = TickRecord(np.zeros(n_ticks, np.int64), np.zeros(n_ticks, np.int64),
+                         np.zeros(n_ticks, np.int32))
         self.record = rec
         clock, sleep, period, spin = self._clock, self._sleep, self.period_ns, self.spin_ns
         deadline = clock() + start_delay_ns
@@ -132,6 +135,7 @@ class RealtimeScheduler:
                 late -= missed * period
                 rec.skipped += missed
                 rec.longest_skip = max(rec.longest_skip, missed)
+                rec.dropped[k] = missed
             self.late_ns = late
             keep_going = task(k)
             end = clock()

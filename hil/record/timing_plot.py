@@ -20,10 +20,13 @@ def plot_lateness(plt: object, folder: Path, channels: Mapping[str, np.ndarray],
                   summary: dict) -> Path:
     """Write ``folder/lateness.png`` from ``timing.npz``; return its path."""
     data = np.load(Path(folder) / "timing.npz")
-    late_us = data["lateness_ns"] / 1e3
     rt = summary.get("realtime", {})
     rate = float(rt.get("rate_hz") or 1000.0)
     period_us = 1e6 / rate
+    # with --overrun-strategy skip a tick runs for a later instant: its wake-up was late by
+    # the dropped periods too, which is what the plot shows
+    dropped = data["dropped_instants"] if "dropped_instants" in data.files else 0
+    late_us = data["lateness_ns"] / 1e3 + dropped * period_us
     t = np.arange(late_us.size) / rate
     fig, (ax_t, ax_h) = plt.subplots(2, 1, figsize=(9, 6.5), height_ratios=(1.4, 1))
     ax_t.plot(t, np.maximum(late_us, 1e-2), lw=0.5, color="C0", label="tick lateness")
@@ -34,7 +37,8 @@ def plot_lateness(plt: object, folder: Path, channels: Mapping[str, np.ndarray],
     failsafe = np.asarray(channels.get("failsafe", np.zeros(0)))[: t.size] > 0.5
     for a, b in _spans(failsafe, t[: failsafe.size]):
         ax_t.axvspan(a, b, color="0.5", alpha=0.3, lw=0)
-    ax_t.plot([], [], color="C3", alpha=0.4, lw=6, label=f"overruns ({int(over.sum())})")
+    ax_t.plot([], [], color="C3", alpha=0.4, lw=6,
+              label=f"overruns ({rt.get('overruns', int(over.sum()))})")
     ax_t.plot([], [], color="0.5", alpha=0.4, lw=6, label=f"failsafe ({int(failsafe.sum())} ticks)")
     ax_t.set(yscale="log", xlabel="time [s]", ylabel="lateness [µs]")
     ax_t.legend(loc="upper right", fontsize=8, ncol=2)

@@ -18,7 +18,9 @@ import pytest
 
 from hil.config import RunConfig
 from hil.record.channels import load_channels
+from hil.record.plots import _figure_module
 from hil.record.run_events import focus_window, headline, run_spans
+from hil.record.timing_plot import plot_lateness
 from hil.run import execute
 
 REPO = Path(__file__).resolve().parents[2]
@@ -99,3 +101,16 @@ def test_fault_run_figures_shade_the_dead_ecu_and_the_failsafe(tmp_path):
     failsafe = [s for s in spans if s.kind == "failsafe"]
     assert failsafe and failsafe[0].t0 - down[0].t0 <= 0.020 + 0.002  # the watchdog
     assert (out / "time_histories.png").exists() and (out / "lateness.png").exists()
+
+
+def test_lateness_plot_of_a_skipping_run_shows_its_dropped_instants(tmp_path):
+    n = 1000
+    late = np.full(n, 5_000, np.int64)  # 5 us
+    dropped = np.zeros(n, np.int32)
+    dropped[400] = 7  # a 7 ms stall at 1 kHz, skipped
+    np.savez(tmp_path / "timing.npz", lateness_ns=late, exec_ns=late, dropped_instants=dropped)
+    summary = {"realtime": {"rate_hz": 1000.0, "overruns": 7, "overruns_per_10k": 70.0,
+                            "lateness_us": {"p99": 5.0, "max": 5.0}}}
+    path = plot_lateness(_figure_module(), tmp_path, {"failsafe": np.zeros(n)}, summary)
+    image = mpimg.imread(path)
+    assert image.shape[0] > 300 and image.shape[1] > 500

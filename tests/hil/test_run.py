@@ -106,6 +106,8 @@ def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dro
     assert rt["floor"]["lateness_us"]["max"] < 1000.0 and rt["floor"]["ticks"] == 1000
     timing = np.load(out / "timing.npz")
     assert timing["lateness_ns"].size == 2000 and timing["lateness_ns"].max() < 1_000_000
+    # per tick, the instants dropped before it: they add up to the summary's count
+    assert int(timing["dropped_instants"].sum()) == rt["skipped_instants"]
 
 
 @pytest.mark.parametrize("args, words", [
