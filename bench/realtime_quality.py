@@ -89,6 +89,8 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "skipped_instants": rt.get("skipped_instants"),
             "longest_skip_s": rt.get("longest_skip_s"),
             "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
+            "ecu_failsafe_entries_held_up": (ecu or {}).get("failsafe_entries_held_up"),
+            "ecu_held_up_max_ms": (ecu or {}).get("held_up_max_ms"),
             "ecu_turnaround_us": {
                 "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
             "bus_round_trip_us": ta_bus or None,
@@ -244,7 +246,9 @@ def row_text(r: dict) -> str:
             f"{bus.get('p99')} us, cmd age p50/p99 {age.get('p50')}/{age.get('p99')} us, "
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
             f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
-            f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}, "
+            f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')} "
+            f"({r.get('ecu_failsafe_entries_held_up')} held up, longest wait in its socket "
+            f"{r.get('ecu_held_up_max_ms')} ms), "
             f"{r.get('overrun_strategy')}{', ' + skip_text(r) if skip_text(r) else ''}, "
             f"{_status_text(r)}, "
             f"load {r['load_before']}")

@@ -196,7 +196,8 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
              "CPU: % of one core over the run.", ""]
     lines += _table(["rate", "CPU hog", "overrun strategy", "skipped (longest)",
                      "lateness p50/p99/p99.9/max [us]", "overruns /10k",
-                     "floor: overruns /10k, p99 [us]", "failsafe ticks / ECU entries",
+                     "floor: overruns /10k, p99 [us]",
+                     "failsafe ticks / ECU entries (of them held up, longest wait)",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
                      "CPU bench/ECU [%]", "load before", "status"],
@@ -230,6 +231,12 @@ def _skipped(r: dict) -> str:
     return f"{_fmt(r.get('skipped_instants'))} ({1e3 * (r.get('longest_skip_s') or 0):.1f} ms)"
 
 
+def _held_up(r: dict) -> str:
+    """The ECU's failsafe entries that its own hold-up caused, when the run counted them."""
+    n = r.get("ecu_failsafe_entries_held_up")
+    return "" if not n else f" ({n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms)"
+
+
 def _realtime_row(r: dict) -> list[str]:
     """One row of the real-time quality table."""
     lat, ex = r.get("lateness_us") or {}, r.get("exec_us") or {}
@@ -241,7 +248,8 @@ def _realtime_row(r: dict) -> list[str]:
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
             r.get("overrun_strategy") or "queue", _skipped(r), _quantiles(lat),
             _fmt(r.get("overruns_per_10k")), floor_text,
-            f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}",
+            f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}"
+            + _held_up(r),
             _p50_p99(ex), _p50_p99(ta),
             _p50_p99(bus), _p50_p99(age), f"{_fmt(cpu.get('bench'))} / {_fmt(cpu.get('ecu'))}",
             _fmt(r.get("load_before")),

@@ -159,6 +159,10 @@ class EcuNode:
         self.state = "startup"
         self.faults = EcuFault.NONE  # latched for one status period (except SENSOR_TIMEOUT)
         self.failsafe_entries = 0
+        self.failsafe_held_up = 0  # of those: sensor frames came, but waited too long for us
+        self.held_up_max_s = 0.0  # the longest a sensor frame waited in the socket [s]
+        self._stale_at: float | None = None  # when a sensor frame was last refused as stale
+        self._entry_unexplained = False  # in failsafe, no stale frame seen since the entry
         self.failsafe_exits = 0
         self.commands_sent = 0
         self.failsafe_commands = 0
@@ -241,10 +245,12 @@ class EcuNode:
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
             return None
-        if (name != "BenchStatus" and waited_s is not None
-                and waited_s > self.config.max_input_age):
-            self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
-            return None
+        if name != "BenchStatus" and waited_s is not None:
+            self.held_up_max_s = max(self.held_up_max_s, waited_s)
+            if waited_s > self.config.max_input_age:
+                self._held_up(now)  # the frame came in time; this node read it late
+                self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
+                return None
         frame = msg
         if self.secoc is not None:
             verified = self.secoc.verify(msg)
@@ -261,6 +267,14 @@ class EcuNode:
             return None
         self.codec.accept(dec)
         return dec
+
+    def _held_up(self, now: float) -> None:
+        """A sensor frame read at ``now`` [s] had waited too long in the socket: this node was
+        held up. A failsafe entry just before it, not yet explained, was that hold-up's."""
+        self._stale_at = now
+        if self._entry_unexplained:
+            self._entry_unexplained = False
+            self.failsafe_held_up += 1
 
     def _refuse(self, msg: can.Message, name: str, kind: Reject) -> None:
         self.rejections.count(msg, name, kind)
@@ -297,6 +311,7 @@ class EcuNode:
         self.last_sensor_crc = crc
         if self.state == "failsafe":
             self.failsafe_exits += 1
+            self._entry_unexplained = False
             self.core.reset()
         self.state = "normal"
         try:
@@ -377,6 +392,10 @@ class EcuNode:
             if self.state != "failsafe":
                 self.state = "failsafe"
                 self.failsafe_entries += 1
+                if self._stale_at is not None and now - self._stale_at <= cfg.watchdog:
+                    self.failsafe_held_up += 1  # the node was held up, not the sensors
+                else:  # a stale frame read next would still tell (frames in the socket)
+                    self._entry_unexplained = True
                 self._next_failsafe = now
             if now >= self._next_failsafe:
                 if self._send_command(
@@ -454,22 +473,37 @@ class EcuNode:
     def run(self, should_stop: Callable[[], bool], max_wait: float = 0.05) -> None:
         """Receive and answer frames until ``should_stop()`` is true (checked at least every
         ``max_wait`` seconds)."""
-        bus, clock = self.bus, self.clock
+        clock = self.clock
         while not should_stop():
             timeout = min(max_wait, self.next_deadline(clock()))
-            self.waiting = True  # a signal handler may interrupt the wait (see ecu.cli)
-            try:
-                msg = bus.recv(timeout=timeout)
-            except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
-                self.rejections.count_undecodable()
-                msg = None
-            finally:
-                self.waiting = False
+            msg = self._receive(timeout)
             now = clock()
+            if msg is None and self._watchdog_due(now):
+                # held up after the wait ended? read what came meanwhile before the watchdog
+                # decides: a frame in the socket is no sensor timeout
+                msg = self._receive(0.0)
             if msg is not None:
                 waited = self.wall_clock() - msg.timestamp if msg.timestamp > 0 else None
                 self.handle(msg, now, waited)
             self.poll(now)
+
+    def _receive(self, timeout: float) -> can.Message | None:
+        """One frame from the bus within ``timeout`` [s], or None (an undecodable datagram is
+        counted and gives None)."""
+        self.waiting = True  # a signal handler may interrupt the wait (see ecu.cli)
+        try:
+            return self.bus.recv(timeout=timeout)
+        except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
+            self.rejections.count_undecodable()
+            return None
+        finally:
+            self.waiting = False
+
+    def _watchdog_due(self, now: float) -> bool:
+        """True when the watchdog would enter failsafe at ``now`` [s]."""
+        last = self.codec.checkers["Sensors"].last_valid_time
+        return (self._armed and self.state != "failsafe" and last is not None
+                and now - last > self.config.watchdog)
 
     def shutdown(self) -> None:
         """Send a last EcuStatus."""
@@ -503,6 +537,8 @@ class EcuNode:
                 "stale": e2e["stale"],
             },
             "failsafe_entries": self.failsafe_entries,
+            "failsafe_entries_held_up": self.failsafe_held_up,
+            "held_up_max_ms": round(1e3 * self.held_up_max_s, 3),
             "failsafe_exits": self.failsafe_exits,
             "core_errors": self.core_errors,
             "send_errors": self.send_errors,

@@ -96,5 +96,6 @@ def _faults(link: BusLink, codec: FrameCodec, ecu_summaries: list[dict | None],
                            "overruns": rec.overruns if rec else None},
         "ecu_detected": [None if s is None else {
             "e2e": s.get("e2e"), "failsafe_entries": s.get("failsafe_entries"),
+            "failsafe_entries_held_up": s.get("failsafe_entries_held_up"),
             "failsafe_exits": s.get("failsafe_exits")} for s in ecu_summaries],
     }

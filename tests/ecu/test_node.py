@@ -179,6 +179,48 @@ def test_watchdog_failsafe_and_recovery(rig) -> None:
     assert r.node.summary()["e2e"]["stale"] == 1
 
 
+def test_a_failsafe_entry_says_whether_the_node_itself_was_held_up(rig) -> None:
+    """Sensor frames that waited in the socket longer than the input age limit (the node was
+    not scheduled, the frames came in time) are refused as stale; the watchdog entry they
+    lead to is counted as held up. One that follows silence on the bus is not."""
+    r = rig("passive", watchdog=0.020, rate=1000.0)
+    limit = r.node.config.max_input_age
+    r.node.handle(r.sensors(), 1.0, waited_s=0.0001)
+    r.node.poll(1.0)
+    # the node held up 30 ms: it reads the frames of that time at 1.030, one by one as its
+    # loop does (a poll after each); the older ones are refused, the newest are answered
+    states = []
+    for j in range(1, 30):
+        r.node.handle(r.sensors(), 1.030, waited_s=0.030 - j * 0.001 + 0.0005)
+        r.node.poll(1.030)
+        states.append(r.node.state)
+    assert states[0] == "failsafe" and states[-1] == "normal"
+    s = r.node.summary()
+    assert s["failsafe_entries"] == 1 and s["failsafe_entries_held_up"] == 1
+    assert s["failsafe_exits"] == 1 and s["held_up_max_ms"] == pytest.approx(29.5)
+    stale = s["rejected"]["by_message"]["Sensors"]["stale_input"]
+    assert stale == sum(1 for j in range(1, 30) if 0.030 - j * 0.001 + 0.0005 > limit)
+    # held up again, and the watchdog saw it first (the node read its own echo first, say):
+    # the stale frame read next still explains the entry
+    r.node.poll(1.030 + 0.0201)
+    assert r.node.state == "failsafe"
+    r.node.handle(r.sensors(), 1.0502, waited_s=0.015)
+    r.node.handle(r.sensors(), 1.0502, waited_s=0.0001)
+    assert r.node.state == "normal"
+    s = r.node.summary()
+    assert s["failsafe_entries"] == 2 and s["failsafe_entries_held_up"] == 2
+    # fresh frames again, then silence: that entry is the sensors', not the node's
+    for j in range(1, 40):
+        r.node.handle(r.sensors(), 1.0502 + j * 0.001, waited_s=0.0001)
+        r.node.poll(1.0502 + j * 0.001)
+    assert r.node.state == "normal"
+    r.node.poll(1.0892 + 0.021)
+    assert r.node.state == "failsafe"
+    r.node.handle(r.sensors(), 1.2, waited_s=0.0001)  # the sensors come back, fresh
+    s = r.node.summary()
+    assert s["failsafe_entries"] == 3 and s["failsafe_entries_held_up"] == 2
+
+
 def test_corrupted_frames_do_not_feed_the_watchdog(rig) -> None:
     r = rig("passive", watchdog=0.020)
     r.node.handle(r.sensors(), 0.0)
