@@ -205,8 +205,60 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
     fs = summary["failsafe_entries"]
     assert summary["e2e"]["stale"] == fs and summary["failsafe_exits"] == fs
     assert fs == 1 or (not exact and fs > 1)
+    if exact and stale == 0:  # the entry followed the sensors' silence: not a hold-up
+        assert summary["failsafe_entries_held_up"] == 0
     assert summary["commands"] >= 200 - stale + 10
     assert summary["ignored_frames"] > 0  # its own frames came back over multicast
     median = summary["turnaround_ms"]["median"]
     print(f"ecu turnaround in process: median {median:.3f} ms")
     assert median < 1.0
+
+
+@pytest.mark.slow
+def test_a_frozen_ecu_counts_its_failsafe_entry_as_held_up(tmp_path: Path,
+                                                           group: tuple[str, int]) -> None:
+    """Sensor frames keep coming at 1 kHz while the ECU process is stopped for 40 ms: the ECU
+    enters failsafe once it runs again (the frames waited too long) and says it was held up;
+    the silence of the sensors (test 1) is not counted so."""
+    address, port = group
+    summary_file = tmp_path / "ecu_summary.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ecu.cli", "--interface", "udp_multicast", "--channel", address,
+         "--bus-kwargs", f"port={port}", "--controller", "passive", "--no-mr-model",
+         "--rate", "1000", "--watchdog-ms", "20", "--summary", str(summary_file)],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
+    bus = can.Bus(interface="udp_multicast", channel=address, port=port)
+    keep_on_loopback(bus)
+    codec = FrameCodec()
+    sent: list[float] = []
+    try:
+        _wait_line(lines, "ecu-run: ready on", 20.0)
+        _exchange(bus, codec, 50)
+        start = time.perf_counter()
+        for k in range(300):  # 1 kHz for 0.3 s, the ECU stopped from 0.1 to 0.14 s
+            while time.perf_counter() < start + k * 0.001:
+                pass
+            if k == 100:
+                proc.send_signal(signal.SIGSTOP)
+            elif k == 140:
+                proc.send_signal(signal.SIGCONT)
+            bus.send(codec.encode("Sensors", SAMPLE))
+            sent.append(time.perf_counter())
+            while bus.recv(timeout=0) is not None:
+                pass
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.wait()
+        bus.shutdown()
+    summary = json.loads(summary_file.read_text())
+    assert summary["held_up_max_ms"] >= 20.0  # a frame waited about the 40 ms in its socket
+    assert summary["failsafe_entries"] >= 1 and summary["failsafe_exits"] >= 1  # it recovered
+    if _max_gap(sent) < 0.010:  # this process itself sent every 1 ms: the ECU was the one
+        assert summary["failsafe_entries_held_up"] == summary["failsafe_entries"]
