@@ -159,10 +159,10 @@ class EcuNode:
         self.state = "startup"
         self.faults = EcuFault.NONE  # latched for one status period (except SENSOR_TIMEOUT)
         self.failsafe_entries = 0
-        self.failsafe_held_up = 0  # of those: sensor frames came, but waited too long for us
+        self.failsafe_held_up = 0  # of those: a sensor frame came in time, we read it late
         self.held_up_max_s = 0.0  # the longest a sensor frame waited in the socket [s]
-        self._stale_at: float | None = None  # when a sensor frame was last refused as stale
-        self._entry_unexplained = False  # in failsafe, no stale frame seen since the entry
+        self._held_up_pending = False  # a frame that came in time was read too late
+        self._entry_unexplained = False  # in failsafe, no such frame seen since the entry
         self.failsafe_exits = 0
         self.commands_sent = 0
         self.failsafe_commands = 0
@@ -248,7 +248,7 @@ class EcuNode:
         if name != "BenchStatus" and waited_s is not None:
             self.held_up_max_s = max(self.held_up_max_s, waited_s)
             if waited_s > self.config.max_input_age:
-                self._held_up(now)  # the frame came in time; this node read it late
+                self._held_up(now - waited_s)  # when it came; this node read it late
                 self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
                 return None
         frame = msg
@@ -268,13 +268,19 @@ class EcuNode:
         self.codec.accept(dec)
         return dec
 
-    def _held_up(self, now: float) -> None:
-        """A sensor frame read at ``now`` [s] had waited too long in the socket: this node was
-        held up. A failsafe entry just before it, not yet explained, was that hold-up's."""
-        self._stale_at = now
+    def _held_up(self, arrived: float) -> None:
+        """A sensor frame that came at ``arrived`` [s, the node's clock] waited too long in
+        the socket. If it came within the watchdog time of the last valid one, it would have
+        kept the watchdog quiet: a failsafe entry next to it (just before, not yet explained,
+        or just after) is this node's hold-up, not the sensors'."""
+        last = self.codec.checkers["Sensors"].last_valid_time
+        if last is None or arrived - last > self.config.watchdog:
+            return  # it came late as well: the sensors were silent
         if self._entry_unexplained:
             self._entry_unexplained = False
             self.failsafe_held_up += 1
+        elif self.state != "failsafe":
+            self._held_up_pending = True
 
     def _refuse(self, msg: can.Message, name: str, kind: Reject) -> None:
         self.rejections.count(msg, name, kind)
@@ -309,6 +315,7 @@ class EcuNode:
         self._armed = True
         self.last_sensor_counter = counter
         self.last_sensor_crc = crc
+        self._held_up_pending = False
         if self.state == "failsafe":
             self.failsafe_exits += 1
             self._entry_unexplained = False
@@ -392,10 +399,11 @@ class EcuNode:
             if self.state != "failsafe":
                 self.state = "failsafe"
                 self.failsafe_entries += 1
-                if self._stale_at is not None and now - self._stale_at <= cfg.watchdog:
-                    self.failsafe_held_up += 1  # the node was held up, not the sensors
-                else:  # a stale frame read next would still tell (frames in the socket)
+                if self._held_up_pending:  # the node was held up, not the sensors
+                    self.failsafe_held_up += 1
+                else:  # a frame read next may still tell (frames waiting in the socket)
                     self._entry_unexplained = True
+                self._held_up_pending = False
                 self._next_failsafe = now
             if now >= self._next_failsafe:
                 if self._send_command(

@@ -180,9 +180,10 @@ def test_watchdog_failsafe_and_recovery(rig) -> None:
 
 
 def test_a_failsafe_entry_says_whether_the_node_itself_was_held_up(rig) -> None:
-    """Sensor frames that waited in the socket longer than the input age limit (the node was
-    not scheduled, the frames came in time) are refused as stale; the watchdog entry they
-    lead to is counted as held up. One that follows silence on the bus is not."""
+    """Sensor frames that waited in the socket longer than the input age limit are refused as
+    stale; if one of them came within the watchdog time of the last valid frame (the node
+    was not scheduled, the frames came in time), the watchdog entry next to it is counted as
+    held up. One that follows silence of the sensors is not."""
     r = rig("passive", watchdog=0.020, rate=1000.0)
     limit = r.node.config.max_input_age
     r.node.handle(r.sensors(), 1.0, waited_s=0.0001)
@@ -219,6 +220,15 @@ def test_a_failsafe_entry_says_whether_the_node_itself_was_held_up(rig) -> None:
     r.node.handle(r.sensors(), 1.2, waited_s=0.0001)  # the sensors come back, fresh
     s = r.node.summary()
     assert s["failsafe_entries"] == 3 and s["failsafe_entries_held_up"] == 2
+    # the sensors silent 70 ms, and their first frame then read 12 ms late: the node was held
+    # up too, but that frame came long after the watchdog time: the entry is the sensors'
+    r.node.poll(1.2 + 0.021)
+    assert r.node.state == "failsafe"
+    r.node.handle(r.sensors(), 1.282, waited_s=0.012)
+    r.node.handle(r.sensors(), 1.282, waited_s=0.0001)
+    s = r.node.summary()
+    assert s["failsafe_entries"] == 4 and s["failsafe_entries_held_up"] == 2
+    assert r.node.state == "normal"
 
 
 def test_corrupted_frames_do_not_feed_the_watchdog(rig) -> None:
