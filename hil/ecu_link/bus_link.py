@@ -226,8 +226,11 @@ class BusLink:
             if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
                 self.stats.ecu_failsafe_commands += 1
-            else:
-                self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])
+                return
+            if echo is Echo.LATE:  # the ECU's answer to a frame we sent, only too late: it
+                self.codec.accept(dec)  # stays in the sequence (a 4-bit counter would read 16
+                # refused in a row as a repeat)
+            self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])
             return
         self.codec.accept(dec)
         self._history.answer(counter, crc)

@@ -95,18 +95,17 @@ def _refused_commands(can: dict) -> dict[str, int]:
 
 
 def lost_command_frames(can: dict) -> int:
-    """Command frames missing from the E2E sequence of a run's ``can`` summary, but for the
-    answers the bench read and refused as late: those were not lost (they are counted in
-    ``can.rejected``, and the held command stayed, like a late tick within the overrun
-    limit)."""
-    lost = ((can.get("e2e") or {}).get("CurrentCommand") or {}).get("lost_frames") or 0
-    return max(0, lost - _refused_commands(can).get("late_answer", 0))
+    """Command frames missing from the E2E sequence of a run's ``can`` summary. Answers the
+    bench read and refused as late are not among them: they stay in the sequence (they are
+    counted in ``can.rejected``, and the held command stayed, like a late tick within the
+    overrun limit)."""
+    return int(((can.get("e2e") or {}).get("CurrentCommand") or {}).get("lost_frames") or 0)
 
 
 def _command_frame_reasons(can: dict) -> list[str]:
-    """The command frames that went missing from the E2E sequence (but for the answers read
-    and refused as late) or came broken, and the frames the bench read and refused (by kind:
-    a refused frame leaves a gap in the sequence too)."""
+    """The command frames that went missing from the E2E sequence or came broken, and the
+    frames the bench read and refused (by kind: a refused frame but a late answer leaves a
+    gap in the sequence too)."""
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
     refused = _refused_commands(can)
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}

@@ -122,6 +122,30 @@ def test_a_late_answer_ends_the_giving_up(buses):
     assert time.monotonic() - t0 >= 0.05
 
 
+def test_late_answers_stay_in_the_e2e_sequence(buses):
+    """Answers refused as late are the ECU's own, in sequence: the E2E state moves on with
+    them, so the answer after fifteen of them (a counter delta of 16, 0 modulo 16) is neither
+    a repeat nor out of sequence, and is taken."""
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=1.0,
+                   policy=ReceptionPolicy(drain_s=1.0))
+    ecu = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    old = _newest_sensors(ecu_bus, ecu)
+    ecu_bus.send(_command(ecu, old, 0, current=1.5))  # answered in time: the sequence starts
+    assert _held_current(link, 0.001) == 1.5
+    for k in range(1, 10):  # nine newer frames: an answer to the first now comes too late
+        link.send(OUTPUTS, k * 1e-3)
+    newest = _newest_sensors(ecu_bus, ecu)
+    for counter in range(1, 16):
+        ecu_bus.send(_command(ecu, old, counter, current=0.5))
+    ecu_bus.send(_command(ecu, newest, 16, current=2.5))
+    assert _held_current(link, 0.01) == 2.5
+    assert link.rejections.as_dict()["by_message"]["CurrentCommand"] == {"late_answer": 15}
+    e2e = link.codec.counters["CurrentCommand"]
+    assert (e2e["lost_frames"], e2e["repeated"], e2e["wrong_sequence"]) == (0, 0, 0)
+
+
 def test_the_history_counts_the_frames_since_the_newest_answer():
     history = SensorHistory()
     assert history.behind == 0 and not history.awaiting  # nothing sent

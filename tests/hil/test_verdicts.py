@@ -208,15 +208,18 @@ def test_a_run_stopped_at_its_first_tick_still_gets_a_verdict(tmp_path, tp):
 
 
 def test_command_frames_the_bench_read_and_refused_are_named_beside_the_gap():
-    """A refused command leaves a gap in the E2E sequence like a lost one. An answer refused
-    as late was not lost: it is counted and named, and alone it degrades nothing."""
-    can = {"e2e": {"CurrentCommand": {"lost_frames": 4, "wrong_crc": 0, "repeated": 0}},
+    """A refused command leaves a gap in the E2E sequence like a lost one, and is named. An
+    answer refused as late stays in the sequence (tests/hil/test_links.py): counted and
+    named with a gap, alone it degrades nothing."""
+    can = {"e2e": {"CurrentCommand": {"lost_frames": 1, "wrong_crc": 0, "repeated": 0}},
            "rejected": {"by_message": {"CurrentCommand": {"late_answer": 3, "implausible": 1}}}}
     assert degradation_reasons({"can": can}, 100) == [
         "command frames lost frames 1 (read and refused: implausible 1, late answer 3)"]
     assert lost_command_frames(can) == 1  # what the paper experiment takes for cross-talk
+    can["e2e"]["CurrentCommand"]["lost_frames"] = 0
     can["rejected"]["by_message"]["CurrentCommand"] = {"late_answer": 4}
     assert degradation_reasons({"can": can}, 100) == [] and lost_command_frames(can) == 0
+    can["e2e"]["CurrentCommand"]["lost_frames"] = 4
     can["rejected"] = {"by_message": {}}
     assert degradation_reasons({"can": can}, 100) == ["command frames lost frames 4"]
     can["e2e"]["CurrentCommand"]["lost_frames"] = 0
