@@ -385,6 +385,13 @@ class FrameCodec:
         if decoded.name is not None and decoded.status.usable:
             self.checkers[decoded.name].accept(decoded.counter, decoded.timestamp)
 
+    def keep_in_sequence(self, decoded: Decoded) -> None:
+        """A frame decoded with ``commit=False`` that is in sequence but that the receiver
+        will not use (it came too late for that): the sequence moves on, the timeout does not
+        start again. Without it a 4-bit counter reads 15 such frames in a row as a repeat."""
+        if decoded.name is not None and decoded.status.usable:
+            self.checkers[decoded.name].accept(decoded.counter)
+
     # ------------------------------------------------------------ supervision
     def poll(self, name: str, now: float) -> E2EStatus:
         """STALE when no usable ``name`` frame arrived within its timeout, else OK."""

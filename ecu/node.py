@@ -245,12 +245,6 @@ class EcuNode:
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
             return None
-        if name != "BenchStatus" and waited_s is not None:
-            self.held_up_max_s = max(self.held_up_max_s, waited_s)
-            if waited_s > self.config.max_input_age:
-                self._held_up(now - waited_s)  # when it came; this node read it late
-                self._refuse(msg, name, Reject.STALE_INPUT)  # its answer would come too late
-                return None
         frame = msg
         if self.secoc is not None:
             verified = self.secoc.verify(msg)
@@ -262,6 +256,13 @@ class EcuNode:
         if not dec.status.usable:
             self._refuse(msg, name, reject_of_status(dec.status))
             return None
+        if name != "BenchStatus" and waited_s is not None:
+            self.held_up_max_s = max(self.held_up_max_s, waited_s)
+            if waited_s > self.config.max_input_age:  # its answer would come too late
+                self.codec.keep_in_sequence(dec)  # but it is the next of the sequence
+                self._held_up(now - waited_s)  # when it came; this node read it late
+                self._refuse(msg, name, Reject.STALE_INPUT)
+                return None
         if name != "BenchStatus" and self.limits.implausible(dec.values):
             self._refuse(msg, name, Reject.IMPLAUSIBLE)
             return None

@@ -227,9 +227,8 @@ class BusLink:
                 self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
                 self.stats.ecu_failsafe_commands += 1
                 return
-            if echo is Echo.LATE:  # the ECU's answer to a frame we sent, only too late: it
-                self.codec.accept(dec)  # stays in the sequence (a 4-bit counter would read 16
-                # refused in a row as a repeat)
+            if echo is Echo.LATE:  # the ECU's answer to a frame we sent, only too late
+                self.codec.keep_in_sequence(dec)
             self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])
             return
         self.codec.accept(dec)

@@ -78,6 +78,8 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
                       ("watchdog_trips", "watchdog trips")):
         if can.get(key):
             reasons.append(f"{can[key]} {what}")
+    if can.get("failsafe_ticks") or can.get("watchdog_trips"):
+        reasons += _ecu_held_up(summary.get("ecu"))
     reasons += _command_frame_reasons(can)
     saturated = can.get("saturated") or {}
     if saturated:
@@ -88,6 +90,19 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
         if event.get("fault") == "ECU process killed":
             reasons.append(f"ECU process killed at t = {event['t']:g} s (fault injection)")
     return reasons
+
+
+def _ecu_held_up(ecu: object) -> list[str]:
+    """Who the failsafe is owed to, when the ECU says it was held up itself (its process did
+    not run while the sensor frames came: the platform, not the bench or the bus)."""
+    ecus = ecu if isinstance(ecu, list) else [ecu]
+    held = [e for e in ecus if isinstance(e, dict) and e.get("failsafe_entries_held_up")]
+    if not held:
+        return []
+    n = sum(e["failsafe_entries_held_up"] for e in held)
+    worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
+    return [f"the ECU was held up {n} time(s) (a sensor frame waited up to {worst:.1f} ms in "
+            "its socket): its platform, not the bench or the bus"]
 
 
 def _refused_commands(can: dict) -> dict[str, int]:

@@ -175,6 +175,19 @@ def test_a_jump_beyond_max_delta_is_a_sequence_error_and_moves_nothing() -> None
     assert rx.counters["Sensors"]["wrong_sequence"] == 1
 
 
+def test_kept_in_sequence_moves_the_counter_on_but_not_the_timeout() -> None:
+    tx, rx = FrameCodec(DB, timeouts={"Sensors": 0.01}), FrameCodec(DB, timeouts={"Sensors": 0.01})
+    vals = {"body_acc": 0.0, "wheel_acc": 0.0, "susp_defl": 0.0}
+    frames = [tx.encode("Sensors", vals) for _ in range(20)]
+    assert rx.decode(frames[0], now=1.0).status is E2EStatus.OK
+    for f in frames[1:16]:  # fifteen frames read too late to be used
+        rx.keep_in_sequence(rx.decode(f, now=1.02, commit=False))
+    # the next frame follows the last one kept (without them: a delta of 16, a repeat)
+    assert rx.decode(frames[16], now=1.02, commit=False).status is E2EStatus.OK
+    # none of the kept ones fed the timeout: 20 ms after the last used frame it is stale
+    assert rx.poll("Sensors", 1.02) is E2EStatus.STALE
+
+
 def test_stale_via_codec_poll() -> None:
     rx = FrameCodec(DB, timeouts={"Sensors": 0.01})
     rx.decode(CODEC.encode("Sensors", {"body_acc": 0, "wheel_acc": 0, "susp_defl": 0}), now=5.0)

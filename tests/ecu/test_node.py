@@ -199,6 +199,8 @@ def test_a_failsafe_entry_says_whether_the_node_itself_was_held_up(rig) -> None:
     s = r.node.summary()
     assert s["failsafe_entries"] == 1 and s["failsafe_entries_held_up"] == 1
     assert s["failsafe_exits"] == 1 and s["held_up_max_ms"] == pytest.approx(29.5)
+    # the refused frames stayed in the E2E sequence: the newest ones follow without a gap
+    assert (s["e2e"]["lost_frames"], s["e2e"]["wrong_sequence"]) == (0, 0)
     stale = s["rejected"]["by_message"]["Sensors"]["stale_input"]
     assert stale == sum(1 for j in range(1, 30) if 0.030 - j * 0.001 + 0.0005 > limit)
     # held up again, and the watchdog saw it first (the node read its own echo first, say):

@@ -224,3 +224,19 @@ def test_command_frames_the_bench_read_and_refused_are_named_beside_the_gap():
     assert degradation_reasons({"can": can}, 100) == ["command frames lost frames 4"]
     can["e2e"]["CurrentCommand"]["lost_frames"] = 0
     assert degradation_reasons({"can": can}, 100) == []
+
+
+def test_failsafe_ticks_name_an_ecu_that_was_held_up():
+    """The ECU counts the failsafe entries its own hold-up caused (tests/ecu/test_node.py);
+    the bench's verdict names them beside its failsafe ticks, and only then."""
+    s = {"can": {"failsafe_ticks": 14, "watchdog_trips": 1},
+         "ecu": {"failsafe_entries": 1, "failsafe_entries_held_up": 1, "held_up_max_ms": 33.97}}
+    assert degradation_reasons(s, 100) == [
+        "14 failsafe ticks", "1 watchdog trips",
+        "the ECU was held up 1 time(s) (a sensor frame waited up to 34.0 ms in its socket): "
+        "its platform, not the bench or the bus"]
+    s["ecu"]["failsafe_entries_held_up"] = 0
+    assert degradation_reasons(s, 100) == ["14 failsafe ticks", "1 watchdog trips"]
+    s["ecu"]["failsafe_entries_held_up"] = 1
+    s["can"] = {}  # no failsafe on the bench's side: nothing degraded, nothing to explain
+    assert degradation_reasons(s, 100) == []
