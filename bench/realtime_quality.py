@@ -33,6 +33,7 @@ from bench.common import (
     stalls,
     start_hog,
 )
+from bench.report import held_up_text, skip_text
 from hil.loop.scheduler import OVERRUN_STRATEGIES
 
 GOAL_OVERRUNS_PER_10K = 1.0  # per 10,000 ticks, above the machine's floor at the same rate
@@ -225,14 +226,6 @@ def _status_text(r: dict) -> str:
     return f"{r['status']} ({'; '.join(reasons)})" if reasons else str(r["status"])
 
 
-def skip_text(r: dict) -> str:
-    """The dropped instants of a run with ``--overrun-strategy skip``, else nothing."""
-    if r.get("overrun_strategy") != "skip":
-        return ""
-    return (f"skipped {r.get('skipped_instants')} (longest "
-            f"{1e3 * (r.get('longest_skip_s') or 0):.1f} ms)")
-
-
 def row_text(r: dict) -> str:
     """One line of figures of a run."""
     lat, ex = r["lateness_us"] or {}, r["exec_us"] or {}
@@ -246,10 +239,9 @@ def row_text(r: dict) -> str:
             f"{bus.get('p99')} us, cmd age p50/p99 {age.get('p50')}/{age.get('p99')} us, "
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
             f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
-            f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')} "
-            f"({r.get('ecu_failsafe_entries_held_up')} held up, longest wait in its socket "
-            f"{r.get('ecu_held_up_max_ms')} ms), "
-            f"{r.get('overrun_strategy')}{', ' + skip_text(r) if skip_text(r) else ''}, "
+            f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}"
+            f"{f' ({held_up_text(r)})' if held_up_text(r) else ''}, "
+            f"{r.get('overrun_strategy')}{f', skipped {skip_text(r)}' if skip_text(r) else ''}, "
             f"{_status_text(r)}, "
             f"load {r['load_before']}")
 

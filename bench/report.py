@@ -224,17 +224,19 @@ def _by_strategy(rt: dict) -> str:
     return " (by overrun strategy: " + ", ".join(f"{s} {_rate(v)}" for s, v in by.items()) + ")"
 
 
-def _skipped(r: dict) -> str:
-    """Dropped sampling instants and the longest gap of a skipping run, "-" otherwise."""
+def skip_text(r: dict) -> str:
+    """The dropped sampling instants and the longest gap of a run's figures with
+    ``--overrun-strategy skip``; "" for a queueing run."""
     if r.get("overrun_strategy") != "skip":
-        return "-"
+        return ""
     return f"{_fmt(r.get('skipped_instants'))} ({1e3 * (r.get('longest_skip_s') or 0):.1f} ms)"
 
 
-def _held_up(r: dict) -> str:
-    """The ECU's failsafe entries that its own hold-up caused, when the run counted them."""
+def held_up_text(r: dict) -> str:
+    """The ECU failsafe entries of a run's figures that its own hold-up caused, with the
+    longest wait of a sensor frame in its socket; "" when there were none."""
     n = r.get("ecu_failsafe_entries_held_up")
-    return "" if not n else f" ({n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms)"
+    return "" if not n else f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"
 
 
 def _realtime_row(r: dict) -> list[str]:
@@ -246,10 +248,10 @@ def _realtime_row(r: dict) -> list[str]:
     floor_text = (f"{_fmt(floor.get('overruns_per_10k'))}, "
                   f"{_fmt((floor.get('lateness_us') or {}).get('p99'))}" if floor else "-")
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
-            r.get("overrun_strategy") or "queue", _skipped(r), _quantiles(lat),
+            r.get("overrun_strategy") or "queue", skip_text(r) or "-", _quantiles(lat),
             _fmt(r.get("overruns_per_10k")), floor_text,
             f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}"
-            + _held_up(r),
+            + (f" ({held_up_text(r)})" if held_up_text(r) else ""),
             _p50_p99(ex), _p50_p99(ta),
             _p50_p99(bus), _p50_p99(age), f"{_fmt(cpu.get('bench'))} / {_fmt(cpu.get('ecu'))}",
             _fmt(r.get("load_before")),

@@ -41,8 +41,16 @@ class TickRecord:
     ticks: int = 0
     overruns: int = 0
     overrun_ticks: list[int] = field(default_factory=list)
-    skipped: int = 0  # sampling instants dropped by the ``skip`` strategy (each an overrun)
-    longest_skip: int = 0  # the most instants dropped at once (the longest stall, in periods)
+
+    @property
+    def skipped(self) -> int:
+        """Sampling instants the ``skip`` strategy dropped (each one an overrun)."""
+        return int(self.dropped[: self.ticks].sum())
+
+    @property
+    def longest_skip(self) -> int:
+        """The most instants dropped at once: the longest stall, in periods."""
+        return int(self.dropped[: self.ticks].max()) if self.ticks else 0
 
     def lateness_stats_us(self) -> dict[str, float]:
         """Lateness percentiles p50/p99/p99.9 and max [us] over the recorded ticks."""
@@ -133,8 +141,6 @@ class RealtimeScheduler:
             if missed and self.skips:  # the instants that passed are dropped
                 deadline += missed * period
                 late -= missed * period
-                rec.skipped += missed
-                rec.longest_skip = max(rec.longest_skip, missed)
                 rec.dropped[k] = missed
             self.late_ns = late
             keep_going = task(k)

@@ -16,6 +16,14 @@ def _spans(flags: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
                                                                        strict=True)]
 
 
+def wake_lateness_us(timing: Mapping[str, np.ndarray], period_us: float) -> np.ndarray:
+    """How late each tick woke up [us], from ``timing.npz``: its lateness, plus the periods
+    of the instants dropped before it (``--overrun-strategy skip`` runs a tick for a later
+    instant; files without ``dropped_instants`` dropped none)."""
+    dropped = timing.get("dropped_instants", 0)
+    return timing["lateness_ns"] / 1e3 + dropped * period_us
+
+
 def plot_lateness(plt: object, folder: Path, channels: Mapping[str, np.ndarray],
                   summary: dict) -> Path:
     """Write ``folder/lateness.png`` from ``timing.npz``; return its path."""
@@ -23,10 +31,7 @@ def plot_lateness(plt: object, folder: Path, channels: Mapping[str, np.ndarray],
     rt = summary.get("realtime", {})
     rate = float(rt.get("rate_hz") or 1000.0)
     period_us = 1e6 / rate
-    # with --overrun-strategy skip a tick runs for a later instant: its wake-up was late by
-    # the dropped periods too, which is what the plot shows
-    dropped = data["dropped_instants"] if "dropped_instants" in data.files else 0
-    late_us = data["lateness_ns"] / 1e3 + dropped * period_us
+    late_us = wake_lateness_us(data, period_us)
     t = np.arange(late_us.size) / rate
     fig, (ax_t, ax_h) = plt.subplots(2, 1, figsize=(9, 6.5), height_ratios=(1.4, 1))
     ax_t.plot(t, np.maximum(late_us, 1e-2), lw=0.5, color="C0", label="tick lateness")

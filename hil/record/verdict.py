@@ -105,10 +105,6 @@ def _ecu_held_up(ecu: object) -> list[str]:
             "its socket): its platform, not the bench or the bus"]
 
 
-def _refused_commands(can: dict) -> dict[str, int]:
-    return ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
-
-
 def lost_command_frames(can: dict) -> int:
     """Command frames missing from the E2E sequence of a run's ``can`` summary. Answers the
     bench read and refused as late are not among them: they stay in the sequence (they are
@@ -119,10 +115,10 @@ def lost_command_frames(can: dict) -> int:
 
 def _command_frame_reasons(can: dict) -> list[str]:
     """The command frames that went missing from the E2E sequence or came broken, and the
-    frames the bench read and refused (by kind: a refused frame but a late answer leaves a
-    gap in the sequence too)."""
+    frames the bench read and refused (by kind: a refused frame other than a late answer
+    leaves a gap in the sequence too)."""
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
-    refused = _refused_commands(can)
+    refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
     bad["lost_frames"] = lost_command_frames(can)
     if not any(bad.values()):

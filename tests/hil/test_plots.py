@@ -20,7 +20,7 @@ from hil.config import RunConfig
 from hil.record.channels import load_channels
 from hil.record.plots import _figure_module
 from hil.record.run_events import focus_window, headline, run_spans
-from hil.record.timing_plot import plot_lateness
+from hil.record.timing_plot import plot_lateness, wake_lateness_us
 from hil.run import execute
 
 REPO = Path(__file__).resolve().parents[2]
@@ -107,10 +107,13 @@ def test_lateness_plot_of_a_skipping_run_shows_its_dropped_instants(tmp_path):
     n = 1000
     late = np.full(n, 5_000, np.int64)  # 5 us
     dropped = np.zeros(n, np.int32)
-    dropped[400] = 7  # a 7 ms stall at 1 kHz, skipped
+    dropped[400] = 7  # a 7 ms stall at 1 kHz, skipped: tick 400 ran for the 8th instant
     np.savez(tmp_path / "timing.npz", lateness_ns=late, exec_ns=late, dropped_instants=dropped)
+    wake = wake_lateness_us(np.load(tmp_path / "timing.npz"), 1000.0)
+    assert wake[400] == pytest.approx(7005.0) and np.all(np.delete(wake, 400) == 5.0)
+    # a file of a queueing run from before the field: its lateness as it is
+    assert np.all(wake_lateness_us({"lateness_ns": late}, 1000.0) == 5.0)
     summary = {"realtime": {"rate_hz": 1000.0, "overruns": 7, "overruns_per_10k": 70.0,
                             "lateness_us": {"p99": 5.0, "max": 5.0}}}
     path = plot_lateness(_figure_module(), tmp_path, {"failsafe": np.zeros(n)}, summary)
-    image = mpimg.imread(path)
-    assert image.shape[0] > 300 and image.shape[1] > 500
+    assert mpimg.imread(path).shape[0] > 300
