@@ -217,6 +217,11 @@ class E2EChecker:
             self.last_valid_time = now
         self.stale = False
 
+    def overdue(self, now: float) -> bool:
+        """True when the last usable frame is older than ``timeout`` at ``now`` [s] (False
+        before any); unlike :meth:`poll`, counts nothing."""
+        return self.last_valid_time is not None and now - self.last_valid_time > self.timeout
+
     def poll(self, now: float) -> E2EStatus:
         """STALE if no usable frame arrived within ``timeout`` before ``now``, else OK.
 
@@ -225,7 +230,7 @@ class E2EChecker:
         """
         if self.last_valid_time is None:
             self.last_valid_time = now
-        if now - self.last_valid_time > self.timeout:
+        if self.overdue(now):
             if not self.stale:
                 self.stale = True
                 self.counts["stale"] += 1

@@ -510,9 +510,8 @@ class EcuNode:
 
     def _watchdog_due(self, now: float) -> bool:
         """True when the watchdog would enter failsafe at ``now`` [s]."""
-        last = self.codec.checkers["Sensors"].last_valid_time
-        return (self._armed and self.state != "failsafe" and last is not None
-                and now - last > self.config.watchdog)
+        return (self._armed and self.state != "failsafe"
+                and self.codec.checkers["Sensors"].overdue(now))
 
     def shutdown(self) -> None:
         """Send a last EcuStatus."""
