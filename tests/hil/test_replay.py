@@ -74,21 +74,31 @@ def test_another_controller_differs_and_a_wide_tolerance_accepts_it(run_folder, 
 
 @pytest.mark.realtime
 def test_replay_to_an_external_ecu_process_over_udp_multicast(run_folder, tmp_path):
-    group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
-    ecu = subprocess.Popen([sys.executable, "-m", "ecu.cli", "--interface", "udp_multicast",
-                            "--channel", group, "--realtime", "70"], cwd=REPO, env=ENV,
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        for line in ecu.stdout:
-            if "ready" in line:
-                break
-        res = _hil("replay", run_folder, "--ecu", "external", "--interface", "udp_multicast",
-                   "--channel", group, "--out", tmp_path)
-    finally:
-        ecu.send_signal(signal.SIGKILL)
-        ecu.wait(10)
+    """A real ecu-run process answers the replayed frames exactly as the recorded ECU did.
+    A pause of this shared VM of more than 8 ms holds the ECU up (the frames of that time are
+    refused as stale: answers missing, then the estimator restarts), whatever the code does,
+    so up to 3 replays, each to a fresh ECU process, for one without such a pause (it failed
+    CI once so on 2026-12-15: 43 answers missing from t = 1.694 s; 3 of 3 passed alone)."""
+    for attempt in range(3):
+        group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
+        ecu = subprocess.Popen([sys.executable, "-m", "ecu.cli", "--interface",
+                                "udp_multicast", "--channel", group, "--realtime", "70"],
+                               cwd=REPO, env=ENV, stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True)
+        out = tmp_path / f"replay{attempt}"
+        try:
+            for line in ecu.stdout:
+                if "ready" in line:
+                    break
+            res = _hil("replay", run_folder, "--ecu", "external", "--interface",
+                       "udp_multicast", "--channel", group, "--out", out)
+        finally:
+            ecu.send_signal(signal.SIGKILL)
+            ecu.wait(10)
+        if res.returncode == 0:
+            break
     assert res.returncode == 0, res.stdout + res.stderr
-    r = _report(tmp_path)
+    r = _report(out)
     assert r["verdict"] == "identical" and r["ecu"] == "external"
 
 
