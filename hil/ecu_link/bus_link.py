@@ -218,15 +218,15 @@ class BusLink:
         if not self.policy.limits.plausible(current, c_demand):
             self.rejections.count(msg, "CurrentCommand", Reject.IMPLAUSIBLE)
             return
+        if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command, whatever it echoes
+            self.codec.accept(dec)  # (its last answered frame): in sequence, but no answer;
+            self.stats.ecu_failsafe_commands += 1  # the bench's watchdog does the same
+            return
         counter, crc = int(v["sensor_counter"]), int(v["sensor_crc"])
         echo, sent = self._history.match(counter, crc, msg.timestamp)
         if echo is Echo.LATE:
             self._gave_up = False  # the ECU is alive, only behind: a late tick waits for it
         if echo in _ECHO_REJECTS:
-            if v["ecu_state"] == _FAILSAFE:  # the ECU's own failsafe command: in sequence,
-                self.codec.accept(dec)  # but no answer; the bench's watchdog does the same
-                self.stats.ecu_failsafe_commands += 1
-                return
             if echo is Echo.LATE:  # the ECU's answer to a frame we sent, only too late
                 self.codec.keep_in_sequence(dec)
             self.rejections.count(msg, "CurrentCommand", _ECHO_REJECTS[echo])

@@ -146,6 +146,30 @@ def test_late_answers_stay_in_the_e2e_sequence(buses):
     assert (e2e["lost_frames"], e2e["repeated"], e2e["wrong_sequence"]) == (0, 0, 0)
 
 
+def test_the_ecus_failsafe_command_is_never_an_answer(buses):
+    """The ECU's failsafe commands echo its last answered frame: to the bench that echo is an
+    answer again (an ECU on its own clock). They stay in the E2E sequence and are counted, but
+    the bench keeps holding the last real answer and its own watchdog decides on failsafe, so
+    a failsafe value never reaches the plant as if it were a law's answer (failed CI once: the
+    attack test found 1 A / 1600 N s/m applied at a tick not marked failsafe)."""
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=0.020,
+                   policy=ReceptionPolicy(drain_s=1.0))
+    ecu = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    answered = _newest_sensors(ecu_bus, ecu)
+    ecu_bus.send(_command(ecu, answered, 0, current=2.5))
+    assert _held_current(link, 0.001) == 2.5
+    link.send(OUTPUTS, 0.001)  # the ECU stalls: it answers no newer frame
+    for counter, echo in ((1, answered), (2, _newest_sensors(ecu_bus, ecu))):
+        ecu_bus.send(_command(ecu, echo, counter, current=1.0, c=1600.0, ecu_state=1))
+        assert _held_current(link, 0.002 + counter * 1e-3) == 2.5
+    assert link.stats.ecu_failsafe_commands == 2 and link.stats.answers_repeated == 0
+    e2e = link.codec.counters["CurrentCommand"]
+    assert (e2e["lost_frames"], e2e["repeated"], e2e["wrong_sequence"]) == (0, 0, 0)
+    assert link.command(0.0215).failsafe  # the bench's watchdog, 20 ms after the answer
+
+
 def test_the_history_counts_the_frames_since_the_newest_answer():
     history = SensorHistory()
     assert history.behind == 0 and not history.awaiting  # nothing sent
