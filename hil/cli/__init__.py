@@ -18,7 +18,7 @@ from types import ModuleType
 from can_protocol.errors import CanProtocolError
 from ecu.errors import EcuError
 from hil.cli import characterize, check, experiment, replay, run, sweep, vcan_setup
-from hil.cli.common import OneLineErrorParser, debug_option
+from hil.cli.common import OneLineErrorParser, debug_option, exit_process
 from hil.errors import HilError
 
 PROG = "hil-run"
@@ -74,5 +74,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def console() -> None:
+    """The ``hil-run`` console script: :func:`main`, its result the exit status
+    (:func:`~hil.cli.common.exit_process`)."""
+    exit_process(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

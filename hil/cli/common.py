@@ -1,8 +1,13 @@
-"""What every ``hil-run`` parser shares: one-line usage errors and ``--debug``."""
+"""What every ``hil-run`` parser shares: one-line usage errors and ``--debug``; how the
+process ends."""
 
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
+import sys
+from typing import NoReturn
 
 
 class OneLineErrorParser(argparse.ArgumentParser):
@@ -17,3 +22,19 @@ def debug_option() -> argparse.ArgumentParser:
     parent = argparse.ArgumentParser(add_help=False)
     parent.add_argument("--debug", action="store_true", help="show tracebacks")
     return parent
+
+
+def exit_process(code: int) -> NoReturn:
+    """End the process with exit status ``code`` once the command has returned (its files
+    closed): the atexit handlers run and stdout/stderr are flushed, then ``os._exit``, which
+    skips the C libraries' destructors at exit. An FMU's binary stays loaded to the end (a C++
+    one cannot be unloaded) and its destructor may crash a finished run: PythonFMU 0.7.0's
+    ``finalizePythonInterpreter`` reads freed memory there (valgrind), which glibc sometimes
+    aborts on ("corrupted double-linked list"), and the run's verdict became exit -6."""
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing left to tell
+            pass
+    os._exit(code)

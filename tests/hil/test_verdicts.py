@@ -144,6 +144,19 @@ def test_a_plant_that_goes_nan_in_real_time_stops_with_the_trace_complete(tmp_pa
     assert len(list(can.LogReader(out / "candump.log"))) == s["can"]["trace_frames"] > 100
 
 
+def test_a_plant_whose_binary_crashes_at_exit_keeps_the_runs_exit_status(tmp_path):
+    """The plant's library aborts in its destructor when the process exits (PythonFMU does
+    so now and then, CI saw exit -6 after complete runs twice): the run's exit status is still
+    its verdict, and the folder is complete."""
+    fmu = builders.build_crashing_at_exit(tmp_path / "fmu")
+    out = tmp_path / "run"
+    res = hil(["--fmu", fmu, "--offline", "--damper", "passive", "--controller", "passive",
+               "--road", "bump", "--duration", "0.3", *QUICK, "--out", out])
+    assert res.returncode == 0, (res.returncode, res.stderr[-2000:])
+    s = summary(out)
+    assert s["status"] == "completed" and rows(out).shape[0] == s["ticks_recorded"] == 300
+
+
 @pytest.mark.parametrize("args, words", [
     (["--set", "mu=abc"], ["mu=abc", "give a number"]),
     (["--set", "nosuch=1"], ["no variable 'nosuch'"]),

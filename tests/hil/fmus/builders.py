@@ -161,3 +161,21 @@ def build_with_missing_library(dest: Path) -> Path:
                                       f"-Wl,-rpath,{lib_dir}"))
     lib.unlink()
     return fmu
+
+
+def build_crashing_at_exit(dest: Path) -> Path:
+    """The Model Exchange quarter car linked against a library that stays loaded to the end
+    (``-z nodelete``, like a C++ binary) and aborts in its destructor at process exit: what
+    PythonFMU 0.7.0 does now and then (its ``finalizePythonInterpreter`` reads freed memory
+    there), every time."""
+    lib_dir = dest / "lib"
+    lib_dir.mkdir(parents=True, exist_ok=True)
+    (lib_dir / "crash.c").write_text(
+        "#include <stdlib.h>\n"
+        "int hil_test_dependency(void) { return 1; }\n"
+        "__attribute__((destructor)) static void crash_at_exit(void) { abort(); }\n")
+    lib = lib_dir / "libhiltestcrash.so"
+    subprocess.run([_compiler(), "-shared", "-fPIC", "-Wl,-z,nodelete", str(lib_dir / "crash.c"),
+                    "-o", str(lib)], check=True, capture_output=True, text=True)
+    return build_me_quarter_car(dest, ("-Wl,--no-as-needed", f"-L{lib_dir}", "-lhiltestcrash",
+                                       f"-Wl,-rpath,{lib_dir}"))
