@@ -1,4 +1,4 @@
-"""Hooks for the whole test session."""
+"""Hooks for the test session of the bench's tests (those that load PythonFMU binaries)."""
 
 from __future__ import annotations
 
