@@ -40,7 +40,7 @@ from fmpy.fmi2 import FMU2Slave
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import plant_fmu  # noqa: E402
-from hil.loop.scheduler import _percentiles_us  # noqa: E402
+from hil.loop.scheduler import percentiles_us  # noqa: E402
 from hil.road import make_road  # noqa: E402
 from rt_process import prepare_realtime, release_realtime  # noqa: E402
 
@@ -66,9 +66,9 @@ def timing_stats(lateness_ns: np.ndarray, exec_ns: np.ndarray | None, period_ns:
     over = int(np.count_nonzero(lateness_ns >= period_ns))
     out = {"ticks": n, "overruns": over,
            "overruns_per_10k": round(1e4 * over / n, 3) if n else None,
-           "lateness_us": _percentiles_us(lateness_ns)}
+           "lateness_us": percentiles_us(lateness_ns)}
     if exec_ns is not None:
-        out["exec_us"] = _percentiles_us(exec_ns)
+        out["exec_us"] = percentiles_us(exec_ns)
     return out
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import bench_cpu, cpu_times, stalls
+from hil.loop.scheduler import percentiles_us
 
 SOURCE = r"""
 #define _GNU_SOURCE
@@ -76,11 +77,9 @@ def measure(rate: float = 1000.0, duration: float = 30.0, fifo: bool = True) -> 
                             str(int(fifo))], capture_output=True, check=True)
         after = cpu_times(cpu)
     late = np.frombuffer(p.stdout, dtype=np.int64)
-    from hil.loop.scheduler import _percentiles_us
-
     over = int(np.count_nonzero(late >= period))
     res = {"rate_hz": rate, "duration_s": duration, "ticks": int(late.size),
-           "lateness_us": _percentiles_us(late), "overruns": over,
+           "lateness_us": percentiles_us(late), "overruns": over,
            "overruns_per_10k": round(1e4 * over / late.size, 3),
            "stalls": stalls(late, np.zeros_like(late), period),
            "notes": p.stderr.decode(errors="replace").strip() or (

@@ -8,8 +8,9 @@ lateness p50/p99/p99.9/max [us], overruns per 10,000 ticks, task execution time 
 ECU turnaround inside the ECU and the bus round trip seen by the bench (sensor frame sent ->
 command received) p50/p99 [us], age of the command at use p50/p99 [us], CPU use of the bench
 and ECU processes [% of one core]. Each run is the default ``hil-run`` (progress line on) and
-measures the machine's floor right after it (``--floor``: a bare loop as long as the run, same
-rate, CPU and priority). The sustainable rate is the highest rate whose run completed with no
+measures the machine's floor around it (``--floor``: a bare loop half as long as the run right
+before it and one right after it, same rate, CPU and priority; and on the ECU's CPU at its
+priority at the same time). The sustainable rate is the highest rate whose run completed with no
 failsafe tick, no ECU failsafe entry and at most the floor's overruns + 1 per 10,000 ticks.
 """
 
@@ -44,13 +45,14 @@ BITRATE = 1_000_000  # UDP multicast has no bit rate; this keeps the bus-load ch
 def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
              road: str = "iso8608", floor: bool = False, strategy: str = "queue") -> list[str]:
     """The ``hil-run`` options of one benchmark run (``hog``: hil-run's own ``--cpu-hog``;
-    ``floor``: the machine's floor measured after the run, as long as the run; ``strategy``:
+    ``floor``: the machine's floor, half the run's length before it and half after it;
+    ``strategy``:
     ``--overrun-strategy``)."""
     args = ["--road", road, "--duration", f"{duration:g}", "--rate", f"{rate:g}",
             "--damper", damper, "--sensors", sensors, "--bitrate", str(BITRATE),
             "--force-bus-load", "--compare", "none", "--no-plots",
             "--overrun-strategy", strategy]
-    args += ["--floor", f"{duration:g}"] if floor else []
+    args += ["--floor", f"{duration / 2:g}"] if floor else []  # half before, half after
     return args + (["--cpu-hog"] if hog else [])
 
 

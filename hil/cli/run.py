@@ -18,6 +18,7 @@ from hil.config import (
     RunConfig,
 )
 from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
+from hil.loop.floor import FLOOR_PHASES
 from hil.loop.scheduler import OVERRUN_STRATEGIES
 from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict
 from hil.run import execute
@@ -128,8 +129,10 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
                     metavar="PER_10K", help="more overruns per 10,000 ticks than this make the "
                     f"run degraded (default {DEFAULT_OVERRUN_LIMIT_PER_10K:g})")
     rt.add_argument("--floor", type=float, default=0.0, metavar="SECONDS",
-                    help="after the run, measure the machine's floor: a bare loop this long at "
-                         "the same rate, CPU and priority, reported beside the run's overruns")
+                    help="measure the machine's floor before and after the run: a bare loop "
+                         "this long each time at the same rate, CPU and priority (and one on "
+                         "a spawned ECU's CPU at its priority), reported beside the run's "
+                         "overruns")
     rt.add_argument("--accept-degraded", action="store_true",
                     help="exit 0 for a degraded run (the verdict still says degraded)")
     rt.add_argument("--overrun-strategy", default="queue", choices=OVERRUN_STRATEGIES,
@@ -325,14 +328,29 @@ def _print_timing(summary: dict) -> None:
             print(f"overrun strategy skip: {rt['skipped_instants']} sampling instants dropped, "
                   f"simulated time {rt['behind_wall_clock_s']:g} s behind wall clock (the "
                   f"longest gap {1e3 * rt['longest_skip_s']:.1f} ms)")
-        floor = rt.get("floor")
-        if floor:
-            print(f"machine floor: a bare loop of {floor['seconds']:g} s on the same CPU and "
-                  f"priority: overruns {floor['overruns_per_10k']:g} per 10,000 ticks (the run: "
-                  f"{rt['overruns_per_10k']:g}), lateness p99 {floor['lateness_us']['p99']} us "
-                  f"(the run: {lat['p99']} us)")
+        if rt.get("floor"):
+            _print_floor(rt["floor"], rt)
     elif summary.get("offline"):
         print(f"\noffline: {summary['offline']['steps_per_s']} steps/s")
+
+
+def _floor_phases_text(part: dict) -> str:
+    """Overruns per 10,000 ticks of each floor phase, e.g. ``before 5.3, after 24.5``."""
+    return ", ".join(f"{when} {part[when]['overruns_per_10k']:g}" for when in FLOOR_PHASES
+                     if when in part)
+
+
+def _print_floor(floor: dict, rt: dict) -> None:
+    """The machine's floor beside the run's figures: the bench's CPU, the ECU's if probed."""
+    print(f"machine floor, bare loops of {floor['seconds']:g} s in all on the bench's CPU at "
+          f"its priority: overruns {floor['overruns_per_10k']:g} per 10,000 ticks "
+          f"({_floor_phases_text(floor)}; the run: {rt['overruns_per_10k']:g}), lateness p99 "
+          f"{floor['lateness_us']['p99']} us (the run: {rt['lateness_us']['p99']} us)")
+    ecu = floor.get("ecu_cpu")
+    if ecu:
+        print(f"machine floor on the ECU's CPU {ecu['cpu']} (SCHED_FIFO {ecu['priority']}): "
+              f"overruns {ecu['overruns_per_10k']:g} per 10,000 ticks "
+              f"({_floor_phases_text(ecu)})")
 
 
 def _print_faults(summary: dict) -> None:

@@ -1,19 +1,126 @@
 """The machine's own floor: the same scheduler with nothing to do, at the same rate, on the
 same CPU and priority as the run. Its overruns are what the platform alone costs, the figure
-to put beside the bench's."""
+to put beside the bench's.
+
+``hil-run --floor S`` measures it for S seconds before the run and S after it (a VM's floor
+changes several times over within minutes, so one window alone says little), on the bench's
+CPU in the bench's process and, for a spawned ECU, on the ECU's CPU at the ECU's priority in
+a probe process (``python -m hil.loop.floor``) that runs at the same time.
+"""
 
 from __future__ import annotations
 
-from hil.loop.scheduler import RealtimeScheduler
+import argparse
+import json
+import subprocess
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from hil.loop.scheduler import (
+    OVERRUN_STRATEGIES,
+    RealtimeScheduler,
+    TickRecord,
+    percentiles_us,
+)
+from rt_process import prepare_realtime
+
+#: When the floor is measured, in the summary's order.
+FLOOR_PHASES = ("before", "after")
+
+
+def floor_record(rate_hz: float, seconds: float, strategy: str = "queue") -> TickRecord:
+    """Run an empty task for ``seconds`` [s] at ``rate_hz`` [Hz] with the overrun
+    ``strategy`` in this thread (call it with the run's real-time set-up in force)."""
+    sched = RealtimeScheduler(rate_hz, strategy=strategy)
+    return sched.run(max(1, int(round(seconds * rate_hz))), lambda k: None)
+
+
+def floor_figures(records: Sequence[TickRecord], rate_hz: float) -> dict:
+    """Seconds, ticks, overruns (also per 10,000 ticks) and lateness [us] of the floor
+    loops ``records`` together."""
+    ticks = sum(r.ticks for r in records)
+    overruns = sum(r.overruns for r in records)
+    lateness = np.concatenate([r.lateness_ns[: r.ticks] for r in records])
+    return {"seconds": round(ticks / rate_hz, 6), "ticks": ticks, "overruns": overruns,
+            "overruns_per_10k": round(1e4 * overruns / ticks, 3) if ticks else None,
+            "lateness_us": percentiles_us(lateness)}
 
 
 def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue") -> dict:
-    """Run an empty task for ``seconds`` [s] at ``rate_hz`` [Hz] with the run's overrun
-    ``strategy`` in this thread (call it with the run's real-time set-up in force); its
-    overruns and lateness [us]."""
-    sched = RealtimeScheduler(rate_hz, strategy=strategy)
-    n = max(1, int(round(seconds * rate_hz)))
-    rec = sched.run(n, lambda k: None)
-    return {"seconds": n / rate_hz, "ticks": rec.ticks, "overruns": rec.overruns,
-            "overruns_per_10k": round(1e4 * rec.overruns / rec.ticks, 3),
-            "lateness_us": rec.lateness_stats_us()}
+    """The figures (:func:`floor_figures`) of one floor loop of ``seconds`` [s]."""
+    return floor_figures([floor_record(rate_hz, seconds, strategy)], rate_hz)
+
+
+def floor_summary(phases: dict[str, tuple[TickRecord, dict | None]], rate_hz: float) -> dict:
+    """The summary's ``floor``: the bench CPU's figures over all ``phases`` (when -> (its
+    record, the ECU CPU probe's figures or None)), each phase's, and the ECU CPU's."""
+    out = floor_figures([rec for rec, _probe in phases.values()], rate_hz)
+    for when, (rec, _probe) in phases.items():
+        out[when] = floor_figures([rec], rate_hz)
+    probes = {when: fig for when, (_rec, fig) in phases.items() if fig is not None}
+    if probes:
+        ticks = sum(f["ticks"] for f in probes.values())
+        overruns = sum(f["overruns"] for f in probes.values())
+        first = next(iter(probes.values()))
+        out["ecu_cpu"] = {"cpu": first["cpu"], "priority": first["priority"], "ticks": ticks,
+                          "overruns": overruns,
+                          "overruns_per_10k": round(1e4 * overruns / ticks, 3), **probes}
+    return out
+
+
+class FloorProbe:
+    """A floor loop in its own process, pinned to ``cpu`` at SCHED_FIFO ``priority``: the
+    machine's floor where the ECU runs. :meth:`go` starts it; :meth:`figures` waits for its
+    figures (None if it failed)."""
+
+    def __init__(self, rate_hz: float, seconds: float, strategy: str, cpu: int,
+                 priority: int):
+        self.cpu, self.priority, self.seconds = cpu, priority, seconds
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "hil.loop.floor", "--rate", f"{rate_hz!r}", "--seconds",
+             f"{seconds!r}", "--strategy", strategy, "--cpu", str(cpu), "--priority",
+             str(priority)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.ready = self._proc.stdout.readline().strip() == "ready"
+
+    def go(self) -> None:
+        """Start the loop (its real-time set-up is done)."""
+        if self.ready:
+            self._proc.stdin.write("go\n")
+            self._proc.stdin.flush()
+
+    def figures(self) -> dict | None:
+        """The probe's figures, with its CPU and priority; None if it did not run."""
+        try:
+            out, _err = self._proc.communicate(timeout=self.seconds + 30.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.communicate()
+            return None
+        if not self.ready or self._proc.returncode != 0:
+            return None
+        return {"cpu": self.cpu, "priority": self.priority, **json.loads(out)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The probe: set up real time, say ``ready``, wait for ``go``, print the figures."""
+    ap = argparse.ArgumentParser(prog="python -m hil.loop.floor",
+                                 description="a bare real-time loop: the machine's floor")
+    ap.add_argument("--rate", type=float, required=True, help="loop rate [Hz]")
+    ap.add_argument("--seconds", type=float, required=True, help="how long [s]")
+    ap.add_argument("--strategy", choices=OVERRUN_STRATEGIES, default="queue")
+    ap.add_argument("--cpu", type=int, default=None, help="pin to this CPU")
+    ap.add_argument("--priority", type=int, default=70, help="SCHED_FIFO priority")
+    args = ap.parse_args(argv)
+    prepare_realtime(args.cpu, priority=args.priority)
+    print("ready", flush=True)
+    if sys.stdin.readline().strip() != "go":
+        return 1
+    print(json.dumps(measure_floor(args.rate, args.seconds, args.strategy)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

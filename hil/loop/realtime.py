@@ -30,16 +30,16 @@ from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice, choose_bus, open_bus
 from hil.ecu_link.bus_link import BusLink
 from hil.ecu_link.command_checks import ReceptionPolicy
-from hil.ecu_link.ecu_process import EcuSupervisor
+from hil.ecu_link.ecu_process import ECU_PRIORITY, EcuSupervisor
 from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
-from hil.loop.floor import measure_floor
+from hil.loop.floor import FloorProbe, floor_record, floor_summary
 from hil.loop.idle import IdleWriter
 from hil.loop.interrupts import Interrupts
 from hil.loop.plan import RunPlan
 from hil.loop.progress import ProgressLine
 from hil.loop.realtime_task import WAIT_SHARE_OF_WATCHDOG, heartbeat, make_task
-from hil.loop.scheduler import RealtimeScheduler
+from hil.loop.scheduler import RealtimeScheduler, TickRecord
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import open_plant, start_values_for
 from hil.record.bus_monitor import BusMonitor
@@ -146,7 +146,7 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
     session = RealtimeSession(plan, summary, say)
     sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns,
                               strategy=config.overrun_strategy)
-    state: dict = {"stop": None, "link": None, "interrupts": None}
+    state: dict = {"stop": None, "link": None, "interrupts": None, "floor": {}}
     events: list[dict] = []
     summary["phase"] = "start-up"
     try:
@@ -156,8 +156,8 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
         session.close()
         fill_realtime_summary(summary, state["stop"], state["interrupts"], sched.record,
                               state["link"], session, config, events, plan.h)
-        if "floor" in state and "realtime" in summary:
-            summary["realtime"]["floor"] = state["floor"]
+        if state.get("floor") and "realtime" in summary:
+            summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
         rec = sched.record
         if rec is not None:
             np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
@@ -193,6 +193,8 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
             progress.start()  # before the real-time set-up: it stays an ordinary thread
         try:
             _prepare(plan, session, summary, events, say)
+            if config.floor_s > 0:
+                state["floor"]["before"] = _measure_floor(plan, session, "before", say)
             task = make_task(loop, link, sched, config, plan.h, session.ecus, events)
             heartbeat(link, loop, sched, "init")  # a real frame, and the status path warmed up
             # last before the ticks: a gap longer than the ECU's watchdog after its first
@@ -202,7 +204,7 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
                 "still waiting for the ECU's first command ..."))
             _standstill(link, readings[1:], config, plan.h)
             _run_ticks(sched, task, plan, state, summary,
-                       lambda: _after_ticks(plan, link, loop, sched, state, say),
+                       lambda: _after_ticks(plan, session, link, loop, sched, state, say),
                        IdleWriter(session.recorder, session.trace))
         finally:
             if progress is not None:
@@ -268,17 +270,32 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
                 release_realtime()
 
 
-def _after_ticks(plan: RunPlan, link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,
-                 state: dict, say: Say) -> None:
-    """The last heartbeat, then the machine's floor (``--floor``) while the real-time set-up
-    is still in force."""
+def _after_ticks(plan: RunPlan, session: RealtimeSession, link: BusLink, loop: PlantLoop,
+                 sched: RealtimeScheduler, state: dict, say: Say) -> None:
+    """The last heartbeat, then the machine's floor after the run (``--floor``, unless the
+    user stopped it) while the real-time set-up is still in force."""
     _send_last_status(link, loop, sched, state)
     link.read_backlog()  # what a flood left in the socket goes into the trace and the counts
-    if plan.config.floor_s > 0:
-        say(f"machine floor: a bare loop for {plan.config.floor_s:g} s at "
-            f"{plan.config.rate_hz:g} Hz ...")
-        state["floor"] = measure_floor(plan.config.rate_hz, plan.config.floor_s,
-                                       plan.config.overrun_strategy)
+    if plan.config.floor_s > 0 and (state.get("stop") or {}).get("by") != "user":
+        state["floor"]["after"] = _measure_floor(plan, session, "after", say)
+
+
+def _measure_floor(plan: RunPlan, session: RealtimeSession, when: str,
+                   say: Say) -> tuple[TickRecord, dict | None]:
+    """The machine's floor ``when`` ("before" or "after" the run): a bare loop on the
+    bench's CPU here and, for a spawned ECU, one on the ECU's CPU at its priority in a probe
+    process at the same time (:mod:`hil.loop.floor`); (the bench's record, the probe's
+    figures or None)."""
+    config = plan.config
+    say(f"machine floor {when} the run: a bare loop for {config.floor_s:g} s at "
+        f"{config.rate_hz:g} Hz ...")
+    probe = None
+    if config.ecu == "spawn" and session.ecus.cpu is not None and config.realtime_setup:
+        probe = FloorProbe(config.rate_hz, config.floor_s, config.overrun_strategy,
+                           session.ecus.cpu, ECU_PRIORITY)
+        probe.go()
+    record = floor_record(config.rate_hz, config.floor_s, config.overrun_strategy)
+    return record, probe.figures() if probe is not None else None
 
 
 def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,

@@ -54,14 +54,15 @@ class TickRecord:
 
     def lateness_stats_us(self) -> dict[str, float]:
         """Lateness percentiles p50/p99/p99.9 and max [us] over the recorded ticks."""
-        return _percentiles_us(self.lateness_ns[: self.ticks])
+        return percentiles_us(self.lateness_ns[: self.ticks])
 
     def exec_stats_us(self) -> dict[str, float]:
         """Task execution time percentiles [us] over the recorded ticks."""
-        return _percentiles_us(self.exec_ns[: self.ticks])
+        return percentiles_us(self.exec_ns[: self.ticks])
 
 
-def _percentiles_us(values_ns: np.ndarray) -> dict[str, float]:
+def percentiles_us(values_ns: np.ndarray) -> dict[str, float]:
+    """Percentiles p50/p99/p99.9 and the max [us] of durations [ns] (NaN when empty)."""
     if values_ns.size == 0:
         return {"p50": float("nan"), "p99": float("nan"), "p999": float("nan"),
                 "max": float("nan")}

@@ -94,7 +94,8 @@ def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dro
                     "none", "--overrun-strategy", "skip", "--floor", "1", "--accept-degraded",
                     "--out", str(out)])
     assert res.returncode == 0, res.stderr[-2000:]
-    rt = json.loads((out / "summary.json").read_text())["realtime"]
+    summary = json.loads((out / "summary.json").read_text())
+    rt = summary["realtime"]
     assert rt["overrun_strategy"] == "skip" and rt["ticks"] == 2000
     # every overrun of a skipping loop is a dropped sampling instant, and the plant is behind
     # wall clock by exactly those periods; no tick (the run's or the floor's: it uses the
@@ -103,7 +104,13 @@ def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dro
     assert rt["behind_wall_clock_s"] == pytest.approx(rt["skipped_instants"] / 1000.0)
     assert rt["longest_skip_s"] <= rt["behind_wall_clock_s"]
     assert rt["lateness_us"]["max"] < 1000.0
-    assert rt["floor"]["lateness_us"]["max"] < 1000.0 and rt["floor"]["ticks"] == 1000
+    floor = rt["floor"]  # 1 s before the run and 1 s after it, on each of the two CPUs
+    assert floor["lateness_us"]["max"] < 1000.0 and floor["ticks"] == 2000
+    for part in (floor, floor["ecu_cpu"]):
+        assert part["before"]["ticks"] == part["after"]["ticks"] == 1000
+        assert part["overruns"] == part["before"]["overruns"] + part["after"]["overruns"]
+    assert f"pinned to CPU {floor['ecu_cpu']['cpu']}" not in summary["realtime_setup"]
+    assert max(floor["ecu_cpu"][w]["lateness_us"]["max"] for w in ("before", "after")) < 1000.0
     timing = np.load(out / "timing.npz")
     assert timing["lateness_ns"].size == 2000 and timing["lateness_ns"].max() < 1_000_000
     # per tick, the instants dropped before it: they add up to the summary's count
