@@ -196,14 +196,18 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
              "CPU: % of one core over the run.", ""]
     lines += _table(["rate", "CPU hog", "overrun strategy", "skipped (longest)",
                      "lateness p50/p99/p99.9/max [us]", "overruns /10k",
-                     "floor: overruns /10k, p99 [us]",
+                     "floor: overruns /10k (before, after), p99 [us]",
+                     "ECU CPU floor: overruns /10k (before, after)",
                      "failsafe ticks / ECU entries (of them held up, longest wait)",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
                      "CPU bench/ECU [%]", "load before", "status"],
                     [_realtime_row(r) for r in rt["runs"]])
-    lines += ["", "Floor: right after each run, in the same process, a bare loop as long as "
-              "the run at the same rate, CPU and priority (`hil-run --floor`).", "",
+    lines += ["", "Floor: a bare loop half as long as the run right before it and one right "
+              "after it, in the same process at the same rate, CPU and priority, and at the "
+              "same time one on the ECU's CPU at the ECU's priority (`hil-run --floor`; runs "
+              "measured before commit e8a679c: one window, after the run, bench CPU only).",
+              "",
               "Sustainable rate (highest that completed with no failsafe tick, no ECU failsafe "
               "entry and at most the floor's overruns + 1 per 10,000 ticks): "
               f"**{_rate(rt.get('sustainable_rate_hz'))}** without extra load, "
@@ -239,17 +243,28 @@ def held_up_text(r: dict) -> str:
     return "" if not n else f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"
 
 
+def _phases_text(floor: dict) -> str:
+    """`` (before, after)`` overruns per 10,000 ticks of a floor, or nothing (one window)."""
+    if "before" not in floor or "after" not in floor:
+        return ""
+    return (f" ({_fmt(floor['before'].get('overruns_per_10k'))}, "
+            f"{_fmt(floor['after'].get('overruns_per_10k'))})")
+
+
 def _realtime_row(r: dict) -> list[str]:
     """One row of the real-time quality table."""
     lat, ex = r.get("lateness_us") or {}, r.get("exec_us") or {}
     ta, bus = r.get("ecu_turnaround_us") or {}, r.get("bus_round_trip_us") or {}
     age, cpu = r.get("cmd_age_us") or {}, r.get("cpu_percent") or {}
     floor = r.get("floor") or {}
-    floor_text = (f"{_fmt(floor.get('overruns_per_10k'))}, "
+    floor_text = (f"{_fmt(floor.get('overruns_per_10k'))}{_phases_text(floor)}, "
                   f"{_fmt((floor.get('lateness_us') or {}).get('p99'))}" if floor else "-")
+    ecu_floor = floor.get("ecu_cpu") or {}
+    ecu_floor_text = (f"{_fmt(ecu_floor.get('overruns_per_10k'))}{_phases_text(ecu_floor)}"
+                      if ecu_floor else "-")
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
             r.get("overrun_strategy") or "queue", skip_text(r) or "-", _quantiles(lat),
-            _fmt(r.get("overruns_per_10k")), floor_text,
+            _fmt(r.get("overruns_per_10k")), floor_text, ecu_floor_text,
             f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}"
             + (f" ({held_up_text(r)})" if held_up_text(r) else ""),
             _p50_p99(ex), _p50_p99(ta),
