@@ -94,6 +94,7 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
             "ecu_failsafe_entries_held_up": (ecu or {}).get("failsafe_entries_held_up"),
             "ecu_held_up_max_ms": (ecu or {}).get("held_up_max_ms"),
+            "bench_silences": rt.get("silences"),
             "ecu_turnaround_us": {
                 "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
             "bus_round_trip_us": ta_bus or None,

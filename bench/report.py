@@ -198,7 +198,7 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
                      "lateness p50/p99/p99.9/max [us]", "overruns /10k",
                      "floor: overruns /10k (before, after), p99 [us]",
                      "ECU CPU floor: overruns /10k (before, after)",
-                     "failsafe ticks / ECU entries (of them held up, longest wait)",
+                     "failsafe ticks / ECU entries (of them held up, longest wait; bench silences)",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
                      "CPU bench/ECU [%]", "load before", "status"],
@@ -237,10 +237,16 @@ def skip_text(r: dict) -> str:
 
 
 def held_up_text(r: dict) -> str:
-    """The ECU failsafe entries of a run's figures that its own hold-up caused, with the
-    longest wait of a sensor frame in its socket; "" when there were none."""
+    """What explains a run's ECU failsafe entries: those its own hold-up caused, with the
+    longest wait of a sensor frame in its socket, and the bench's silences of at least the
+    watchdog time (``realtime.silences``); "" when there were none."""
     n = r.get("ecu_failsafe_entries_held_up")
-    return "" if not n else f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"
+    parts = [f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"] if n else []
+    silences = r.get("bench_silences") or {}
+    if silences.get("count"):
+        parts.append(f"bench silent >= {_fmt(silences['threshold_ms'])} ms "
+                     f"{silences['count']}x, longest {_fmt(silences['longest_ms'])} ms")
+    return "; ".join(parts)
 
 
 def _phases_text(floor: dict) -> str:

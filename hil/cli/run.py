@@ -20,7 +20,7 @@ from hil.config import (
 from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
 from hil.loop.floor import FLOOR_PHASES
 from hil.loop.scheduler import OVERRUN_STRATEGIES
-from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict
+from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict, silences_text
 from hil.run import execute
 
 #: Bit rate assumed for the bus-load check when none is given [bit/s].
@@ -328,10 +328,27 @@ def _print_timing(summary: dict) -> None:
             print(f"overrun strategy skip: {rt['skipped_instants']} sampling instants dropped, "
                   f"simulated time {rt['behind_wall_clock_s']:g} s behind wall clock (the "
                   f"longest gap {1e3 * rt['longest_skip_s']:.1f} ms)")
+        _print_ecu_failsafe(summary)
         if rt.get("floor"):
             _print_floor(rt["floor"], rt)
     elif summary.get("offline"):
         print(f"\noffline: {summary['offline']['steps_per_s']} steps/s")
+
+
+def _print_ecu_failsafe(summary: dict) -> None:
+    """The ECU's failsafe entries of a real-time run, and the bench's silences that explain
+    them (the bench applies none of the ECU's failsafe commands: its own watchdog decides)."""
+    ecu = summary.get("ecu")
+    ecus = [e for e in (ecu if isinstance(ecu, list) else [ecu]) if isinstance(e, dict)]
+    entries = sum(int(e.get("failsafe_entries") or 0) for e in ecus)
+    held_up = sum(int(e.get("failsafe_entries_held_up") or 0) for e in ecus)
+    silences = (summary.get("realtime") or {}).get("silences") or {}
+    if not entries and not silences.get("count"):
+        return
+    text = f"ECU failsafe entries: {entries} (the ECU held up itself: {held_up})"
+    if silences.get("count"):
+        text += f"; {silences_text(silences)}"
+    print(text)
 
 
 def _floor_phases_text(part: dict) -> str:

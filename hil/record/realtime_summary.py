@@ -42,6 +42,39 @@ def fill_realtime_summary(summary: dict, stop: dict | None, interrupts: object,
         summary["faults"] = _faults(link, session.codec, ecu_summaries, config, events, rec)
 
 
+#: The most bench silences a summary lists one by one.
+SILENCES_LISTED = 20
+
+
+def bench_silences(rec: TickRecord, period_ns: int, watchdog_s: float, h: float) -> dict:
+    """The gaps between the starts of consecutive ticks (each sends one Sensors frame) of at
+    least ``watchdog_s`` [s]: that long the ECU had no frame, and its watchdog tripped. Each
+    gap splits into the tick before it (``in_tick_ms``: its task, e.g. waiting for a late
+    ECU) and the time between that tick's end and the next start (``between_ticks_ms``: the
+    bench asleep or spinning, held by its platform past the deadline). ``at_s``: simulated
+    time [s] of the tick after the gap; ``period_ns``: the loop's period [ns]."""
+    n = rec.ticks
+    out = {"threshold_ms": round(1e3 * watchdog_s, 3), "count": 0, "longest_ms": 0.0,
+           "listed": []}
+    if n < 2:
+        return out
+    late = rec.lateness_ns[:n].astype(np.int64)
+    deadline = period_ns * (np.arange(n, dtype=np.int64)
+                            + np.cumsum(rec.dropped[:n].astype(np.int64)))
+    start = deadline + late  # [ns] from tick 0's deadline
+    gap = np.diff(start)
+    over = np.flatnonzero(gap >= round(watchdog_s * 1e9))
+    out["count"] = int(over.size)
+    if over.size:
+        out["longest_ms"] = round(float(gap[over].max()) / 1e6, 3)
+    for i in over[:SILENCES_LISTED]:
+        in_tick = int(rec.exec_ns[i])
+        out["listed"].append({"at_s": round((i + 1) * h, 6), "ms": round(gap[i] / 1e6, 3),
+                              "in_tick_ms": round(in_tick / 1e6, 3),
+                              "between_ticks_ms": round((gap[i] - in_tick) / 1e6, 3)})
+    return out
+
+
 def _timing(rec: TickRecord, config: RunConfig, h: float) -> dict:
     return {
         "rate_hz": config.rate_hz,
@@ -55,6 +88,7 @@ def _timing(rec: TickRecord, config: RunConfig, h: float) -> dict:
         "longest_skip_s": round(rec.longest_skip / config.rate_hz, 6),
         "lateness_us": rec.lateness_stats_us(),
         "exec_us": rec.exec_stats_us(),
+        "silences": bench_silences(rec, round(1e9 / config.rate_hz), config.watchdog_s, h),
     }
 
 

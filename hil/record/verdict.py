@@ -80,6 +80,9 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
             reasons.append(f"{can[key]} {what}")
     if can.get("failsafe_ticks") or can.get("watchdog_trips"):
         reasons += _ecu_held_up(summary.get("ecu"))
+        silences = rt.get("silences") or {}
+        if silences.get("count"):
+            reasons.append(silences_text(silences))
     reasons += _command_frame_reasons(can)
     saturated = can.get("saturated") or {}
     if saturated:
@@ -103,6 +106,23 @@ def _ecu_held_up(ecu: object) -> list[str]:
     worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
     return [f"the ECU was held up {n} time(s) (a sensor frame waited up to {worst:.1f} ms in "
             "its socket): its platform, not the bench or the bus"]
+
+
+def silences_text(silences: dict) -> str:
+    """The bench's silences (``realtime.silences``) in words: how many, the longest, and
+    where the longest listed one went (inside a tick, or between ticks: the platform)."""
+    n, listed = silences["count"], silences.get("listed") or []
+    text = (f"the bench sent no Sensors frame for {silences['threshold_ms']:g} ms or longer "
+            f"{n} time(s), the longest {silences['longest_ms']:g} ms")
+    if listed:
+        worst = max(listed, key=lambda g: g["ms"])
+        where = ("between ticks: held from outside (its platform) while it waited for the "
+                 "deadline"
+                 if worst["between_ticks_ms"] >= worst["in_tick_ms"] else
+                 "inside the tick before it")
+        text += (f" (at t = {worst['at_s']:g} s: {worst['in_tick_ms']:g} ms in the tick, "
+                 f"{worst['between_ticks_ms']:g} ms between ticks, {where})")
+    return text
 
 
 def lost_command_frames(can: dict) -> int:

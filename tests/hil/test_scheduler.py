@@ -7,6 +7,7 @@ import pytest
 
 from hil.errors import RealtimeAbort
 from hil.loop.scheduler import SPIN_NS, SPIN_SHARE, RealtimeScheduler
+from hil.record.realtime_summary import bench_silences
 
 
 class FakeClock:
@@ -176,3 +177,36 @@ def test_a_queued_loop_pays_period_over_slack_times_the_overruns_of_an_empty_one
 def test_an_unknown_strategy_is_refused():
     with pytest.raises(ValueError, match="queue or skip"):
         RealtimeScheduler(1000, strategy="drop")
+
+
+@pytest.mark.parametrize("strategy", ["queue", "skip"])
+def test_the_benchs_silences_are_the_gaps_between_tick_starts(strategy):
+    """A 25 ms stall inside tick 100 and a 30 ms one while asleep before tick 300: two gaps
+    of at least the 20 ms watchdog between the starts of consecutive ticks (the task notes
+    its own start times), the first inside a tick, the second between ticks."""
+    clock = FakeClock()
+    starts = []
+
+    def sleep(seconds):
+        clock.sleep(seconds)
+        if len(starts) == 300 and not getattr(sleep, "stalled", False):
+            sleep.stalled = True
+            clock.now += 30_000_000
+
+    def task(k):
+        starts.append(clock.now)
+        clock.now += 25_000_000 if k == 100 else 200_000
+
+    sched = RealtimeScheduler(1000, clock=clock, sleep=sleep, strategy=strategy)
+    rec = sched.run(500, task, start_delay_ns=0)
+    silences = bench_silences(rec, sched.period_ns, 0.020, 1e-3)
+    gaps_ms = np.diff(starts) / 1e6
+    expected = np.flatnonzero(gaps_ms >= 20.0)
+    assert list(expected) == [100, 299] and silences["count"] == 2
+    listed = silences["listed"]
+    assert [g["at_s"] for g in listed] == pytest.approx([0.101, 0.300])
+    for g, i in zip(listed, expected, strict=True):
+        assert g["ms"] == pytest.approx(gaps_ms[i], abs=0.01)
+    assert listed[0]["in_tick_ms"] == pytest.approx(25.0, abs=0.01)
+    assert listed[1]["between_ticks_ms"] > 30.0 and listed[1]["in_tick_ms"] < 0.3
+    assert silences["longest_ms"] == pytest.approx(gaps_ms.max(), abs=0.01)

@@ -5,8 +5,10 @@ UDP multicast."""
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import can
@@ -155,6 +157,46 @@ def test_a_plant_whose_binary_crashes_at_exit_keeps_the_runs_exit_status(tmp_pat
     assert res.returncode == 0, (res.returncode, res.stderr[-2000:])
     s = summary(out)
     assert s["status"] == "completed" and rows(out).shape[0] == s["ticks_recorded"] == 300
+
+
+@pytest.mark.realtime
+@pytest.mark.slow
+def test_a_frozen_bench_names_its_own_silence_beside_the_ecus_failsafe_entry(tmp_path):
+    """The bench process is stopped for 40 ms mid-run (SIGSTOP/SIGCONT): the ECU had no
+    Sensors frame for longer than its 20 ms watchdog and entered failsafe, not held up
+    itself; the bench's summary has the silence, between ticks (it was stopped asleep) or in
+    one, and the run's output says both."""
+    out = tmp_path / "frozen"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil.cli", "--road", "bump", "--duration", "3", "--no-plots",
+         "--compare", "none", "--standstill", "0", "--accept-degraded", "--out", str(out)],
+        cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stdout:  # the last line of the real-time set-up: the ticks follow
+            if "garbage collector frozen" in line:
+                break
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGSTOP)
+        time.sleep(0.040)
+        proc.send_signal(signal.SIGCONT)
+        rest, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGCONT)
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err[-2000:]
+    s = summary(out)
+    silences = s["realtime"]["silences"]
+    assert silences["count"] >= 1 and silences["longest_ms"] >= 35.0, silences
+    worst = max(silences["listed"], key=lambda g: g["ms"])
+    assert worst["in_tick_ms"] + worst["between_ticks_ms"] == pytest.approx(worst["ms"],
+                                                                            abs=0.01)
+    assert s["ecu"]["failsafe_entries"] >= 1 and s["ecu"]["failsafe_exits"] >= 1
+    assert s["can"]["failsafe_ticks"] == 0  # the ECU's failsafe commands are not applied
+    line = next(x for x in rest.splitlines() if x.startswith("ECU failsafe entries:"))
+    assert f"{silences['count']} time(s)" in line and f"{worst['ms']:g} ms" in line
 
 
 @pytest.mark.parametrize("args, words", [
