@@ -30,7 +30,11 @@ def exit_process(code: int) -> NoReturn:
     skips the C libraries' destructors at exit. An FMU's binary stays loaded to the end (a C++
     one cannot be unloaded) and its destructor may crash a finished run: PythonFMU 0.7.0's
     ``finalizePythonInterpreter`` reads freed memory there (valgrind), which glibc sometimes
-    aborts on ("corrupted double-linked list"), and the run's verdict became exit -6."""
+    aborts on ("corrupted double-linked list"), and the run's verdict became exit -6.
+    Under a profiler or a tracer (cProfile, coverage), which write their results at exit,
+    the process ends the ordinary way (``sys.exit``)."""
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        sys.exit(code)
     atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:

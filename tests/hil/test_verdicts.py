@@ -159,6 +159,19 @@ def test_a_plant_whose_binary_crashes_at_exit_keeps_the_runs_exit_status(tmp_pat
     assert s["status"] == "completed" and rows(out).shape[0] == s["ticks_recorded"] == 300
 
 
+def test_a_profiled_run_still_ends_the_ordinary_way(tmp_path):
+    """``hil-run`` ends with ``os._exit`` (above), but not under a profiler: cProfile
+    writes its statistics at exit."""
+    stats = tmp_path / "run.prof"
+    res = subprocess.run(
+        [sys.executable, "-m", "cProfile", "-o", str(stats), "-m", "hil.cli", "--offline",
+         "--road", "bump", "--duration", "0.2", *QUICK, "--out", str(tmp_path / "run")],
+        capture_output=True, text=True, timeout=180, cwd=REPO,
+        env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert stats.stat().st_size > 0
+
+
 @pytest.mark.realtime
 @pytest.mark.slow
 def test_a_frozen_bench_names_its_own_silence_beside_the_ecus_failsafe_entry(tmp_path):
