@@ -122,18 +122,26 @@ def test_a_late_answer_ends_the_giving_up(buses):
     assert time.monotonic() - t0 >= 0.05
 
 
+def _answered_link(buses, watchdog_s, current):
+    """A bench link (no time limit on reading) whose first Sensors frame the ECU answered
+    with ``current`` [A], held at the next tick; (link, the ECU's codec, that frame)."""
+    bench_bus, ecu_bus = buses
+    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=watchdog_s,
+                   policy=ReceptionPolicy(drain_s=1.0))
+    ecu = FrameCodec()
+    link.send(OUTPUTS, 0.0)
+    first = _newest_sensors(ecu_bus, ecu)
+    ecu_bus.send(_command(ecu, first, 0, current=current))
+    assert _held_current(link, 0.001) == current
+    return link, ecu, first
+
+
 def test_late_answers_stay_in_the_e2e_sequence(buses):
     """Answers refused as late are the ECU's own, in sequence: the E2E state moves on with
     them, so the answer after fifteen of them (a counter delta of 16, 0 modulo 16) is neither
     a repeat nor out of sequence, and is taken."""
-    bench_bus, ecu_bus = buses
-    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=1.0,
-                   policy=ReceptionPolicy(drain_s=1.0))
-    ecu = FrameCodec()
-    link.send(OUTPUTS, 0.0)
-    old = _newest_sensors(ecu_bus, ecu)
-    ecu_bus.send(_command(ecu, old, 0, current=1.5))  # answered in time: the sequence starts
-    assert _held_current(link, 0.001) == 1.5
+    _, ecu_bus = buses
+    link, ecu, old = _answered_link(buses, 1.0, 1.5)  # answered in time: the sequence starts
     for k in range(1, 10):  # nine newer frames: an answer to the first now comes too late
         link.send(OUTPUTS, k * 1e-3)
     newest = _newest_sensors(ecu_bus, ecu)
@@ -152,14 +160,8 @@ def test_the_ecus_failsafe_command_is_never_an_answer(buses):
     the bench keeps holding the last real answer and its own watchdog decides on failsafe, so
     a failsafe value never reaches the plant as if it were a law's answer (failed CI once: the
     attack test found 1 A / 1600 N s/m applied at a tick not marked failsafe)."""
-    bench_bus, ecu_bus = buses
-    link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=0.020,
-                   policy=ReceptionPolicy(drain_s=1.0))
-    ecu = FrameCodec()
-    link.send(OUTPUTS, 0.0)
-    answered = _newest_sensors(ecu_bus, ecu)
-    ecu_bus.send(_command(ecu, answered, 0, current=2.5))
-    assert _held_current(link, 0.001) == 2.5
+    _, ecu_bus = buses
+    link, ecu, answered = _answered_link(buses, 0.020, 2.5)
     link.send(OUTPUTS, 0.001)  # the ECU stalls: it answers no newer frame
     for counter, echo in ((1, answered), (2, _newest_sensors(ecu_bus, ecu))):
         ecu_bus.send(_command(ecu, echo, counter, current=1.0, c=1600.0, ecu_state=1))
