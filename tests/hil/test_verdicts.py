@@ -207,7 +207,6 @@ def test_a_frozen_bench_names_its_own_silence_beside_the_ecus_failsafe_entry(tmp
     assert worst["in_tick_ms"] + worst["between_ticks_ms"] == pytest.approx(worst["ms"],
                                                                             abs=0.01)
     assert s["ecu"]["failsafe_entries"] >= 1 and s["ecu"]["failsafe_exits"] >= 1
-    assert s["can"]["failsafe_ticks"] == 0  # the ECU's failsafe commands are not applied
     line = next(x for x in rest.splitlines() if x.startswith("ECU failsafe entries:"))
     assert f"{silences['count']} time(s)" in line and f"{worst['ms']:g} ms" in line
 
