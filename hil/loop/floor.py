@@ -78,6 +78,7 @@ class FloorProbe:
     def __init__(self, rate_hz: float, seconds: float, strategy: str, cpu: int,
                  priority: int):
         self.cpu, self.priority, self.seconds = cpu, priority, seconds
+        self.error: str | None = None
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "hil.loop.floor", "--rate", f"{rate_hz!r}", "--seconds",
              f"{seconds!r}", "--strategy", strategy, "--cpu", str(cpu), "--priority",
@@ -92,14 +93,19 @@ class FloorProbe:
             self._proc.stdin.flush()
 
     def figures(self) -> dict | None:
-        """The probe's figures, with its CPU and priority; None if it did not run."""
+        """The probe's figures, with its CPU and priority; None if it did not run (then
+        :attr:`error` says why, in one line)."""
         try:
-            out, _err = self._proc.communicate(timeout=self.seconds + 30.0)
+            out, err = self._proc.communicate(timeout=self.seconds + 30.0)
         except subprocess.TimeoutExpired:
             self._proc.kill()
             self._proc.communicate()
+            self.error = f"no figures within {self.seconds + 30.0:g} s"
             return None
         if not self.ready or self._proc.returncode != 0:
+            lines = err.strip().splitlines()
+            self.error = (f"exit {self._proc.returncode}"
+                          + (f": {lines[-1]}" if lines else ""))
             return None
         return {"cpu": self.cpu, "priority": self.priority, **json.loads(out)}
 

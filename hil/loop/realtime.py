@@ -295,7 +295,10 @@ def _measure_floor(plan: RunPlan, session: RealtimeSession, when: str,
                            session.ecus.cpu, ECU_PRIORITY)
         probe.go()
     record = floor_record(config.rate_hz, config.floor_s, config.overrun_strategy)
-    return record, probe.figures() if probe is not None else None
+    figures = probe.figures() if probe is not None else None
+    if probe is not None and figures is None:
+        say(f"warning: the floor on the ECU's CPU {probe.cpu} was not measured ({probe.error})")
+    return record, figures
 
 
 def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,
