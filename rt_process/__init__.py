@@ -23,12 +23,18 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_PDEATHSIG = 1
 
 
+#: What :func:`prepare_realtime` changed that :func:`release_realtime` gives back: the CPUs
+#: the thread could run on before it was pinned, and whether memory was locked.
+_UNDO: dict = {}
+
+
 def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = True,
                      fifo: bool = True) -> list[str]:
     """Apply what is permitted and return one note per setting (applied or not, and why)."""
     notes: list[str] = []
     if cpu is not None and hasattr(os, "sched_setaffinity"):
         try:
+            _UNDO.setdefault("cpus", os.sched_getaffinity(0))
             os.sched_setaffinity(0, {cpu})
             notes.append(f"pinned to CPU {cpu}")
         except OSError as exc:
@@ -46,6 +52,7 @@ def prepare_realtime(cpu: int | None, priority: int = 80, lock_memory: bool = Tr
     if lock_memory:
         libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
         if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            _UNDO["locked"] = True
             notes.append("memory locked (mlockall)")
         else:
             err = ctypes.get_errno()
@@ -77,10 +84,18 @@ def rt_throttle() -> str | None:
 
 
 def release_realtime() -> None:
-    """Back to normal scheduling and garbage collection after the run."""
+    """Back to normal scheduling, the CPUs and unlocked memory of before, and garbage
+    collection after the run (a process that runs the bench in-process, such as a test
+    session, would otherwise stay on one CPU: the runs after it found a single CPU and put
+    the bench and the ECU on it)."""
     if hasattr(os, "SCHED_OTHER"):
         with contextlib.suppress(OSError):
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    if "cpus" in _UNDO:
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, _UNDO.pop("cpus"))
+    if _UNDO.pop("locked", False):
+        ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).munlockall()
     gc.enable()
     gc.unfreeze()
 

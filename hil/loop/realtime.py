@@ -207,6 +207,8 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
                        lambda: _after_ticks(plan, session, link, loop, sched, state, say),
                        IdleWriter(session.recorder, session.trace))
         finally:
+            if config.realtime_setup:  # also when the start failed (no ECU, Ctrl-C)
+                release_realtime()
             if progress is not None:
                 progress.stop()
 
@@ -248,7 +250,7 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
                idle: Callable[[], None] | None = None) -> None:
     """The scheduler over ``task``, under Ctrl-C/SIGTERM handling; a stop by the user, the
     plant or the overrun policy goes to ``state["stop"]`` (who and why). ``on_end`` runs
-    right after the last tick, before the real-time set-up is released."""
+    right after the last tick, with the real-time set-up still in force."""
     user_stop = {"by": "user", "reason": "interrupted (SIGINT/SIGTERM)"}
     summary["phase"] = "run"
     with Interrupts() as interrupts:
@@ -266,8 +268,6 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
             state["stop"] = {"by": "plant", "reason": str(exc)}
         finally:
             on_end()
-            if plan.config.realtime_setup:
-                release_realtime()
 
 
 def _after_ticks(plan: RunPlan, session: RealtimeSession, link: BusLink, loop: PlantLoop,
