@@ -187,7 +187,8 @@ class ProcSampler:
 
     def stop(self) -> None:
         self._stop.set()
-        self._thread.join()
+        if self._thread.is_alive():
+            self._thread.join()
 
     def _run(self) -> None:
         while not self._stop.is_set():
@@ -246,14 +247,17 @@ class HilRun:
 
 
 def run_hil(args: list[str], out: Path, timeout_s: float = 900.0,
-            sample_period_s: float = 0.5) -> HilRun:
-    """Run ``python -m hil.cli ARGS --out OUT`` and sample its processes while it runs."""
+            sample_period_s: float | None = 0.5) -> HilRun:
+    """Run ``python -m hil.cli ARGS --out OUT`` and sample its processes every
+    ``sample_period_s`` [s] while it runs (None: not at all, and no CPU figures)."""
     out = Path(out)
     cmd = [sys.executable, "-m", "hil.cli", *args, "--out", str(out)]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=REPO, env=env_with_repo(), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    sampler = ProcSampler(proc.pid, sample_period_s).start()
+    sampler = ProcSampler(proc.pid, sample_period_s or 0.5)
+    if sample_period_s is not None:
+        sampler.start()
     try:
         text, _ = proc.communicate(timeout=timeout_s)
     except subprocess.TimeoutExpired:

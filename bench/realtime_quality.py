@@ -57,14 +57,19 @@ def hil_args(rate: float, duration: float, hog: bool, damper: str, sensors: str,
 
 
 def _run_hil_with_hog(rate: float, duration: float, hog: bool, folder: Path, damper: str,
-                      sensors: str, hog_mode: str, cpu, strategy: str):
+                      sensors: str, hog_mode: str, cpu, strategy: str, sample_cpu: bool):
     """One ``hil-run`` at rate [Hz] for duration [s], with our own busy process on ``cpu``
-    while it runs when ``hog`` and ``hog_mode == "own"``."""
+    while it runs when ``hog`` and ``hog_mode == "own"``. Its processes are sampled (CPU
+    use) only when ``sample_cpu``: with ``bench.common.ProcSampler`` reading /proc of the
+    bench and the ECU every 0.5 s, six 60 s runs at 1 kHz all had ECU failsafe entries, five
+    with both processes stalled 22-47 ms at once; without it four of four had none
+    (2026-12-15, bench/findings.md)."""
     own = start_hog(cpu) if hog and hog_mode == "own" else None
     try:
         return run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors,
                                 floor=True, strategy=strategy),
-                       folder, timeout_s=max(120.0, 6 * duration + 60))
+                       folder, timeout_s=max(120.0, 6 * duration + 60),
+                       sample_period_s=0.5 if sample_cpu else None)
     finally:
         if own is not None:
             own.kill()
@@ -129,7 +134,7 @@ def _lateness_figures(run, rate: float) -> dict:
 
 def measure_run(rate: float, duration: float, hog: bool, folder: Path, damper: str = "mr",
                 sensors: str = "estimated", hog_mode: str = "own",
-                strategy: str = "queue") -> dict:
+                strategy: str = "queue", sample_cpu: bool = False) -> dict:
     """One ``hil-run`` at rate [Hz] for duration [s]; its figures as a flat dict.
 
     ``hog_mode`` ``own``: the benchmark starts a busy SCHED_OTHER process on the bench's CPU
@@ -139,7 +144,7 @@ def measure_run(rate: float, duration: float, hog: bool, folder: Path, damper: s
     cpu = bench_cpu()
     before = cpu_times(cpu)
     run = _run_hil_with_hog(rate, duration, hog, folder, damper, sensors, hog_mode, cpu,
-                            strategy)
+                            strategy, sample_cpu)
     after = cpu_times(cpu)
     out = _summary_figures(run, rate, duration, hog, hog_mode, la[0])
     out["cmd_age_us"] = _cmd_age_us(run)
@@ -175,7 +180,7 @@ def sustainable_rate(runs: list[dict], hog: bool = False,
 def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False, True),
             workdir: Path | None = None, damper: str = "mr", sensors: str = "estimated",
             hog_mode: str = "own", before_run=None, say=print,
-            strategies: tuple[str, ...] = ("queue",)) -> dict:
+            strategies: tuple[str, ...] = ("queue",), sample_cpu: bool = False) -> dict:
     """Every (rate, hog, overrun strategy) run, the strategies of one rate back to back; the
     sustainable rates and the 1 kHz goals (of the first strategy, the default queue).
 
@@ -196,7 +201,7 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
                         + (", CPU hog" if hog else "") + " ...")
                     r = measure_run(rate, duration, hog,
                                     Path(workdir) / f"r{rate:g}_{int(hog)}_{strategy}",
-                                    damper, sensors, hog_mode, strategy)
+                                    damper, sensors, hog_mode, strategy, sample_cpu)
                     r["calm"] = calm
                     say("  " + row_text(r))
                     runs.append(r)
@@ -265,6 +270,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overrun-strategies", default="queue",
                     help="comma-separated hil-run --overrun-strategy values, each run at every "
                          f"rate back to back ({', '.join(OVERRUN_STRATEGIES)}; default queue)")
+    ap.add_argument("--sample-cpu", action="store_true",
+                    help="sample the processes' CPU use while they run (disturbs them: "
+                         "see docs/benchmarks.md)")
     ap.add_argument("--workdir", type=Path, help="keep the run folders here")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     args = ap.parse_args(argv)
@@ -276,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--overrun-strategies: unknown {', '.join(unknown) or '(none given)'}; "
                  f"choose from {', '.join(OVERRUN_STRATEGIES)}")
     res = measure(rates, args.duration, hogs, args.workdir, args.damper, args.sensors,
-                  args.hog_mode, strategies=strategies)
+                  args.hog_mode, strategies=strategies, sample_cpu=args.sample_cpu)
     print("sustainable rate (no failsafe, <= the floor's overruns + 1 per 10,000 ticks): "
           + ", ".join(f"{s} {r} Hz" for s, r in res["sustainable_rate_hz_by_strategy"].items())
           + (f"; with the CPU hog: {res['sustainable_rate_hz_hog']} Hz"
