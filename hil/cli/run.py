@@ -20,7 +20,12 @@ from hil.config import (
 from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
 from hil.loop.floor import FLOOR_PHASES
 from hil.loop.scheduler import OVERRUN_STRATEGIES
-from hil.record.verdict import DEFAULT_OVERRUN_LIMIT_PER_10K, Verdict, silences_text
+from hil.record.verdict import (
+    DEFAULT_OVERRUN_LIMIT_PER_10K,
+    Verdict,
+    ecu_summaries,
+    silences_text,
+)
 from hil.run import execute
 
 #: Bit rate assumed for the bus-load check when none is given [bit/s].
@@ -338,8 +343,7 @@ def _print_timing(summary: dict) -> None:
 def _print_ecu_failsafe(summary: dict) -> None:
     """The ECU's failsafe entries of a real-time run, and the bench's silences that explain
     them (the bench applies none of the ECU's failsafe commands: its own watchdog decides)."""
-    ecu = summary.get("ecu")
-    ecus = [e for e in (ecu if isinstance(ecu, list) else [ecu]) if isinstance(e, dict)]
+    ecus = ecu_summaries(summary.get("ecu"))
     entries = sum(int(e.get("failsafe_entries") or 0) for e in ecus)
     held_up = sum(int(e.get("failsafe_entries_held_up") or 0) for e in ecus)
     silences = (summary.get("realtime") or {}).get("silences") or {}

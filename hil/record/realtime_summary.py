@@ -48,7 +48,8 @@ SILENCES_LISTED = 20
 
 def bench_silences(rec: TickRecord, period_ns: int, watchdog_s: float, h: float) -> dict:
     """The gaps between the starts of consecutive ticks (each sends one Sensors frame) of at
-    least ``watchdog_s`` [s]: that long the ECU had no frame, and its watchdog tripped. Each
+    least ``watchdog_s`` [s]: about that long the ECU had no frame, enough for its watchdog
+    (the same time) to trip. Each
     gap splits into the tick before it (``in_tick_ms``: its task, e.g. waiting for a late
     ECU) and the time between that tick's end and the next start (``between_ticks_ms``: the
     bench asleep or spinning, held by its platform past the deadline). ``at_s``: simulated

@@ -95,11 +95,16 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
     return reasons
 
 
+def ecu_summaries(ecu: object) -> list[dict]:
+    """The ECU summaries of a run's ``ecu`` entry: one dict, or a list (an ECU restarted),
+    without the ECUs that left none."""
+    return [e for e in (ecu if isinstance(ecu, list) else [ecu]) if isinstance(e, dict)]
+
+
 def _ecu_held_up(ecu: object) -> list[str]:
     """Who the failsafe is owed to, when the ECU says it was held up itself (its process did
     not run while the sensor frames came: the platform, not the bench or the bus)."""
-    ecus = ecu if isinstance(ecu, list) else [ecu]
-    held = [e for e in ecus if isinstance(e, dict) and e.get("failsafe_entries_held_up")]
+    held = [e for e in ecu_summaries(ecu) if e.get("failsafe_entries_held_up")]
     if not held:
         return []
     n = sum(e["failsafe_entries_held_up"] for e in held)
@@ -140,7 +145,6 @@ def _command_frame_reasons(can: dict) -> list[str]:
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
     refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
-    bad["lost_frames"] = lost_command_frames(can)
     if not any(bad.values()):
         return []
     reason = "command frames " + ", ".join(f"{k.replace('_', ' ')} {v}"
