@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rt_process import CLK_TCK
+
 REPO = Path(__file__).resolve().parents[1]
-CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 
@@ -322,21 +323,6 @@ def _version(module: str) -> str:
         return version(module)
     except Exception:
         return "-"
-
-
-def cpu_times(cpu: int | None = None) -> dict[str, float] | None:
-    """Cumulative times [s] of one CPU (or all): user, system, softirq, steal, idle."""
-    name = "cpu" if cpu is None else f"cpu{cpu}"
-    try:
-        for line in Path("/proc/stat").read_text().splitlines():
-            f = line.split()
-            if f[0] == name:
-                v = [int(x) / CLK_TCK for x in f[1:]]
-                return {"user": v[0], "system": v[2], "idle": v[3], "irq": v[5],
-                        "softirq": v[6], "steal": v[7]}
-    except (OSError, IndexError, ValueError):
-        pass
-    return None
 
 
 def stalls(lateness_ns: np.ndarray, exec_ns: np.ndarray, period_ns: int,

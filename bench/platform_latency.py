@@ -22,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import bench_cpu, cpu_times, stalls
+from bench.common import bench_cpu, stalls
 from hil.loop.scheduler import percentiles_us
+from rt_process import cpu_times
 
 SOURCE = r"""
 #define _GNU_SOURCE

@@ -26,7 +26,6 @@ import numpy as np
 
 from bench.common import (
     bench_cpu,
-    cpu_times,
     hist_log_us,
     load_average,
     pct,
@@ -36,6 +35,7 @@ from bench.common import (
 )
 from bench.report import held_up_text, skip_text
 from hil.loop.scheduler import OVERRUN_STRATEGIES
+from rt_process import cpu_times
 
 GOAL_OVERRUNS_PER_10K = 1.0  # per 10,000 ticks, above the machine's floor at the same rate
 GOAL_P99_US_AT_1K = 100.0
@@ -100,6 +100,7 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "ecu_failsafe_entries_held_up": (ecu or {}).get("failsafe_entries_held_up"),
             "ecu_held_up_max_ms": (ecu or {}).get("held_up_max_ms"),
             "bench_silences": rt.get("silences"),
+            "platform_s": rt.get("platform_s"),
             "ecu_turnaround_us": {
                 "p50": _ms_to_us(ta_ecu.get("median")), "p99": _ms_to_us(ta_ecu.get("p99"))},
             "bus_round_trip_us": ta_bus or None,

@@ -244,8 +244,15 @@ def held_up_text(r: dict) -> str:
     parts = [f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"] if n else []
     silences = r.get("bench_silences") or {}
     if silences.get("count"):
+        worst = max(silences.get("listed") or [{}], key=lambda g: g.get("ms", 0.0))
         parts.append(f"bench silent >= {_fmt(silences['threshold_ms'])} ms "
-                     f"{silences['count']}x, longest {_fmt(silences['longest_ms'])} ms")
+                     f"{silences['count']}x, longest {_fmt(silences['longest_ms'])} ms"
+                     + (f" (its thread ran {_fmt(worst['ran_ms'])} ms of it)"
+                        if "ran_ms" in worst else ""))
+    steal = [f"{role} {f['steal']:g} s" for role, f in (r.get("platform_s") or {}).items()
+             if f.get("steal")]
+    if steal and parts:
+        parts.append("steal " + ", ".join(steal))
     return "; ".join(parts)
 
 

@@ -20,6 +20,8 @@ import sys
 from pathlib import Path
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
+#: The kernel's unit of the times in /proc/stat [ticks per second].
+CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 PR_SET_PDEATHSIG = 1
 
 
@@ -136,3 +138,20 @@ def module_argv(module: str) -> list[str]:
     need and that a restart after a fault would wait for."""
     return [sys.executable, "-c", "import runpy, sys; sys.modules['asammdf'] = None; "
             f"runpy.run_module({module!r}, run_name='__main__', alter_sys=True)"]
+
+
+def cpu_times(cpu: int | None = None) -> dict[str, float] | None:
+    """Cumulative times [s] of one CPU (or all, None) from /proc/stat: user, system, idle,
+    irq, softirq and steal (the time the hypervisor ran something else); None where the
+    machine does not say (resolution 1/:data:`CLK_TCK` s)."""
+    name = "cpu" if cpu is None else f"cpu{cpu}"
+    try:
+        for line in Path("/proc/stat").read_text().splitlines():
+            f = line.split()
+            if f[0] == name:
+                v = [int(x) / CLK_TCK for x in f[1:]]
+                return {"user": v[0], "system": v[2], "idle": v[3], "irq": v[5],
+                        "softirq": v[6], "steal": v[7]}
+    except (OSError, IndexError, ValueError):
+        pass
+    return None

@@ -25,6 +25,7 @@ from hil.record.verdict import (
     Verdict,
     ecu_summaries,
     silences_text,
+    steal_text,
 )
 from hil.run import execute
 
@@ -352,6 +353,8 @@ def _print_ecu_failsafe(summary: dict) -> None:
     text = f"ECU failsafe entries: {entries} (the ECU held up itself: {held_up})"
     if silences.get("count"):
         text += f"; {silences_text(silences)}"
+        steal = steal_text((summary.get("realtime") or {}).get("platform_s"))
+        text += f"; {steal}" if steal else ""
     print(text)
 
 

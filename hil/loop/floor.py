@@ -5,7 +5,9 @@ to put beside the bench's.
 ``hil-run --floor S`` measures it for S seconds before the run and S after it (a VM's floor
 changes several times over within minutes, so one window alone says little), on the bench's
 CPU in the bench's process and, for a spawned ECU, on the ECU's CPU at the ECU's priority in
-a probe process (``python -m hil.loop.floor``) that runs at the same time.
+a probe process (``python -m hil.loop.floor``) that runs at the same time. Over the ticks
+themselves, :class:`CpuTimes` takes what the kernel says the bench's and the ECU's CPUs spent
+outside any task: interrupts and the hypervisor's steal.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from hil.loop.scheduler import (
     TickRecord,
     percentiles_us,
 )
-from rt_process import prepare_realtime
+from rt_process import cpu_times, prepare_realtime
 
 #: When the floor is measured, in the summary's order.
 FLOOR_PHASES = ("before", "after")
@@ -68,6 +70,40 @@ def floor_summary(phases: dict[str, tuple[TickRecord, dict | None]], rate_hz: fl
                           "overruns": overruns,
                           "overruns_per_10k": round(1e4 * overruns / ticks, 3), **probes}
     return out
+
+
+#: The parts of a CPU's time that no task of the run spent [s] (/proc/stat).
+PLATFORM_TIMES = ("steal", "irq", "softirq")
+
+
+class CpuTimes:
+    """What the CPUs of a run (``cpus``: role -> CPU, e.g. ``{"bench": 1, "ecu": 0}``) spent
+    on the hypervisor (steal) and on interrupts between :meth:`start` and :meth:`stop`."""
+
+    def __init__(self, cpus: dict[str, int | None]):
+        self.cpus = {role: cpu for role, cpu in cpus.items() if cpu is not None}
+        self._start: dict[str, dict] = {}
+        self._stop: dict[str, dict] = {}
+
+    def start(self) -> None:
+        self._start = self._read()
+
+    def stop(self) -> None:
+        self._stop = self._read()
+
+    def _read(self) -> dict[str, dict]:
+        return {role: t for role, cpu in self.cpus.items() if (t := cpu_times(cpu))}
+
+    def figures(self) -> dict:
+        """Role -> its CPU and the seconds of each of :data:`PLATFORM_TIMES` (1/100 s
+        resolution), for the roles read at both ends."""
+        out = {}
+        for role, end in self._stop.items():
+            begin = self._start.get(role)
+            if begin is not None:
+                out[role] = {"cpu": self.cpus[role], **{
+                    k: round(end[k] - begin[k], 3) for k in PLATFORM_TIMES}}
+        return out
 
 
 class FloorProbe:

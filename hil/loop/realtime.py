@@ -33,7 +33,7 @@ from hil.ecu_link.command_checks import ReceptionPolicy
 from hil.ecu_link.ecu_process import ECU_PRIORITY, EcuSupervisor
 from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
-from hil.loop.floor import FloorProbe, floor_record, floor_summary
+from hil.loop.floor import CpuTimes, FloorProbe, floor_record, floor_summary
 from hil.loop.idle import IdleWriter
 from hil.loop.interrupts import Interrupts
 from hil.loop.plan import RunPlan
@@ -146,7 +146,10 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
     session = RealtimeSession(plan, summary, say)
     sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns,
                               strategy=config.overrun_strategy)
-    state: dict = {"stop": None, "link": None, "interrupts": None, "floor": {}}
+    state: dict = {"stop": None, "link": None, "interrupts": None, "floor": {},
+                   "cpu_times": CpuTimes({"bench": session.bench_cpu,
+                                          "ecu": session.ecus.cpu if config.ecu == "spawn"
+                                          else None})}
     events: list[dict] = []
     summary["phase"] = "start-up"
     try:
@@ -156,13 +159,16 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
         session.close()
         fill_realtime_summary(summary, state["stop"], state["interrupts"], sched.record,
                               state["link"], session, config, events, plan.h)
+        if "realtime" in summary:
+            summary["realtime"]["platform_s"] = state["cpu_times"].figures()
         if state.get("floor") and "realtime" in summary:
             summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
         rec = sched.record
         if rec is not None:
             np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
                      exec_ns=rec.exec_ns[: rec.ticks],
-                     dropped_instants=rec.dropped[: rec.ticks])
+                     dropped_instants=rec.dropped[: rec.ticks],
+                     thread_cpu_ns=rec.cpu_ns[: rec.ticks])
     return {n: session.recorder.column(n) for n in session.recorder.names}
 
 
@@ -203,6 +209,7 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
             link.start(readings[0][1], readings[0][0], waiting_note=lambda: say(
                 "still waiting for the ECU's first command ..."))
             _standstill(link, readings[1:], config, plan.h)
+            state["cpu_times"].start()
             _run_ticks(sched, task, plan, state, summary,
                        lambda: _after_ticks(plan, session, link, loop, sched, state, say),
                        IdleWriter(session.recorder, session.trace))
@@ -274,6 +281,7 @@ def _after_ticks(plan: RunPlan, session: RealtimeSession, link: BusLink, loop: P
                  sched: RealtimeScheduler, state: dict, say: Say) -> None:
     """The last heartbeat, then the machine's floor after the run (``--floor``, unless the
     user stopped it) while the real-time set-up is still in force."""
+    state["cpu_times"].stop()
     _send_last_status(link, loop, sched, state)
     link.read_backlog()  # what a flood left in the socket goes into the trace and the counts
     if plan.config.floor_s > 0 and (state.get("stop") or {}).get("by") != "user":

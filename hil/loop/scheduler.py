@@ -2,7 +2,9 @@
 
 Tick ``k`` is due at ``t0 + k * period`` (integer nanoseconds from ``perf_counter_ns``; time
 is never accumulated). The scheduler sleeps until shortly before the deadline, then spins.
-Every tick records its lateness (start minus deadline) and its execution time. A tick that
+Every tick records its lateness (start minus deadline), its execution time and the loop
+thread's CPU time at its start (so a stall says whether the thread was busy or did not run at
+all: held by the OS or the hypervisor). A tick that
 cannot start before the next tick's deadline is an overrun; like xPC Target, the default
 policy is to continue and report, or to abort after ``max_overruns``.
 
@@ -33,11 +35,16 @@ OVERRUN_STRATEGIES = ("queue", "skip")
 @dataclass
 class TickRecord:
     """Per-tick timing records [ns], filled up to ``ticks``; ``dropped`` counts the sampling
-    instants the ``skip`` strategy dropped before each tick (0 when queueing)."""
+    instants the ``skip`` strategy dropped before each tick (0 when queueing); ``cpu_ns`` is
+    the loop thread's CPU time at each tick's start [ns] since the loop began (empty when not
+    measured): its difference between two starts is how long the thread ran in between;
+    ``period_ns`` is the loop's period [ns]."""
 
     lateness_ns: np.ndarray
     exec_ns: np.ndarray
     dropped: np.ndarray
+    cpu_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    period_ns: int = 0
     ticks: int = 0
     overruns: int = 0
     overrun_ticks: list[int] = field(default_factory=list)
@@ -92,13 +99,14 @@ class RealtimeScheduler:
     ``task(k)`` runs once per tick; returning False stops the loop after that tick.
     ``spin_ns`` is how long before a deadline the scheduler stops sleeping and spins; None:
     :data:`SPIN_NS`, at most :data:`SPIN_SHARE` of the period (see there). ``strategy`` is one
-    of :data:`OVERRUN_STRATEGIES`.
+    of :data:`OVERRUN_STRATEGIES`. ``cpu_clock`` is the calling thread's CPU time [ns].
     """
 
     def __init__(self, rate_hz: float, *, spin_ns: int | None = None,
                  max_overruns: int | None = None, strategy: str = "queue",
                  clock: Callable[[], int] = time.perf_counter_ns,
-                 sleep: Callable[[float], None] = time.sleep):
+                 sleep: Callable[[float], None] = time.sleep,
+                 cpu_clock: Callable[[], int] = time.thread_time_ns):
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
         if strategy not in OVERRUN_STRATEGIES:
@@ -110,6 +118,7 @@ class RealtimeScheduler:
         self.max_overruns = max_overruns
         self._clock = clock
         self._sleep = sleep
+        self._cpu_clock = cpu_clock
         self.record: TickRecord | None = None
         self.stop_requested = False
         self.late_ns = 0  # lateness of the tick being run, for tasks that adapt to it
@@ -125,9 +134,12 @@ class RealtimeScheduler:
         bounded piece of work per call.
         """
         rec = TickRecord(np.zeros(n_ticks, np.int64), np.zeros(n_ticks, np.int64),
-                         np.zeros(n_ticks, np.int32))
+                         np.zeros(n_ticks, np.int32), np.zeros(n_ticks, np.int64),
+                         period_ns=self.period_ns)
         self.record = rec
         clock, sleep, period, spin = self._clock, self._sleep, self.period_ns, self.spin_ns
+        cpu_clock = self._cpu_clock
+        cpu0 = cpu_clock()
         deadline = clock() + start_delay_ns
         for k in range(n_ticks):
             now = clock()
@@ -137,6 +149,7 @@ class RealtimeScheduler:
             while clock() < deadline:
                 pass
             start = clock()
+            rec.cpu_ns[k] = cpu_clock() - cpu0
             late = start - deadline
             missed = late // period if late >= period else 0
             if missed and self.skips:  # the instants that passed are dropped

@@ -46,33 +46,40 @@ def fill_realtime_summary(summary: dict, stop: dict | None, interrupts: object,
 SILENCES_LISTED = 20
 
 
-def bench_silences(rec: TickRecord, period_ns: int, watchdog_s: float, h: float) -> dict:
+def bench_silences(rec: TickRecord, watchdog_s: float, h: float) -> dict:
     """The gaps between the starts of consecutive ticks (each sends one Sensors frame) of at
     least ``watchdog_s`` [s]: about that long the ECU had no frame, enough for its watchdog
-    (the same time) to trip. Each
-    gap splits into the tick before it (``in_tick_ms``: its task, e.g. waiting for a late
-    ECU) and the time between that tick's end and the next start (``between_ticks_ms``: the
-    bench asleep or spinning, held by its platform past the deadline). ``at_s``: simulated
-    time [s] of the tick after the gap; ``period_ns``: the loop's period [ns]."""
+    (the same time) to trip. Each gap splits into the tick before it (``in_tick_ms``: its
+    task, e.g. waiting for a late ECU) and the time between that tick's end and the next
+    start (``between_ticks_ms``: the bench asleep or spinning, held by its platform past the
+    deadline); ``ran_ms`` is how long the loop thread ran on a CPU in the gap (its CPU time):
+    far less than the gap, and the thread was waiting or held by the OS or the hypervisor,
+    not busy; about the gap, and it was busy or its (virtual) CPU stopped under it (a VM's
+    host that does not run the vCPU is charged to the thread running on it, when the guest's
+    steal clock does not see it). ``at_s``: simulated time [s] of the tick after the gap."""
     n = rec.ticks
     out = {"threshold_ms": round(1e3 * watchdog_s, 3), "count": 0, "longest_ms": 0.0,
            "listed": []}
     if n < 2:
         return out
     late = rec.lateness_ns[:n].astype(np.int64)
-    deadline = period_ns * (np.arange(n, dtype=np.int64)
-                            + np.cumsum(rec.dropped[:n].astype(np.int64)))
+    deadline = rec.period_ns * (np.arange(n, dtype=np.int64)
+                                + np.cumsum(rec.dropped[:n].astype(np.int64)))
     start = deadline + late  # [ns] from tick 0's deadline
     gap = np.diff(start)
     over = np.flatnonzero(gap >= round(watchdog_s * 1e9))
     out["count"] = int(over.size)
     if over.size:
         out["longest_ms"] = round(float(gap[over].max()) / 1e6, 3)
+    ran = np.diff(rec.cpu_ns[:n]) if rec.cpu_ns.size >= n else None
     for i in over[:SILENCES_LISTED]:
         in_tick = int(rec.exec_ns[i])
-        out["listed"].append({"at_s": round((i + 1) * h, 6), "ms": round(gap[i] / 1e6, 3),
-                              "in_tick_ms": round(in_tick / 1e6, 3),
-                              "between_ticks_ms": round((gap[i] - in_tick) / 1e6, 3)})
+        entry = {"at_s": round((i + 1) * h, 6), "ms": round(gap[i] / 1e6, 3),
+                 "in_tick_ms": round(in_tick / 1e6, 3),
+                 "between_ticks_ms": round((gap[i] - in_tick) / 1e6, 3)}
+        if ran is not None:
+            entry["ran_ms"] = round(int(ran[i]) / 1e6, 3)
+        out["listed"].append(entry)
     return out
 
 
@@ -89,7 +96,7 @@ def _timing(rec: TickRecord, config: RunConfig, h: float) -> dict:
         "longest_skip_s": round(rec.longest_skip / config.rate_hz, 6),
         "lateness_us": rec.lateness_stats_us(),
         "exec_us": rec.exec_stats_us(),
-        "silences": bench_silences(rec, round(1e9 / config.rate_hz), config.watchdog_s, h),
+        "silences": bench_silences(rec, config.watchdog_s, h),
     }
 
 

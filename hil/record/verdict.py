@@ -83,6 +83,8 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
         silences = rt.get("silences") or {}
         if silences.get("count"):
             reasons.append(silences_text(silences))
+            steal = steal_text(rt.get("platform_s"))
+            reasons += [steal] if steal else []
     reasons += _command_frame_reasons(can)
     saturated = can.get("saturated") or {}
     if saturated:
@@ -115,19 +117,50 @@ def _ecu_held_up(ecu: object) -> list[str]:
 
 def silences_text(silences: dict) -> str:
     """The bench's silences (``realtime.silences``) in words: how many, the longest, and
-    where the longest listed one went (inside a tick, or between ticks: the platform)."""
+    where the longest listed one went (inside a tick, or between ticks) and whether the loop
+    thread ran through it (busy) or not (waiting, or held by the OS or the hypervisor)."""
     n, listed = silences["count"], silences.get("listed") or []
     text = (f"the bench sent no Sensors frame for {silences['threshold_ms']:g} ms or longer "
             f"{n} time(s), the longest {silences['longest_ms']:g} ms")
     if listed:
         worst = max(listed, key=lambda g: g["ms"])
-        where = ("between ticks: held from outside (its platform) while it waited for the "
-                 "deadline"
-                 if worst["between_ticks_ms"] >= worst["in_tick_ms"] else
-                 "inside the tick before it")
         text += (f" (at t = {worst['at_s']:g} s: {worst['in_tick_ms']:g} ms in the tick, "
-                 f"{worst['between_ticks_ms']:g} ms between ticks, {where})")
+                 f"{worst['between_ticks_ms']:g} ms between ticks; {_silence_cause(worst)})")
     return text
+
+
+def _silence_cause(gap: dict) -> str:
+    """Who a silence (one entry of ``realtime.silences.listed``) is owed to, in words."""
+    between = gap["between_ticks_ms"] >= gap["in_tick_ms"]
+    ran = gap.get("ran_ms")
+    if ran is None:  # a summary from before the thread's CPU time was recorded
+        return ("held from outside (its platform) while it waited for the deadline"
+                if between else "inside the tick before it")
+    ran_text = f"its loop thread ran {ran:g} ms of it"
+    if ran >= 0.5 * gap["ms"]:  # a VM's host that stops the vCPU is charged to the thread
+        return (f"{ran_text}, on its CPU all along: the bench busy, or its CPU stopped under "
+                "it (a VM's host)")
+    if between:
+        return (f"{ran_text}: held from outside (the OS or the hypervisor) while it waited "
+                "for the deadline")
+    return (f"{ran_text}, inside the tick before it: waiting (e.g. for a late ECU) or held "
+            "from outside (the OS or the hypervisor)")
+
+
+#: How the roles of ``realtime.platform_s`` are written in a sentence.
+_ROLE_NAMES = {"bench": "bench", "ecu": "ECU"}
+
+
+def steal_text(platform_s: dict | None) -> str | None:
+    """The hypervisor's steal on the run's CPUs over the ticks (``realtime.platform_s``) in
+    words; None when it took nothing (or the machine does not say)."""
+    taken = [(role, f) for role, f in (platform_s or {}).items() if f.get("steal")]
+    if not taken:
+        return None
+    return ("the hypervisor ran something else on " + " and ".join(
+        f"the {_ROLE_NAMES.get(role, role)}'s CPU {f['cpu']} for {f['steal']:g} s"
+        for role, f in taken)
+        + " during the ticks (steal)")
 
 
 def lost_command_frames(can: dict) -> int:

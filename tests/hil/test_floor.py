@@ -1,10 +1,22 @@
-"""The machine's floor: the figures of several windows together, and a probe that fails."""
+"""The machine's floor: the figures of several windows together, a probe that fails, and
+what the kernel says the CPUs spent outside the run's tasks."""
+
+import os
+import time
 
 import numpy as np
 import pytest
 
-from hil.loop.floor import FloorProbe, floor_figures, floor_summary
+from hil.loop.floor import (
+    PLATFORM_TIMES,
+    CpuTimes,
+    FloorProbe,
+    floor_figures,
+    floor_summary,
+)
 from hil.loop.scheduler import TickRecord
+from hil.record.verdict import steal_text
+from rt_process import cpu_times
 
 
 def _record(lateness_us, period_us=1000):
@@ -40,3 +52,41 @@ def test_a_probe_that_cannot_run_says_why_in_one_line():
     probe.go()
     assert probe.figures() is None
     assert "invalid choice" in probe.error and "\n" not in probe.error
+
+
+def test_cpu_times_see_the_work_done_on_a_cpu():
+    """A thread pinned to one CPU that computes for 0.3 s of its own CPU time: that CPU's
+    user and system time (/proc/stat, 10 ms resolution) grow by about as much; the run's
+    platform figures have the steal, irq and softirq of the roles read at both ends."""
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    old = os.sched_getaffinity(0)
+    times = CpuTimes({"bench": cpu, "ecu": None})
+    before = cpu_times(cpu)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        times.start()
+        until = time.thread_time_ns() + 300_000_000
+        while time.thread_time_ns() < until:
+            pass
+        times.stop()
+    finally:
+        os.sched_setaffinity(0, old)
+    after = cpu_times(cpu)
+    worked = (after["user"] + after["system"]) - (before["user"] + before["system"])
+    assert worked >= 0.25
+    fig = times.figures()
+    assert set(fig) == {"bench"} and fig["bench"]["cpu"] == cpu
+    assert set(fig["bench"]) == {"cpu", *PLATFORM_TIMES}
+    assert all(fig["bench"][k] >= 0.0 for k in PLATFORM_TIMES)
+
+
+def test_steal_is_said_only_when_the_hypervisor_took_some():
+    assert steal_text(None) is None and steal_text({}) is None
+    assert steal_text({"bench": {"cpu": 1, "steal": 0.0, "irq": 0.0, "softirq": 0.0}}) is None
+    text = steal_text({"bench": {"cpu": 1, "steal": 0.04, "irq": 0.0, "softirq": 0.0},
+                       "ecu": {"cpu": 0, "steal": 0.0, "irq": 0.0, "softirq": 0.0}})
+    assert text == ("the hypervisor ran something else on the bench's CPU 1 for 0.04 s "
+                    "during the ticks (steal)")
+    both = steal_text({"bench": {"cpu": 1, "steal": 0.04}, "ecu": {"cpu": 0, "steal": 0.02}})
+    assert both.endswith("the bench's CPU 1 for 0.04 s and the ECU's CPU 0 for 0.02 s "
+                         "during the ticks (steal)")

@@ -181,10 +181,12 @@ def test_an_unknown_strategy_is_refused():
 
 @pytest.mark.parametrize("strategy", ["queue", "skip"])
 def test_the_benchs_silences_are_the_gaps_between_tick_starts(strategy):
-    """A 25 ms stall inside tick 100 and a 30 ms one while asleep before tick 300: two gaps
-    of at least the 20 ms watchdog between the starts of consecutive ticks (the task notes
-    its own start times), the first inside a tick, the second between ticks."""
+    """A 25 ms stall inside tick 100 (busy: on the thread's CPU clock) and a 30 ms one while
+    asleep before tick 300: two gaps of at least the 20 ms watchdog between the starts of
+    consecutive ticks (the task notes its own start times), the first inside a tick and
+    run, the second between ticks and not run."""
     clock = FakeClock()
+    busy = {"ns": 0}  # the thread's CPU clock: only the task's work counts
     starts = []
 
     def sleep(seconds):
@@ -195,11 +197,14 @@ def test_the_benchs_silences_are_the_gaps_between_tick_starts(strategy):
 
     def task(k):
         starts.append(clock.now)
-        clock.now += 25_000_000 if k == 100 else 200_000
+        work = 25_000_000 if k == 100 else 200_000
+        clock.now += work
+        busy["ns"] += work
 
-    sched = RealtimeScheduler(1000, clock=clock, sleep=sleep, strategy=strategy)
+    sched = RealtimeScheduler(1000, clock=clock, sleep=sleep, strategy=strategy,
+                              cpu_clock=lambda: busy["ns"])
     rec = sched.run(500, task, start_delay_ns=0)
-    silences = bench_silences(rec, sched.period_ns, 0.020, 1e-3)
+    silences = bench_silences(rec, 0.020, 1e-3)
     gaps_ms = np.diff(starts) / 1e6
     expected = np.flatnonzero(gaps_ms >= 20.0)
     assert list(expected) == [100, 299] and silences["count"] == 2
@@ -209,4 +214,27 @@ def test_the_benchs_silences_are_the_gaps_between_tick_starts(strategy):
         assert g["ms"] == pytest.approx(gaps_ms[i], abs=0.01)
     assert listed[0]["in_tick_ms"] == pytest.approx(25.0, abs=0.01)
     assert listed[1]["between_ticks_ms"] > 30.0 and listed[1]["in_tick_ms"] < 0.3
+    assert listed[0]["ran_ms"] == pytest.approx(25.0, abs=0.01)
+    assert listed[1]["ran_ms"] == pytest.approx(0.2, abs=0.01)
     assert silences["longest_ms"] == pytest.approx(gaps_ms.max(), abs=0.01)
+
+
+def test_a_silence_says_whether_the_loop_thread_ran_real_clocks():
+    """Real clocks: a tick that computes for 25 ms of its thread's CPU time and one that
+    sleeps 25 ms (blocked, as when held from outside) are both silences past a 20 ms
+    watchdog; only the first one ran."""
+    def task(k):
+        if k == 10:
+            until = time.thread_time_ns() + 25_000_000
+            while time.thread_time_ns() < until:
+                pass
+        elif k == 30:
+            time.sleep(0.025)
+
+    sched = RealtimeScheduler(1000)
+    rec = sched.run(50, task)
+    silences = bench_silences(rec, 0.020, 1e-3)
+    by_tick = {round(g["at_s"] * 1e3) - 1: g for g in silences["listed"]}
+    assert {10, 30} <= set(by_tick), silences
+    assert by_tick[10]["ran_ms"] >= 25.0
+    assert by_tick[30]["ran_ms"] < 0.5 * by_tick[30]["ms"]

@@ -206,9 +206,11 @@ def test_a_frozen_bench_names_its_own_silence_beside_the_ecus_failsafe_entry(tmp
     worst = max(silences["listed"], key=lambda g: g["ms"])
     assert worst["in_tick_ms"] + worst["between_ticks_ms"] == pytest.approx(worst["ms"],
                                                                             abs=0.01)
+    assert worst["ran_ms"] < 0.5 * worst["ms"]  # stopped: the loop thread did not run
     assert s["ecu"]["failsafe_entries"] >= 1 and s["ecu"]["failsafe_exits"] >= 1
     line = next(x for x in rest.splitlines() if x.startswith("ECU failsafe entries:"))
     assert f"{silences['count']} time(s)" in line and f"{worst['ms']:g} ms" in line
+    assert "held from outside" in line and f"ran {worst['ran_ms']:g} ms" in line
 
 
 @pytest.mark.parametrize("args, words", [
