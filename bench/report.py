@@ -396,7 +396,28 @@ def _bus_latency(res: dict) -> list[str]:
                     "ECU's decode, estimation, control law, inverse model and encode. The guest "
                     "figures come from a software-emulated CPU (QEMU TCG, about 20 times slower "
                     "than this machine) and show that the path works on real SocketCAN, not its "
-                    "speed.", ""]
+                    "speed.", ""] + _wakeup_cost(res)
+
+
+def _wakeup_cost(res: dict) -> list[str]:
+    """What one frame's ``sendto`` costs the sender, by what the receiver does."""
+    w = res.get("wakeup_cost")
+    if not w:
+        return []
+    what = {"none": "no receiver", "blocked": "a receiver blocked in select (the ECU's wait)",
+            "polling": "a receiver polling without blocking"}
+    rows = [[what[how], f"{_fmt(w[how]['p50'])} / {_fmt(w[how]['p90'])} / "
+                        f"{_fmt(w[how]['p99'])}"] for how in what if how in w]
+    lines = ["### What a frame costs its sender, by the receiver", "",
+             f"`bench/wakeup_cost.py`: one {w['frame_bytes']}-byte datagram every "
+             f"{_fmt(w['gap_us'])} us on the loopback group, {w['frames']} times, sender on CPU "
+             f"{w['sender_cpu']} (SCHED_FIFO 80), the receiver a process on CPU "
+             f"{w['receiver_cpu']} (SCHED_FIFO 70); the `sendto` call alone:", ""]
+    lines += _table(["receiver", "sendto p50/p90/p99 [us]"], rows)
+    return lines + ["", "The difference between the blocked and the polling receiver is "
+                    "what waking a process on the other CPU costs the sender (on a VM an "
+                    "inter-processor interrupt through the hypervisor): the bench pays it "
+                    "for every Sensors frame, since the ECU waits for its frames blocked.", ""]
 
 
 def _soak(res: dict) -> list[str]:

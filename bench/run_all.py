@@ -25,6 +25,7 @@ from bench import (
     platform_latency,
     realtime_quality,
     soak,
+    wakeup_cost,
 )
 from bench.common import REPO, load_average, machine_info, steal_percent, wait_for_calm
 from bench.report import render
@@ -82,6 +83,8 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
     if "bus" in parts:
         res["bus_latency_calm"] = calm_wait()
         res["bus_latency"] = bus_latency.measure(z["bus"], guest, z["guest"], say=say)
+        say("wakeup_cost ...")
+        res["wakeup_cost"] = wakeup_cost.measure(z["bus"], 500.0)
     if "soak" in parts:
         res["soak_calm"] = calm_wait()
         res["soak"] = soak.measure(z["soak_s"], say=say)

@@ -7,6 +7,7 @@ rate), never against machine-dependent values.
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from bench import (  # noqa: E402
     realtime_quality,
     report,
     soak,
+    wakeup_cost,
 )
 from bench.common import ProcSampler, hist_log_us, machine_info  # noqa: E402
 
@@ -122,6 +124,16 @@ def test_bus_round_trip_udp():
     RESULTS["bus_latency"] = {"udp_multicast": res}
 
 
+def test_wakeup_cost_times_each_receiver_and_gives_the_process_back():
+    cpus, policy = os.sched_getaffinity(0), os.sched_getscheduler(0)
+    res = wakeup_cost.measure(frames=200, gap_us=200.0)
+    assert os.sched_getaffinity(0) == cpus and os.sched_getscheduler(0) == policy
+    for how in wakeup_cost.RECEIVERS:
+        q = res[how]
+        assert 0 < q["p50"] <= q["p90"] <= q["p99"]
+    RESULTS["wakeup_cost"] = res
+
+
 @pytest.mark.slow
 def test_soak_tiny():
     res = soak.measure(duration=2.0, settle_s=0.5)
@@ -177,6 +189,8 @@ def test_report_renders_what_the_runs_measured(tmp_path):
     assert (tmp_path / "bench_lateness.png").stat().st_size > 1000
     if "peers" in res:
         assert (tmp_path / "bench_throughput.png").exists()
+    if "wakeup_cost" in res:
+        assert "### What a frame costs its sender" in text
 
 
 @pytest.mark.slow
