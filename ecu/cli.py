@@ -133,6 +133,12 @@ def _add_process_arguments(ecu: argparse._ArgumentGroup) -> None:
         help="SCHED_FIFO at this priority, mlockall, frozen GC (0: off, the default)",
     )
     ecu.add_argument(
+        "--receive-spin-us", type=float, default=None, metavar="US",
+        help="poll the bus this long before and after each Sensors frame is due instead of "
+             "blocking, so that the sender need not wake this process [us] (default: 15 %% "
+             "of the period, at most 100; 0: always block)",
+    )
+    ecu.add_argument(
         "--summary", type=Path, default=None, metavar="FILE", help="also write the summary as JSON"
     )
     ecu.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -214,6 +220,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             failsafe_period=args.failsafe_period_ms / 1000.0,
             timing=EcuTiming(compute_delay=args.compute_delay_ms / 1000.0,
                              period=None if args.period_ms is None else args.period_ms / 1000.0),
+            receive_spin=(None if args.receive_spin_us is None
+                          else args.receive_spin_us * 1e-6),
         )
         core = _build_core(args)
         codec = FrameCodec(load_database(args.dbc)) if args.dbc else FrameCodec()

@@ -64,7 +64,7 @@ from ecu.core import EcuCore
 from ecu.errors import EcuError
 from ecu.factory import SENSOR_MODES
 from ecu.plausibility import SensorLimits
-from ecu.timing import CommandQueue, EcuTiming, TaskClock
+from ecu.timing import CommandQueue, EcuTiming, TaskClock, receive_spin_s
 
 __all__ = ["EcuNode", "NodeConfig"]
 
@@ -90,6 +90,9 @@ class NodeConfig:
     failsafe_period: float = 0.010  # [s]
     status_period: float = 0.100  # [s]
     timing: EcuTiming = EcuTiming()  # compute delay and own period (default: answer at once)
+    # polling around each expected Sensors frame [s] (None: ecu.timing.receive_spin_s(1/rate),
+    # 0: always block); event-driven nodes only
+    receive_spin: float | None = None
 
     @property
     def max_input_age(self) -> float:
@@ -101,6 +104,9 @@ class NodeConfig:
         if self.sensors not in SENSOR_MODES:
             raise ValueError(f"sensors must be one of {', '.join(SENSOR_MODES)}, got "
                              f"{self.sensors!r}")
+        spin = self.receive_spin
+        if spin is not None and not (math.isfinite(spin) and spin >= 0):
+            raise ValueError(f"receive_spin must be >= 0 s, got {spin!r}")
         for name in ("rate", "watchdog", "failsafe_period", "status_period"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -143,6 +149,10 @@ class EcuNode:
         cfg = self.config
         self.ideal = cfg.sensors == "ideal"
         self.dt = cfg.timing.period or 1.0 / cfg.rate
+        self._spin = (0.0 if not cfg.timing.event_driven else
+                      receive_spin_s(1.0 / cfg.rate) if cfg.receive_spin is None
+                      else cfg.receive_spin)
+        self._sensors_due: float | None = None  # when the next Sensors frame should come [s]
         self._queue = CommandQueue()  # commands held for the compute delay
         self._tasks: TaskClock | None = None  # own period: started by the first call
         self._latest: tuple[dict[str, float], int, int, float] | None = None  # newest sample
@@ -212,6 +222,7 @@ class EcuNode:
         can_id = msg.arbitration_id
         if can_id == self._id_sensors:
             self.sensor_frames += 1
+            self._sensors_due = now - (waited_s or 0.0) + 1.0 / self.config.rate
             if self.ideal:
                 if self._pending is not None:  # its SensorsTrueVel never came
                     self._answer_pending(now, missing=True)
@@ -484,8 +495,8 @@ class EcuNode:
         ``max_wait`` seconds)."""
         clock = self.clock
         while not should_stop():
-            timeout = min(max_wait, self.next_deadline(clock()))
-            msg = self._receive(timeout)
+            now = clock()
+            msg = self._next_frame(min(max_wait, self.next_deadline(now)), now)
             now = clock()
             if msg is None and self._watchdog_due(now):
                 # held up after the wait ended? read what came meanwhile before the watchdog
@@ -495,6 +506,30 @@ class EcuNode:
                 waited = self.wall_clock() - msg.timestamp if msg.timestamp > 0 else None
                 self.handle(msg, now, waited)
             self.poll(now)
+
+    def _next_frame(self, timeout: float, now: float) -> can.Message | None:
+        """One frame within ``timeout`` [s] from ``now`` [s], or None: blocked in the bus
+        until shortly before a frame is due (the next Sensors frame, or at once the
+        SensorsTrueVel of one), polled around that time (so that the sender need not wake
+        this process: :func:`ecu.timing.receive_spin_s`), blocked again after."""
+        spin = self._spin
+        due = now if self._pending is not None else self._sensors_due
+        if due is None or spin <= 0 or not due - spin <= now + timeout or now > due + spin:
+            return self._receive(timeout)
+        end = now + timeout
+        if now < due - spin:
+            msg = self._receive(due - spin - now)
+            if msg is not None:
+                return msg
+        clock = self.clock
+        poll_end = min(due + spin, end)
+        while True:
+            msg = self._receive(0.0)
+            if msg is not None:
+                return msg
+            t = clock()
+            if t >= poll_end:
+                return self._receive(end - t) if t < end else None
 
     def _receive(self, timeout: float) -> can.Message | None:
         """One frame from the bus within ``timeout`` [s], or None (an undecodable datagram is

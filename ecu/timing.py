@@ -17,7 +17,25 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CommandQueue", "EcuTiming", "TaskClock"]
+__all__ = ["CommandQueue", "EcuTiming", "TaskClock", "receive_spin_s"]
+
+#: The longest the node polls the bus on either side of a frame's expected arrival [s].
+RECEIVE_SPIN_MAX_S = 100e-6
+#: The most of a frame period it polls on either side (so at most twice this in all).
+RECEIVE_SPIN_SHARE = 0.15
+
+
+def receive_spin_s(frame_period_s: float) -> float:
+    """How long before and after a Sensors frame's expected arrival an event-driven node
+    polls the bus instead of blocking in it [s], for frames ``frame_period_s`` [s] apart.
+
+    A receiver blocked in the socket must be woken by the sender's system call on the other
+    CPU (on a VM an inter-processor interrupt through the hypervisor, about 14 us of the
+    sender's ``sendto``: ``bench/wakeup_cost.py``); one that polls when the frame comes is
+    not, and answers sooner. :data:`RECEIVE_SPIN_MAX_S`, at most :data:`RECEIVE_SPIN_SHARE`
+    of the period.
+    """
+    return min(RECEIVE_SPIN_MAX_S, RECEIVE_SPIN_SHARE * frame_period_s)
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -73,6 +74,7 @@ class RunConfig:
     frame_scaling: bool = True  # offline: every frame through the DBC's scaling
     ecu_compute_delay_s: float = 0.0
     ecu_period_s: float | None = None  # the ECU's own task period; None: answer each frame
+    ecu_receive_spin_s: float | None = None  # the ECU's polling around a frame; None: its own
     standstill_s: float = 1.0  # the car at rest before the road starts (ECU calibration)
     secoc_key: Path | None = None  # SecOC key file (32 hex digits): authenticated CAN FD frames
     trace_channel: str | None = None  # channel name in the trace (UDP multicast: vcan0)
@@ -126,6 +128,9 @@ class RunConfig:
             raise ConfigError("--standstill must be between 0 and 60 s")
         if self.ecu_period_s is not None and not 0 < self.ecu_period_s < self.watchdog_s:
             raise ConfigError("--ecu-period-ms must be > 0 and below --watchdog-ms")
+        spin = self.ecu_receive_spin_s
+        if spin is not None and not (math.isfinite(spin) and 0 <= spin < self.watchdog_s):
+            raise ConfigError("--ecu-receive-spin-us must be >= 0 and below --watchdog-ms")
         self.faults.validate()
         self._validate_bus_security()
         if self.faults.active and self.offline:

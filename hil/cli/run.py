@@ -91,6 +91,10 @@ def _add_plant(p: argparse.ArgumentParser) -> None:
     ctl.add_argument("--ecu-period-ms", type=float,
                      help="the ECU runs its own task at this period on the newest sample "
                           "[ms] (default: it answers each Sensors frame)")
+    ctl.add_argument("--ecu-receive-spin-us", type=float, metavar="US",
+                     help="the spawned ECU polls the bus this long before and after each "
+                          "Sensors frame is due instead of blocking [us] (default: 15 %% of "
+                          "the period, at most 100; 0: it blocks, and each frame must wake it)")
     ctl.add_argument("--fmu", type=Path, help="plant FMU (default: the embedded quarter car)")
     ctl.add_argument("--map", dest="mapping", type=Path,
                      help="TOML file binding the bench's roles to the FMU's variables")
@@ -248,6 +252,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         frame_scaling=not args.no_frame_scaling, ecu_compute_delay_s=args.ecu_delay_ms / 1e3,
         standstill_s=args.standstill,
         ecu_period_s=None if args.ecu_period_ms is None else args.ecu_period_ms / 1e3,
+        ecu_receive_spin_s=(None if args.ecu_receive_spin_us is None
+                            else args.ecu_receive_spin_us * 1e-6),
         secoc_key=args.secoc_key, trace_channel=args.trace_channel,
         full_trace=args.full_trace, bus_monitor=not args.no_bus_monitor)
 

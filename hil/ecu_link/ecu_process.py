@@ -117,6 +117,8 @@ class EcuSupervisor:
         args += ["--dbc", str(c.dbc)] if c.dbc else []
         args += ["--secoc", str(c.secoc_key)] if c.secoc_key else []
         args += ["--realtime", str(ECU_PRIORITY)] if c.realtime_setup else []
+        if c.ecu_receive_spin_s is not None:
+            args += ["--receive-spin-us", repr(c.ecu_receive_spin_s * 1e6)]
         if c.ecu_compute_delay_s:
             args += ["--compute-delay-ms", repr(c.ecu_compute_delay_s * 1e3)]
         if c.ecu_period_s:

@@ -14,6 +14,7 @@ from can_protocol.secoc import SecOc
 from ecu.factory import build_core
 from ecu.node import EcuNode, NodeConfig
 from ecu.params import SuspensionParams
+from ecu.timing import EcuTiming, receive_spin_s
 
 P = SuspensionParams()
 SAMPLE = {"body_acc": 0.8, "wheel_acc": -12.0, "susp_defl": 0.004}
@@ -433,3 +434,78 @@ def test_cli_one_line_error_for_a_bad_key_file(tmp_path, capsys) -> None:
     assert main(["--interface", "virtual", "--channel", "x", "--secoc", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ecu-run: error:") and "32 hex digits" in err and "\n" not in err
+
+
+class _RecordingClock:
+    """The node's clock [s] for the receive tests: a read costs 5 us, a wait its timeout."""
+
+    def __init__(self, now: float) -> None:
+        self.now = now
+
+    def __call__(self) -> float:
+        self.now += 5e-6
+        return self.now
+
+
+def _record_receives(node: EcuNode, clock: _RecordingClock, frame_at: float | None = None,
+                     frame: can.Message | None = None) -> list[float]:
+    """Make the node's bus record each receive timeout [s] and wait it out on ``clock``;
+    it hands ``frame`` to the first receive at or after ``frame_at`` [s]."""
+    timeouts: list[float] = []
+
+    def recv(timeout: float | None = None) -> can.Message | None:
+        timeouts.append(timeout)
+        if frame_at is not None and clock.now >= frame_at:
+            return frame
+        clock.now += timeout or 0.0
+        return None
+
+    node.bus.recv = recv
+    return timeouts
+
+
+def test_an_event_driven_node_polls_around_the_next_sensors_frame(rig) -> None:
+    """At 1 kHz the node waits blocked until 100 us before the next Sensors frame is due
+    (one period after the last one came), polls without blocking until 100 us after, then
+    blocks for the rest of its timeout: a frame that comes then need not wake it."""
+    r = rig("passive", rate=1000.0)
+    r.node.handle(r.sensors(), now=1.0, waited_s=0.0)
+    clock = _RecordingClock(1.0)
+    r.node.clock = clock
+    timeouts = _record_receives(r.node, clock)
+    assert r.node._next_frame(0.05, 1.0) is None
+    assert timeouts[0] == pytest.approx(0.0009)
+    polls = timeouts[1:-1]
+    assert polls and set(polls) == {0.0}
+    assert 1.0011 <= clock.now <= 1.0011 + 0.0001 + timeouts[-1]
+    assert timeouts[-1] == pytest.approx(0.05 - 0.0011, abs=2e-5)
+
+
+def test_a_frame_that_comes_while_polling_is_taken_at_once(rig) -> None:
+    r = rig("passive", rate=1000.0)
+    r.node.handle(r.sensors(), now=1.0, waited_s=0.0)
+    clock = _RecordingClock(1.0)
+    r.node.clock = clock
+    frame = r.sensors()
+    timeouts = _record_receives(r.node, clock, frame_at=1.00095, frame=frame)
+    assert r.node._next_frame(0.05, 1.0) is frame
+    assert timeouts[-1] == 0.0 and clock.now < 1.001
+
+
+@pytest.mark.parametrize("config", [{"receive_spin": 0.0}, {"timing": EcuTiming(period=0.002)}])
+def test_without_polling_the_node_blocks_for_its_whole_timeout(rig, config) -> None:
+    """``receive_spin`` 0, or an ECU on its own clock: one blocking receive."""
+    r = rig("passive", rate=1000.0, **config)
+    r.node.handle(r.sensors(), now=1.0, waited_s=0.0)
+    clock = _RecordingClock(1.0)
+    r.node.clock = clock
+    timeouts = _record_receives(r.node, clock)
+    assert r.node._next_frame(0.05, 1.0) is None
+    assert timeouts == [0.05]
+
+
+def test_the_polling_span_is_a_share_of_the_period_and_at_most_100_us() -> None:
+    assert receive_spin_s(1e-3) == pytest.approx(100e-6)
+    assert receive_spin_s(1e-4) == pytest.approx(15e-6)
+    with pytest.raises(ValueError, match="receive_spin"):
+        NodeConfig(receive_spin=-1e-6)

@@ -219,6 +219,7 @@ def test_a_frozen_bench_names_its_own_silence_beside_the_ecus_failsafe_entry(tmp
     (["--damper", "mrr"], ["--damper", "invalid choice"]),
     (["--speed", "abc"], ["--speed", "invalid float"]),
     (["--interface", "socketcan"], ["SocketCAN"]),
+    (["--ecu-receive-spin-us", "-1"], ["--ecu-receive-spin-us", ">= 0"]),
 ])
 def test_a_bad_option_fails_in_the_check_phase_before_any_folder(tmp_path, args, words):
     out = tmp_path / "never"
