@@ -511,7 +511,15 @@ class EcuNode:
         """One frame within ``timeout`` [s] from ``now`` [s], or None: blocked in the bus
         until shortly before a frame is due (the next Sensors frame, or at once the
         SensorsTrueVel of one), polled around that time (so that the sender need not wake
-        this process: :func:`ecu.timing.receive_spin_s`), blocked again after."""
+        this process: :func:`ecu.timing.receive_spin_s`), blocked again after. All of it
+        counts as waiting (a signal handler may end it, see ecu.cli)."""
+        was, self.waiting = self.waiting, True
+        try:
+            return self._wait_and_poll(timeout, now)
+        finally:
+            self.waiting = was
+
+    def _wait_and_poll(self, timeout: float, now: float) -> can.Message | None:
         spin = self._spin
         due = now if self._pending is not None else self._sensors_due
         if due is None or spin <= 0 or not due - spin <= now + timeout or now > due + spin:
@@ -534,14 +542,14 @@ class EcuNode:
     def _receive(self, timeout: float) -> can.Message | None:
         """One frame from the bus within ``timeout`` [s], or None (an undecodable datagram is
         counted and gives None)."""
-        self.waiting = True  # a signal handler may interrupt the wait (see ecu.cli)
+        was, self.waiting = self.waiting, True  # a signal handler may end the wait (ecu.cli)
         try:
             return self.bus.recv(timeout=timeout)
         except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
             self.rejections.count_undecodable()
             return None
         finally:
-            self.waiting = False
+            self.waiting = was
 
     def _watchdog_due(self, now: float) -> bool:
         """True when the watchdog would enter failsafe at ``now`` [s]."""

@@ -91,10 +91,6 @@ def _add_plant(p: argparse.ArgumentParser) -> None:
     ctl.add_argument("--ecu-period-ms", type=float,
                      help="the ECU runs its own task at this period on the newest sample "
                           "[ms] (default: it answers each Sensors frame)")
-    ctl.add_argument("--ecu-receive-spin-us", type=float, metavar="US",
-                     help="the spawned ECU polls the bus this long before and after each "
-                          "Sensors frame is due instead of blocking [us] (default: 15 %% of "
-                          "the period, at most 100; 0: it blocks, and each frame must wake it)")
     ctl.add_argument("--fmu", type=Path, help="plant FMU (default: the embedded quarter car)")
     ctl.add_argument("--map", dest="mapping", type=Path,
                      help="TOML file binding the bench's roles to the FMU's variables")
@@ -138,6 +134,10 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
     rt.add_argument("--overrun-limit", type=float, default=DEFAULT_OVERRUN_LIMIT_PER_10K,
                     metavar="PER_10K", help="more overruns per 10,000 ticks than this make the "
                     f"run degraded (default {DEFAULT_OVERRUN_LIMIT_PER_10K:g})")
+    rt.add_argument("--ecu-receive-spin-us", type=float, metavar="US",
+                    help="the spawned ECU polls the bus this long before and after each "
+                         "Sensors frame is due instead of blocking [us] (default: 15 %% of "
+                         "the period, at most 100; 0: it blocks, and each frame must wake it)")
     rt.add_argument("--floor", type=float, default=0.0, metavar="SECONDS",
                     help="measure the machine's floor before and after the run: a bare loop "
                          "this long each time at the same rate, CPU and priority (and one on "

@@ -509,3 +509,25 @@ def test_the_polling_span_is_a_share_of_the_period_and_at_most_100_us() -> None:
     assert receive_spin_s(1e-4) == pytest.approx(15e-6)
     with pytest.raises(ValueError, match="receive_spin"):
         NodeConfig(receive_spin=-1e-6)
+
+
+def test_the_whole_wait_counts_as_waiting_so_that_a_signal_ends_it(rig) -> None:
+    """ecu.cli's SIGTERM handler leaves a wait at once only while ``node.waiting``: it must
+    hold in the blocking parts, in the polls and between them (where the node reads its
+    clock), and be given back after."""
+    r = rig("passive", rate=1000.0)
+    r.node.handle(r.sensors(), now=1.0, waited_s=0.0)
+    seen: list[bool] = []
+
+    class Clock(_RecordingClock):
+        def __call__(self) -> float:
+            seen.append(r.node.waiting)
+            return super().__call__()
+
+    clock = Clock(1.0)
+    r.node.clock = clock
+    timeouts = _record_receives(r.node, clock)
+    assert not r.node.waiting
+    r.node._next_frame(0.05, 1.0)
+    assert len(timeouts) > 3 and len(seen) > 3 and all(seen)
+    assert not r.node.waiting
