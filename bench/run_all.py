@@ -92,6 +92,13 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
     return res
 
 
+def _keep_guest_row(old: dict, new: dict) -> None:
+    """A bus part run again without ``--guest`` keeps the guest's round trip of ``old``."""
+    guest = (old.get("bus_latency") or {}).get("socketcan_guest")
+    if guest is not None and "bus_latency" in new:
+        new["bus_latency"].setdefault("socketcan_guest", guest)
+
+
 def write(res: dict, doc: Path, results: Path | None) -> None:
     """Write the results JSON and the Markdown page with its figures."""
     if results is not None:
@@ -145,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.merge and a.results.exists():
         old = json.loads(a.results.read_text())
         keep = ("machine", "mode", "sizes", "command")
+        _keep_guest_row(old, res)
         old.update({k: v for k, v in res.items() if k not in keep})
         old.setdefault("reruns", []).append({"parts": list(parts), "machine": res["machine"],
                                              "command": res["command"] + " --only "

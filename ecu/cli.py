@@ -135,8 +135,8 @@ def _add_process_arguments(ecu: argparse._ArgumentGroup) -> None:
     ecu.add_argument(
         "--receive-spin-us", type=float, default=None, metavar="US",
         help="poll the bus this long before and after each Sensors frame is due instead of "
-             "blocking, so that the sender need not wake this process [us] (default: 15 %% "
-             "of the period, at most 100; 0: always block)",
+             "blocking, so that the sender need not wake this process [us] (default with "
+             "--realtime: 15 %% of the period, at most 100; without: 0, always block)",
     )
     ecu.add_argument(
         "--summary", type=Path, default=None, metavar="FILE", help="also write the summary as JSON"
@@ -200,6 +200,15 @@ def _build_core(args: argparse.Namespace) -> EcuCore:
     )
 
 
+def _receive_spin(args: argparse.Namespace) -> float | None:
+    """The node's ``receive_spin`` [s]: the option's, else its own default for a real-time
+    process (pinned, SCHED_FIFO: the poll meets the frame) and 0 for another (a process the
+    OS schedules among others would mostly poll in vain)."""
+    if args.receive_spin_us is not None:
+        return args.receive_spin_us * 1e-6
+    return None if args.realtime else 0.0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ecu-run``; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -220,8 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             failsafe_period=args.failsafe_period_ms / 1000.0,
             timing=EcuTiming(compute_delay=args.compute_delay_ms / 1000.0,
                              period=None if args.period_ms is None else args.period_ms / 1000.0),
-            receive_spin=(None if args.receive_spin_us is None
-                          else args.receive_spin_us * 1e-6),
+            receive_spin=_receive_spin(args),
         )
         core = _build_core(args)
         codec = FrameCodec(load_database(args.dbc)) if args.dbc else FrameCodec()

@@ -11,6 +11,7 @@ import pytest
 
 from can_protocol import ECU_STATES, EcuFault, FrameCodec
 from can_protocol.secoc import SecOc
+from ecu.cli import _receive_spin, build_parser
 from ecu.factory import build_core
 from ecu.node import EcuNode, NodeConfig
 from ecu.params import SuspensionParams
@@ -531,3 +532,10 @@ def test_the_whole_wait_counts_as_waiting_so_that_a_signal_ends_it(rig) -> None:
     r.node._next_frame(0.05, 1.0)
     assert len(timeouts) > 3 and len(seen) > 3 and all(seen)
     assert not r.node.waiting
+
+
+def test_ecu_run_polls_by_default_only_as_a_real_time_process() -> None:
+    parse = build_parser().parse_args
+    assert _receive_spin(parse([])) == 0.0
+    assert _receive_spin(parse(["--realtime", "70"])) is None  # the node's own default
+    assert _receive_spin(parse(["--receive-spin-us", "40"])) == pytest.approx(40e-6)
