@@ -416,8 +416,10 @@ def _wakeup_cost(res: dict) -> list[str]:
     lines += _table(["receiver", "sendto p50/p90/p99 [us]"], rows)
     return lines + ["", "The difference between the blocked and the polling receiver is "
                     "what waking a process on the other CPU costs the sender (on a VM an "
-                    "inter-processor interrupt through the hypervisor): the bench pays it "
-                    "for every Sensors frame, since the ECU waits for its frames blocked.", ""]
+                    "inter-processor interrupt through the hypervisor). An ECU blocked in its "
+                    "socket makes the bench pay it for every Sensors frame, so a real-time ECU "
+                    "polls around the frame it expects (docs/hil.md, \"The ECU polls for the "
+                    "frame it expects\").", ""]
 
 
 def _soak(res: dict) -> list[str]:
