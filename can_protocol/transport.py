@@ -11,6 +11,14 @@ other; this turns that off, so that the group is the bus. Call
 enlarges the socket's receive buffer, so that a reader that stalls for a while (a loaded
 machine) loses no frames, and drops what arrived from other groups before it was done.
 
+Own frames: on loopback every socket joined to the group gets every datagram, the sender's own
+included, so each node would read back what it sent (and pay for it). :func:`keep_on_loopback`
+therefore gives each bus a loopback source address of its own (127.a.b.c, the whole /8 is
+local) and blocks that source on the bus's membership (``IP_BLOCK_SOURCE``): the kernel drops
+the bus's own frames, as SocketCAN does, while frames anyone else sends, on any ID, still
+come. Where the kernel refuses, the bus keeps 127.0.0.1 and hears its own frames
+(:func:`hears_own_frames`).
+
 Receive filters: on SocketCAN :func:`open_bus` with ``receive_ids`` sets python-can's
 ``can_filters``, which the kernel applies, so a flood of other IDs never reaches the process.
 Other buses deliver every frame and the receiver filters in its own receive path
@@ -19,8 +27,10 @@ Other buses deliver every frame and the receiver filters in its own receive path
 
 from __future__ import annotations
 
+import os
 import socket
 import struct
+import weakref
 from collections.abc import Iterable
 from typing import Any
 
@@ -33,6 +43,9 @@ IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux, <linux/in.h
 RECEIVE_BUFFER = 8 * 1024 * 1024  # bytes: about 10,000 frames, some seconds of a stalled reader
 SO_MEMINFO = getattr(socket, "SO_MEMINFO", 55)  # Linux, <asm-generic/socket.h>
 SK_MEMINFO_DROPS = 8  # index in the u32 array SO_MEMINFO returns (<linux/sock_diag.h>)
+IP_BLOCK_SOURCE = getattr(socket, "IP_BLOCK_SOURCE", 38)  # Linux, <linux/in.h>
+#: The sockets whose own frames the kernel drops (see the module's docstring).
+_OWN_SOURCE_BLOCKED: weakref.WeakSet[socket.socket] = weakref.WeakSet()
 
 
 def keep_on_loopback(bus: can.BusABC) -> bool:
@@ -58,8 +71,25 @@ def keep_on_loopback(bus: can.BusABC) -> bool:
         sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
     except OSError:
         pass
+    _block_own_frames(sock, g, lo)
     _enlarge_receive_buffer(sock)
     _discard_queued(sock)
+    return True
+
+
+def _block_own_frames(sock: socket.socket, group: bytes, lo: bytes) -> bool:
+    """Send from a loopback address of this socket's own and block it as a source of
+    ``group`` (joined on ``lo``); True when the kernel took both, else the socket is left
+    sending from 127.0.0.1 (its own frames come back)."""
+    a, b, c = os.urandom(3)
+    own = socket.inet_aton(f"127.{1 + a % 254}.{b}.{1 + c % 254}")  # never 127.0.0.1
+    try:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, own)
+        sock.setsockopt(socket.IPPROTO_IP, IP_BLOCK_SOURCE, group + lo + own)
+    except OSError:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+        return False
+    _OWN_SOURCE_BLOCKED.add(sock)
     return True
 
 
@@ -109,8 +139,10 @@ def is_socketcan(bus: can.BusABC) -> bool:
 
 
 def hears_own_frames(bus: can.BusABC) -> bool:
-    """True when the bus hands a process the frames it sent itself (UDP multicast)."""
-    return getattr(bus, "_multicast", None) is not None
+    """True when the bus hands a process the frames it sent itself (UDP multicast, unless
+    :func:`keep_on_loopback` had the kernel drop them)."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    return sock is not None and sock not in _OWN_SOURCE_BLOCKED
 
 
 def set_receive_filter(bus: can.BusABC, receive_ids: Iterable[int]) -> bool:

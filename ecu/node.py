@@ -23,7 +23,8 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
   ``failsafe_period``, sets ``SENSOR_TIMEOUT``, and counts the entry. The first usable frame
   ends failsafe (counted as an exit); the estimator is reset, since its state is stale.
 - ``EcuStatus`` every ``status_period`` (10 Hz), and once more at shutdown.
-- Frames of IDs the node does not consume (its own, over UDP multicast) are ignored; frames
+- Frames of IDs the node does not consume are ignored (its own ones come back only over a
+  UDP multicast bus that cannot block its own source: ``can_protocol.transport``); frames
   someone else sends on the node's own IDs are counted (``own_id``).
 - Timing (:mod:`ecu.timing`, ``NodeConfig.timing``): a compute delay holds each command that
   long before it is sent; with its own period the node answers no frame but runs its task on

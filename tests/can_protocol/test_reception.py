@@ -59,7 +59,7 @@ def test_the_kernel_drops_of_a_full_udp_socket_are_read_back() -> None:
     listener = open_bus(interface="udp_multicast", channel=group)
     sender = open_bus(interface="udp_multicast", channel=group)
     try:
-        assert hears_own_frames(listener)
+        assert not hears_own_frames(listener)  # the kernel drops its own frames
         assert not set_receive_filter(listener, [0x100])  # no kernel filter on UDP
         listener._multicast._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         before = socket_drops(listener)
@@ -71,11 +71,54 @@ def test_the_kernel_drops_of_a_full_udp_socket_are_read_back() -> None:
             read += 1
         dropped = socket_drops(listener) - before
         assert dropped > 0
-        # the sender hears its own frames too; everything the listener got was read or dropped
+        # everything the listener got was read or dropped
         assert read + dropped == 300
     finally:
         listener.shutdown()
         sender.shutdown()
+
+
+def test_on_loopback_a_bus_gets_no_frame_of_its_own_but_every_other_one() -> None:
+    """Two buses kept on loopback and a plain python-can one on the same group, each sending
+    on the same ID: a kept bus reads back none of its own frames (its own source is blocked
+    in the kernel) and all of the others', so a frame someone else sends on its ID still
+    comes; the plain bus reads its own back, and says so."""
+    group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
+    a = open_bus(interface="udp_multicast", channel=group)
+    b = open_bus(interface="udp_multicast", channel=group)
+    plain = can.Bus(interface="udp_multicast", channel=group)
+    keep_on_loopback_only_membership(plain, group)
+    try:
+        assert not hears_own_frames(a) and not hears_own_frames(b) and hears_own_frames(plain)
+        for bus, marker in ((a, 1), (b, 2), (plain, 3)):
+            for i in range(5):
+                bus.send(_msg(0x100, bytes([marker, i])))
+        time.sleep(0.1)
+
+        def markers(bus: can.BusABC) -> list[int]:
+            out = []
+            while (m := bus.recv(0.05)) is not None:
+                out.append(m.data[0])
+            return sorted(out)
+
+        assert markers(a) == [2] * 5 + [3] * 5
+        assert markers(b) == [1] * 5 + [3] * 5
+        assert markers(plain) == [1] * 5 + [2] * 5 + [3] * 5
+    finally:
+        for bus in (a, b, plain):
+            bus.shutdown()
+
+
+def keep_on_loopback_only_membership(bus: can.BusABC, group: str) -> None:
+    """What :func:`keep_on_loopback` does without the own-frame block: send and join on lo."""
+    sock = bus._multicast._socket
+    lo, g = socket.inet_aton("127.0.0.1"), socket.inet_aton(group)
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+    try:
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, g + bytes(4))
+    except OSError:
+        pass
+    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, g + lo)
 
 
 def test_no_drop_count_for_a_bus_without_a_socket() -> None:

@@ -1,5 +1,6 @@
 """python-can's UDP multicast bus kept on loopback: the group is the bus, nothing leaks."""
 
+import ipaddress
 import random
 import socket
 
@@ -46,7 +47,8 @@ def test_traffic_stays_on_loopback():
     try:
         sock = bus._multicast._socket
         out_if = sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)
-        assert socket.inet_ntoa(out_if) == "127.0.0.1"
+        # a loopback address of the bus's own (127/8), the source its own frames are told by
+        assert ipaddress.ip_address(socket.inet_ntoa(out_if)).is_loopback
     finally:
         bus.shutdown()
 

@@ -208,7 +208,8 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
     if exact and stale == 0:  # the entry followed the sensors' silence: not a hold-up
         assert summary["failsafe_entries_held_up"] == 0
     assert summary["commands"] >= 200 - stale + 10
-    assert summary["ignored_frames"] > 0  # its own frames came back over multicast
+    # its own frames do not come back: the kernel drops them (can_protocol.transport)
+    assert summary["ignored_frames"] == 0
     median = summary["turnaround_ms"]["median"]
     print(f"ecu turnaround in process: median {median:.3f} ms")
     assert median < 1.0
