@@ -60,10 +60,9 @@ def _run_hil_with_hog(rate: float, duration: float, hog: bool, folder: Path, dam
                       sensors: str, hog_mode: str, cpu, strategy: str, sample_cpu: bool):
     """One ``hil-run`` at rate [Hz] for duration [s], with our own busy process on ``cpu``
     while it runs when ``hog`` and ``hog_mode == "own"``. Its processes are sampled (CPU
-    use) only when ``sample_cpu``: with ``bench.common.ProcSampler`` reading /proc of the
-    bench and the ECU every 0.5 s, six 60 s runs at 1 kHz all had ECU failsafe entries, five
-    with both processes stalled 22-47 ms at once; without it four of four had none
-    (2026-12-15, bench/findings.md)."""
+    use) only when ``sample_cpu``: reading /proc of the running bench and ECU was suspected
+    of stalling them, which later passes without it did not bear out (bench/findings.md);
+    off, the runs are left alone."""
     own = start_hog(cpu) if hog and hog_mode == "own" else None
     try:
         return run_hil(hil_args(rate, duration, hog and hog_mode == "hil", damper, sensors,

@@ -65,7 +65,8 @@ def receive(how: str, seconds: float, cpu: int | None) -> None:
 
 def send_times_us(sock: socket.socket, frames: int, gap_s: float) -> list[float]:
     """``sendto`` durations [us] of ``frames`` datagrams, ``gap_s`` [s] apart; the sender's
-    own looped-back copy is read off between them."""
+    own looped-back copy, where the kernel does not drop it (``keep_on_loopback``), is read
+    off between them."""
     out = []
     payload = bytes(FRAME_BYTES)
     for _ in range(frames):

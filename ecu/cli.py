@@ -211,7 +211,10 @@ def _receive_spin(args: argparse.Namespace) -> float | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ecu-run``; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.receive_spin_us is not None and not args.receive_spin_us >= 0:  # also NaN
+        parser.error(f"--receive-spin-us must be >= 0 us (got {args.receive_spin_us:g})")
     stop = {"flag": False}
     node: EcuNode | None = None
 

@@ -523,7 +523,7 @@ class EcuNode:
     def _wait_and_poll(self, timeout: float, now: float) -> can.Message | None:
         spin = self._spin
         due = now if self._pending is not None else self._sensors_due
-        if due is None or spin <= 0 or not due - spin <= now + timeout or now > due + spin:
+        if due is None or spin <= 0 or due - spin > now + timeout or now > due + spin:
             return self._receive(timeout)
         end = now + timeout
         if now < due - spin:

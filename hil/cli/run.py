@@ -137,7 +137,8 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
     rt.add_argument("--ecu-receive-spin-us", type=float, metavar="US",
                     help="the spawned ECU polls the bus this long before and after each "
                          "Sensors frame is due instead of blocking [us] (default: 15 %% of "
-                         "the period, at most 100; 0: it blocks, and each frame must wake it)")
+                         "the period, at most 100, when it runs real-time; 0: it blocks, and "
+                         "each frame must wake it)")
     rt.add_argument("--floor", type=float, default=0.0, metavar="SECONDS",
                     help="measure the machine's floor before and after the run: a bare loop "
                          "this long each time at the same rate, CPU and priority (and one on "

@@ -12,6 +12,7 @@ import pytest
 from can_protocol import ECU_STATES, EcuFault, FrameCodec
 from can_protocol.secoc import SecOc
 from ecu.cli import _receive_spin, build_parser
+from ecu.cli import main as ecu_main
 from ecu.factory import build_core
 from ecu.node import EcuNode, NodeConfig
 from ecu.params import SuspensionParams
@@ -539,3 +540,12 @@ def test_ecu_run_polls_by_default_only_as_a_real_time_process() -> None:
     assert _receive_spin(parse([])) == 0.0
     assert _receive_spin(parse(["--realtime", "70"])) is None  # the node's own default
     assert _receive_spin(parse(["--receive-spin-us", "40"])) == pytest.approx(40e-6)
+
+
+@pytest.mark.parametrize("value", ["-5", "nan"])
+def test_ecu_run_refuses_a_negative_spin_in_one_line(value, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        ecu_main(["--receive-spin-us", value, "-i", "virtual", "-c", "spin-test"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"ecu-run: error: --receive-spin-us must be >= 0 us (got {value})"
