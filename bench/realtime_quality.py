@@ -97,6 +97,7 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "longest_skip_s": rt.get("longest_skip_s"),
             "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
             "ecu_failsafe_entries_held_up": (ecu or {}).get("failsafe_entries_held_up"),
+            "ecu_held_up": (ecu or {}).get("held_up"),
             "ecu_held_up_max_ms": (ecu or {}).get("held_up_max_ms"),
             "bench_silences": rt.get("silences"),
             "platform_s": rt.get("platform_s"),

@@ -237,11 +237,12 @@ def skip_text(r: dict) -> str:
 
 
 def held_up_text(r: dict) -> str:
-    """What explains a run's ECU failsafe entries: those its own hold-up caused, with the
-    longest wait of a sensor frame in its socket, and the bench's silences of at least the
-    watchdog time (``realtime.silences``); "" when there were none."""
-    n = r.get("ecu_failsafe_entries_held_up")
-    parts = [f"{n} held up, {_fmt(r.get('ecu_held_up_max_ms'))} ms"] if n else []
+    """What explains a run's failsafe: the ECU's hold-ups (runs of sensor frames it read too
+    late to answer; older results: the entries those caused), with the longest wait of a
+    sensor frame in its socket, and the bench's silences of at least the watchdog time
+    (``realtime.silences``); "" when there were none."""
+    n = r.get("ecu_held_up") or r.get("ecu_failsafe_entries_held_up")
+    parts = [f"ECU held up {n}x, {_fmt(r.get('ecu_held_up_max_ms'))} ms"] if n else []
     silences = r.get("bench_silences") or {}
     if silences.get("count"):
         worst = max(silences.get("listed") or [{}], key=lambda g: g.get("ms", 0.0))

@@ -385,12 +385,17 @@ class FrameCodec:
         if decoded.name is not None and decoded.status.usable:
             self.checkers[decoded.name].accept(decoded.counter, decoded.timestamp)
 
-    def keep_in_sequence(self, decoded: Decoded) -> None:
+    def keep_in_sequence(self, decoded: Decoded, arrived: float | None = None) -> None:
         """A frame decoded with ``commit=False`` that is in sequence but that the receiver
-        will not use (it came too late for that): the sequence moves on, the timeout does not
-        start again. Without it a 4-bit counter reads 15 such frames in a row as a repeat."""
+        will not use (it came too late for that): the sequence moves on. Without it a 4-bit
+        counter reads 15 such frames in a row as a repeat. The timeout does not start again,
+        unless ``arrived`` [s, the receiver's clock] says when the frame came: the stream was
+        alive then (:meth:`E2EChecker.heard`)."""
         if decoded.name is not None and decoded.status.usable:
-            self.checkers[decoded.name].accept(decoded.counter)
+            checker = self.checkers[decoded.name]
+            checker.accept(decoded.counter)
+            if arrived is not None:
+                checker.heard(arrived)
 
     # ------------------------------------------------------------ supervision
     def poll(self, name: str, now: float) -> E2EStatus:

@@ -217,6 +217,14 @@ class E2EChecker:
             self.last_valid_time = now
         self.stale = False
 
+    def heard(self, at: float) -> None:
+        """A usable frame of this message came at ``at`` [s], read later than it came: the
+        timeout runs from its arrival (never back in time), as if a receive interrupt had
+        seen it."""
+        if self.last_valid_time is None or at > self.last_valid_time:
+            self.last_valid_time = at
+            self.stale = False
+
     def overdue(self, now: float) -> bool:
         """True when the last usable frame is older than ``timeout`` at ``now`` [s] (False
         before any); unlike :meth:`poll`, counts nothing."""

@@ -22,6 +22,9 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
   ``watchdog`` the node enters failsafe: it commands ``failsafe_current`` every
   ``failsafe_period``, sets ``SENSOR_TIMEOUT``, and counts the entry. The first usable frame
   ends failsafe (counted as an exit); the estimator is reset, since its state is stale.
+  A frame counts from when it came (its receive timestamp), not when the node read it: one
+  that waited too long to be answered still shows the sensors alive, the node itself held up
+  (counted, ``held_up``); the loop reads what waits in the socket before the watchdog decides.
 - ``EcuStatus`` every ``status_period`` (10 Hz), and once more at shutdown.
 - Frames of IDs the node does not consume are ignored (its own ones come back only over a
   UDP multicast bus that cannot block its own source: ``can_protocol.transport``); frames
@@ -71,6 +74,9 @@ __all__ = ["EcuNode", "NodeConfig"]
 
 _SAT8 = 255
 _TURNAROUND_SAMPLES = 200_000
+#: Frames the loop reads at most, while the watchdog is due, before it decides (a flood of
+#: frames that feed nothing cannot hold the decision off for longer).
+_READ_BEFORE_WATCHDOG = 1000
 _FAULT_OF = {Reject.WRONG_CRC: EcuFault.CRC_ERROR, Reject.REPEATED: EcuFault.REPEATED_FRAME,
              Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE, Reject.STALE_INPUT: EcuFault.NONE}
 
@@ -171,8 +177,9 @@ class EcuNode:
         self.faults = EcuFault.NONE  # latched for one status period (except SENSOR_TIMEOUT)
         self.failsafe_entries = 0
         self.failsafe_held_up = 0  # of those: a sensor frame came in time, we read it late
+        self.held_up = 0  # runs of sensor frames read too late to be answered
         self.held_up_max_s = 0.0  # the longest a sensor frame waited in the socket [s]
-        self._held_up_pending = False  # a frame that came in time was read too late
+        self._reading_late = False  # the last sensor frame read was one of such a run
         self._entry_unexplained = False  # in failsafe, no such frame seen since the entry
         self.failsafe_exits = 0
         self.commands_sent = 0
@@ -223,6 +230,7 @@ class EcuNode:
         can_id = msg.arbitration_id
         if can_id == self._id_sensors:
             self.sensor_frames += 1
+            self._reading_late = False
             self._sensors_due = now - (waited_s or 0.0) + 1.0 / self.config.rate
             if self.ideal:
                 if self._pending is not None:  # its SensorsTrueVel never came
@@ -271,8 +279,7 @@ class EcuNode:
         if name != "BenchStatus" and waited_s is not None:
             self.held_up_max_s = max(self.held_up_max_s, waited_s)
             if waited_s > self.config.max_input_age:  # its answer would come too late
-                self.codec.keep_in_sequence(dec)  # but it is the next of the sequence
-                self._held_up(now - waited_s)  # when it came; this node read it late
+                self._read_late(dec, name, now - waited_s)  # when it came, in our clock
                 self._refuse(msg, name, Reject.STALE_INPUT)
                 return None
         if name != "BenchStatus" and self.limits.implausible(dec.values):
@@ -281,19 +288,23 @@ class EcuNode:
         self.codec.accept(dec)
         return dec
 
-    def _held_up(self, arrived: float) -> None:
-        """A sensor frame that came at ``arrived`` [s, the node's clock] waited too long in
-        the socket. If it came within the watchdog time of the last valid one, it would have
-        kept the watchdog quiet: a failsafe entry next to it (just before, not yet explained,
-        or just after) is this node's hold-up, not the sensors'."""
+    def _read_late(self, dec: Decoded, name: str, arrived: float) -> None:
+        """A frame that came at ``arrived`` [s, the node's clock] and waited too long in the
+        socket to be answered; it stays in the E2E sequence. If it came within the watchdog
+        time of the last valid one, the sensors were alive and only this node was held up: a
+        Sensors frame then feeds the watchdog from its arrival (as a CAN driver's receive
+        interrupt would have, whenever the application reads it), and a failsafe entry made
+        before it was read is counted as the node's hold-up, not the sensors' silence."""
+        if not self._reading_late:
+            self._reading_late = True
+            self.held_up += 1
         last = self.codec.checkers["Sensors"].last_valid_time
-        if last is None or arrived - last > self.config.watchdog:
-            return  # it came late as well: the sensors were silent
-        if self._entry_unexplained:
+        in_time = last is not None and arrived - last <= self.config.watchdog
+        alive = in_time and name == "Sensors" and self.state != "failsafe"
+        self.codec.keep_in_sequence(dec, arrived if alive else None)
+        if in_time and self._entry_unexplained:
             self._entry_unexplained = False
             self.failsafe_held_up += 1
-        elif self.state != "failsafe":
-            self._held_up_pending = True
 
     def _refuse(self, msg: can.Message, name: str, kind: Reject) -> None:
         self.rejections.count(msg, name, kind)
@@ -328,7 +339,6 @@ class EcuNode:
         self._armed = True
         self.last_sensor_counter = counter
         self.last_sensor_crc = crc
-        self._held_up_pending = False
         if self.state == "failsafe":
             self.failsafe_exits += 1
             self._entry_unexplained = False
@@ -412,11 +422,7 @@ class EcuNode:
             if self.state != "failsafe":
                 self.state = "failsafe"
                 self.failsafe_entries += 1
-                if self._held_up_pending:  # the node was held up, not the sensors
-                    self.failsafe_held_up += 1
-                else:  # a frame read next may still tell (frames waiting in the socket)
-                    self._entry_unexplained = True
-                self._held_up_pending = False
+                self._entry_unexplained = True  # a late frame read next may still tell
                 self._next_failsafe = now
             if now >= self._next_failsafe:
                 if self._send_command(
@@ -499,14 +505,23 @@ class EcuNode:
             now = clock()
             msg = self._next_frame(min(max_wait, self.next_deadline(now)), now)
             now = clock()
-            if msg is None and self._watchdog_due(now):
-                # held up after the wait ended? read what came meanwhile before the watchdog
-                # decides: a frame in the socket is no sensor timeout
-                msg = self._receive(0.0)
+            self._read_before_watchdog(msg, now)
+            self.poll(now)
+
+    def _read_before_watchdog(self, msg: can.Message | None, now: float) -> None:
+        """Handle ``msg`` (None: no frame came); then, while the watchdog would enter
+        failsafe at ``now`` [s], read what else waits in the socket first (at most
+        ``_READ_BEFORE_WATCHDOG`` frames): a sensor frame that came in time is no sensor
+        timeout, however late this node reads it."""
+        for _ in range(_READ_BEFORE_WATCHDOG):
             if msg is not None:
                 waited = self.wall_clock() - msg.timestamp if msg.timestamp > 0 else None
                 self.handle(msg, now, waited)
-            self.poll(now)
+            if not self._watchdog_due(now):
+                return
+            msg = self._receive(0.0)
+            if msg is None:
+                return
 
     def _next_frame(self, timeout: float, now: float) -> can.Message | None:
         """One frame within ``timeout`` [s] from ``now`` [s], or None: blocked in the bus
@@ -590,6 +605,7 @@ class EcuNode:
             },
             "failsafe_entries": self.failsafe_entries,
             "failsafe_entries_held_up": self.failsafe_held_up,
+            "held_up": self.held_up,
             "held_up_max_ms": round(1e3 * self.held_up_max_s, 3),
             "failsafe_exits": self.failsafe_exits,
             "core_errors": self.core_errors,

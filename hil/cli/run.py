@@ -354,10 +354,16 @@ def _print_ecu_failsafe(summary: dict) -> None:
     ecus = ecu_summaries(summary.get("ecu"))
     entries = sum(int(e.get("failsafe_entries") or 0) for e in ecus)
     held_up = sum(int(e.get("failsafe_entries_held_up") or 0) for e in ecus)
+    hold_ups = sum(int(e.get("held_up") or 0) for e in ecus)
     silences = (summary.get("realtime") or {}).get("silences") or {}
-    if not entries and not silences.get("count"):
+    if not entries and not hold_ups and not silences.get("count"):
         return
-    text = f"ECU failsafe entries: {entries} (the ECU held up itself: {held_up})"
+    text = f"ECU failsafe entries: {entries}"
+    text += f" (the ECU held up itself: {held_up})" if entries else ""
+    if hold_ups:
+        worst = max(float(e.get("held_up_max_ms") or 0.0) for e in ecus)
+        text += (f"; the ECU held up {hold_ups} time(s), a sensor frame up to {worst:g} ms "
+                 "in its socket (not answered; its watchdog counts from the arrival)")
     if silences.get("count"):
         text += f"; {silences_text(silences)}"
         steal = steal_text((summary.get("realtime") or {}).get("platform_s"))

@@ -105,14 +105,20 @@ def ecu_summaries(ecu: object) -> list[dict]:
 
 def _ecu_held_up(ecu: object) -> list[str]:
     """Who the failsafe is owed to, when the ECU says it was held up itself (its process did
-    not run while the sensor frames came: the platform, not the bench or the bus)."""
-    held = [e for e in ecu_summaries(ecu) if e.get("failsafe_entries_held_up")]
+    not run while the sensor frames came: the platform, not the bench or the bus). ``held_up``
+    counts the runs of frames it read too late to answer; older summaries have only the
+    failsafe entries those caused."""
+    held = [e for e in ecu_summaries(ecu) if _hold_ups(e)]
     if not held:
         return []
-    n = sum(e["failsafe_entries_held_up"] for e in held)
+    n = sum(_hold_ups(e) for e in held)
     worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
     return [f"the ECU was held up {n} time(s) (a sensor frame waited up to {worst:.1f} ms in "
             "its socket): its platform, not the bench or the bus"]
+
+
+def _hold_ups(ecu: dict) -> int:
+    return int(ecu.get("held_up") or ecu.get("failsafe_entries_held_up") or 0)
 
 
 def silences_text(silences: dict) -> str:

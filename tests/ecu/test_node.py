@@ -182,58 +182,99 @@ def test_watchdog_failsafe_and_recovery(rig) -> None:
     assert r.node.summary()["e2e"]["stale"] == 1
 
 
-def test_a_failsafe_entry_says_whether_the_node_itself_was_held_up(rig) -> None:
+def test_frames_read_late_but_come_in_time_keep_the_watchdog_quiet(rig) -> None:
     """Sensor frames that waited in the socket longer than the input age limit are refused as
-    stale; if one of them came within the watchdog time of the last valid frame (the node
-    was not scheduled, the frames came in time), the watchdog entry next to it is counted as
-    held up. One that follows silence of the sensors is not."""
+    stale (their answers would come too late), but they came in time: the watchdog counts
+    from their arrival, so a node that was held up itself does not enter failsafe once it has
+    read them; the hold-up is counted. Frames that come after a silence longer than the
+    watchdog time do not feed it."""
     r = rig("passive", watchdog=0.020, rate=1000.0)
     limit = r.node.config.max_input_age
     r.node.handle(r.sensors(), 1.0, waited_s=0.0001)
     r.node.poll(1.0)
-    # the node held up 30 ms: it reads the frames of that time at 1.030, one by one as its
-    # loop does (a poll after each); the older ones are refused, the newest are answered
-    states = []
-    for j in range(1, 30):
-        r.node.handle(r.sensors(), 1.030, waited_s=0.030 - j * 0.001 + 0.0005)
-        r.node.poll(1.030)
-        states.append(r.node.state)
-    assert states[0] == "failsafe" and states[-1] == "normal"
+    # the node held up 30 ms: it reads the frames of that time at 1.030, then decides
+    waits = [0.030 - j * 0.001 + 0.0005 for j in range(1, 30)]
+    for w in waits:
+        r.node.handle(r.sensors(), 1.030, waited_s=w)
+    r.node.poll(1.030)
     s = r.node.summary()
-    assert s["failsafe_entries"] == 1 and s["failsafe_entries_held_up"] == 1
-    assert s["failsafe_exits"] == 1 and s["held_up_max_ms"] == pytest.approx(29.5)
+    assert r.node.state == "normal" and s["failsafe_entries"] == 0
+    assert s["held_up"] == 1 and s["held_up_max_ms"] == pytest.approx(29.5)
+    stale = s["rejected"]["by_message"]["Sensors"]["stale_input"]
+    assert stale == sum(1 for w in waits if w > limit) > 0
     # the refused frames stayed in the E2E sequence: the newest ones follow without a gap
     assert (s["e2e"]["lost_frames"], s["e2e"]["wrong_sequence"]) == (0, 0)
-    stale = s["rejected"]["by_message"]["Sensors"]["stale_input"]
-    assert stale == sum(1 for j in range(1, 30) if 0.030 - j * 0.001 + 0.0005 > limit)
-    # held up again, and the watchdog saw it first (the node read its own echo first, say):
-    # the stale frame read next still explains the entry
-    r.node.poll(1.030 + 0.0201)
-    assert r.node.state == "failsafe"
-    r.node.handle(r.sensors(), 1.0502, waited_s=0.015)
-    r.node.handle(r.sensors(), 1.0502, waited_s=0.0001)
+    # the newest frames were fresh enough to answer: the watchdog runs from their use
+    r.node.poll(1.0499)
     assert r.node.state == "normal"
+    r.node.poll(1.0501)
+    assert r.node.state == "failsafe" and r.node.failsafe_entries == 1
+    # a frame that came 10 ms after that is the sensors' return after a silence: read late,
+    # it is refused as stale and does not end failsafe; the entry is the sensors'
+    r.node.handle(r.sensors(), 1.070, waited_s=0.010)
+    r.node.poll(1.070)
     s = r.node.summary()
-    assert s["failsafe_entries"] == 2 and s["failsafe_entries_held_up"] == 2
-    # fresh frames again, then silence: that entry is the sensors', not the node's
-    for j in range(1, 40):
-        r.node.handle(r.sensors(), 1.0502 + j * 0.001, waited_s=0.0001)
-        r.node.poll(1.0502 + j * 0.001)
-    assert r.node.state == "normal"
-    r.node.poll(1.0892 + 0.021)
+    assert r.node.state == "failsafe" and s["held_up"] == 2
+    assert s["failsafe_entries_held_up"] == 0
+    r.node.handle(r.sensors(), 1.071, waited_s=0.0001)
+    assert r.node.state == "normal" and r.node.failsafe_exits == 1
+
+
+def test_an_entry_decided_before_the_late_frames_were_read_is_the_nodes(rig) -> None:
+    """When the watchdog decides before the node reads a frame that came in time (the loop
+    reads at most ``_READ_BEFORE_WATCHDOG`` frames first), the frame read next explains the
+    entry: counted as held up. A silence of the sensors is not."""
+    r = rig("passive", watchdog=0.020, rate=1000.0)
+    r.node.handle(r.sensors(), 1.0, waited_s=0.0001)
+    r.node.poll(1.0 + 0.0201)
     assert r.node.state == "failsafe"
-    r.node.handle(r.sensors(), 1.2, waited_s=0.0001)  # the sensors come back, fresh
+    r.node.handle(r.sensors(), 1.0302, waited_s=0.015)  # it came at 1.0152: in time
+    r.node.handle(r.sensors(), 1.0302, waited_s=0.0001)
     s = r.node.summary()
-    assert s["failsafe_entries"] == 3 and s["failsafe_entries_held_up"] == 2
-    # the sensors silent 70 ms, and their first frame then read 12 ms late: the node was held
-    # up too, but that frame came long after the watchdog time: the entry is the sensors'
-    r.node.poll(1.2 + 0.021)
-    assert r.node.state == "failsafe"
-    r.node.handle(r.sensors(), 1.282, waited_s=0.012)
-    r.node.handle(r.sensors(), 1.282, waited_s=0.0001)
-    s = r.node.summary()
-    assert s["failsafe_entries"] == 4 and s["failsafe_entries_held_up"] == 2
     assert r.node.state == "normal"
+    assert s["failsafe_entries"] == 1 and s["failsafe_entries_held_up"] == 1
+    # the sensors silent 70 ms, then their first frame read 12 ms late: the entry is theirs
+    r.node.poll(1.0302 + 0.021)
+    assert r.node.state == "failsafe"
+    r.node.handle(r.sensors(), 1.112, waited_s=0.012)
+    r.node.handle(r.sensors(), 1.112, waited_s=0.0001)
+    s = r.node.summary()
+    assert s["failsafe_entries"] == 2 and s["failsafe_entries_held_up"] == 1
+    assert r.node.state == "normal"
+
+
+def test_the_loop_reads_what_waits_in_the_socket_before_the_watchdog_decides() -> None:
+    """``EcuNode.run`` on a test clock: the node comes back 30 ms after its last frame with
+    the frames of those 30 ms waiting in its socket (their receive timestamps say when they
+    came). It reads them before its watchdog decides: no failsafe entry, one hold-up."""
+    channel = f"ecu-test-{uuid.uuid4().hex}"
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    bench_bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+    clock = {"now": 1.0}
+    wall0 = 1.0e9  # the wall clock of the frames' timestamps [s], 1.0 on the node's clock
+    node = EcuNode(node_bus, FrameCodec(), build_core("passive", "estimated",
+                                                      with_mr_model=False),
+                   NodeConfig(watchdog=0.020, rate=1000.0, receive_spin=0.0),
+                   clock=lambda: clock["now"],
+                   wall_clock=lambda: wall0 + clock["now"] - 1.0)
+    bench = FrameCodec()
+    try:
+        node.handle(bench.encode("Sensors", SAMPLE), 1.0, waited_s=0.0)
+        node.poll(1.0)
+        for j in range(1, 30):  # sent at 1.001 ... 1.029 while the node was held up
+            msg = bench.encode("Sensors", SAMPLE)
+            msg.timestamp = wall0 + j * 0.001
+            bench_bus.send(msg)
+        clock["now"] = 1.030
+        calls = iter(range(40))
+        node.run(lambda: next(calls) >= 35, max_wait=0.001)
+        s = node.summary()
+        assert node.state == "normal" and s["failsafe_entries"] == 0
+        assert s["held_up"] == 1 and s["rejected"]["by_message"]["Sensors"]["stale_input"] > 0
+        assert s["sensor_frames"] + s["rejected"]["by_message"]["Sensors"]["stale_input"] == 30
+    finally:
+        node_bus.shutdown()
+        bench_bus.shutdown()
 
 
 def test_corrupted_frames_do_not_feed_the_watchdog(rig) -> None:

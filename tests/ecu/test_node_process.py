@@ -216,11 +216,13 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
 
 
 @pytest.mark.slow
-def test_a_frozen_ecu_counts_its_failsafe_entry_as_held_up(tmp_path: Path,
-                                                           group: tuple[str, int]) -> None:
-    """Sensor frames keep coming at 1 kHz while the ECU process is stopped for 40 ms: the ECU
-    enters failsafe once it runs again (the frames waited too long) and says it was held up;
-    the silence of the sensors (test 1) is not counted so."""
+def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
+        tmp_path: Path, group: tuple[str, int]) -> None:
+    """Sensor frames keep coming at 1 kHz while the ECU process is stopped for 40 ms. Once it
+    runs again it reads them before its watchdog decides: the oldest waited too long to be
+    answered (refused as stale) but came in time, so the sensors were never silent and the
+    ECU does not enter failsafe; it counts the hold-up. (The sensors' own silence, test 1,
+    still trips it.)"""
     address, port = group
     summary_file = tmp_path / "ecu_summary.json"
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
@@ -260,6 +262,8 @@ def test_a_frozen_ecu_counts_its_failsafe_entry_as_held_up(tmp_path: Path,
         bus.shutdown()
     summary = json.loads(summary_file.read_text())
     assert summary["held_up_max_ms"] >= 20.0  # a frame waited about the 40 ms in its socket
-    assert summary["failsafe_entries"] >= 1 and summary["failsafe_exits"] >= 1  # it recovered
-    if _max_gap(sent) < 0.010:  # this process itself sent every 1 ms: the ECU was the one
-        assert summary["failsafe_entries_held_up"] == summary["failsafe_entries"]
+    assert summary["held_up"] >= 1
+    assert summary["rejected"]["by_message"]["Sensors"]["stale_input"] >= 1
+    if _max_gap(sent) < 0.010:  # this process itself sent every 1 ms: the sensors were alive
+        assert summary["failsafe_entries"] == 0, summary
+    assert summary["state"] == "normal"

@@ -304,8 +304,9 @@ def test_command_frames_the_bench_read_and_refused_are_named_beside_the_gap():
 
 
 def test_failsafe_ticks_name_an_ecu_that_was_held_up():
-    """The ECU counts the failsafe entries its own hold-up caused (tests/ecu/test_node.py);
-    the bench's verdict names them beside its failsafe ticks, and only then."""
+    """The ECU counts its hold-ups (sensor frames read too late to answer) and the failsafe
+    entries they caused (tests/ecu/test_node.py); the bench's verdict names them beside its
+    failsafe ticks, and only then."""
     s = {"can": {"failsafe_ticks": 14, "watchdog_trips": 1},
          "ecu": {"failsafe_entries": 1, "failsafe_entries_held_up": 1, "held_up_max_ms": 33.97}}
     assert degradation_reasons(s, 100) == [
@@ -314,6 +315,10 @@ def test_failsafe_ticks_name_an_ecu_that_was_held_up():
         "its platform, not the bench or the bus"]
     s["ecu"]["failsafe_entries_held_up"] = 0
     assert degradation_reasons(s, 100) == ["14 failsafe ticks", "1 watchdog trips"]
-    s["ecu"]["failsafe_entries_held_up"] = 1
+    # the ECU read its late frames before its watchdog decided: no entry, one hold-up
+    s["ecu"] = {"failsafe_entries": 0, "held_up": 2, "held_up_max_ms": 41.0}
+    assert degradation_reasons(s, 100)[2] == (
+        "the ECU was held up 2 time(s) (a sensor frame waited up to 41.0 ms in its socket): "
+        "its platform, not the bench or the bus")
     s["can"] = {}  # no failsafe on the bench's side: nothing degraded, nothing to explain
     assert degradation_reasons(s, 100) == []
