@@ -98,6 +98,7 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "ecu_failsafe_entries": (ecu or {}).get("failsafe_entries"),
             "ecu_failsafe_entries_held_up": (ecu or {}).get("failsafe_entries_held_up"),
             "ecu_held_up": (ecu or {}).get("held_up"),
+            "ecu_not_run": (ecu or {}).get("not_run"),
             "ecu_held_up_max_ms": (ecu or {}).get("held_up_max_ms"),
             "bench_silences": rt.get("silences"),
             "platform_s": rt.get("platform_s"),

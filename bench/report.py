@@ -243,6 +243,9 @@ def held_up_text(r: dict) -> str:
     (``realtime.silences``); "" when there were none."""
     n = r.get("ecu_held_up") or r.get("ecu_failsafe_entries_held_up")
     parts = [f"ECU held up {n}x, {_fmt(r.get('ecu_held_up_max_ms'))} ms"] if n else []
+    paused = r.get("ecu_not_run") or {}
+    if paused.get("count"):
+        parts.append(f"ECU not run {paused['count']}x, up to {_fmt(paused['max_ms'])} ms")
     silences = r.get("bench_silences") or {}
     if silences.get("count"):
         worst = max(silences.get("listed") or [{}], key=lambda g: g.get("ms", 0.0))

@@ -225,6 +225,13 @@ class E2EChecker:
             self.last_valid_time = at
             self.stale = False
 
+    def not_run(self, seconds: float) -> None:
+        """The receiver itself did not run for ``seconds`` [s] (its task held up): the
+        timeout does not count them, as a reception timeout counted in the receiving task's
+        own cycles (AUTOSAR COM's, in ``Com_MainFunctionRx``) would not."""
+        if self.last_valid_time is not None and seconds > 0:
+            self.last_valid_time += seconds
+
     def overdue(self, now: float) -> bool:
         """True when the last usable frame is older than ``timeout`` at ``now`` [s] (False
         before any); unlike :meth:`poll`, counts nothing."""

@@ -25,6 +25,8 @@ Behaviour (the CAN contract is ``can_protocol/suspension.dbc``, see docs/can.md)
   A frame counts from when it came (its receive timestamp), not when the node read it: one
   that waited too long to be answered still shows the sensors alive, the node itself held up
   (counted, ``held_up``); the loop reads what waits in the socket before the watchdog decides.
+  Time the node itself was not run (a wait that ended more than ``NOT_RUN_S`` late; the loop
+  waits at most a quarter of the watchdog time at once) does not count (``not_run``).
 - ``EcuStatus`` every ``status_period`` (10 Hz), and once more at shutdown.
 - Frames of IDs the node does not consume are ignored (its own ones come back only over a
   UDP multicast bus that cannot block its own source: ``can_protocol.transport``); frames
@@ -77,6 +79,9 @@ _TURNAROUND_SAMPLES = 200_000
 #: Frames the loop reads at most, while the watchdog is due, before it decides (a flood of
 #: frames that feed nothing cannot hold the decision off for longer).
 _READ_BEFORE_WATCHDOG = 1000
+#: A wait that ends later than this after it was due [s]: the node was not run meanwhile
+#: (its CPU paused, e.g. by a VM's host), and its watchdog does not count that span.
+NOT_RUN_S = 0.001
 _FAULT_OF = {Reject.WRONG_CRC: EcuFault.CRC_ERROR, Reject.REPEATED: EcuFault.REPEATED_FRAME,
              Reject.IMPLAUSIBLE: EcuFault.IMPLAUSIBLE, Reject.STALE_INPUT: EcuFault.NONE}
 
@@ -180,6 +185,9 @@ class EcuNode:
         self.held_up = 0  # runs of sensor frames read too late to be answered
         self.held_up_max_s = 0.0  # the longest a sensor frame waited in the socket [s]
         self._reading_late = False  # the last sensor frame read was one of such a run
+        self.not_run = 0  # waits that ended more than NOT_RUN_S late
+        self.not_run_s = 0.0  # the time they ended late, in all [s]
+        self.not_run_max_s = 0.0  # the latest of them [s]
         self._entry_unexplained = False  # in failsafe, no such frame seen since the entry
         self.failsafe_exits = 0
         self.commands_sent = 0
@@ -501,12 +509,27 @@ class EcuNode:
         """Receive and answer frames until ``should_stop()`` is true (checked at least every
         ``max_wait`` seconds)."""
         clock = self.clock
+        watch_step = 0.25 * self.config.watchdog  # a pause shows as a wait that ends late
         while not should_stop():
             now = clock()
-            msg = self._next_frame(min(max_wait, self.next_deadline(now)), now)
-            now = clock()
-            self._read_before_watchdog(msg, now)
-            self.poll(now)
+            timeout = min(max_wait, self.next_deadline(now), watch_step)
+            msg = self._next_frame(timeout, now)
+            after = clock()
+            self._ended_late(after - now - timeout)
+            self._read_before_watchdog(msg, after)
+            self.poll(after)
+
+    def _ended_late(self, late: float) -> None:
+        """The wait just over ended ``late`` [s] after it was due. Past ``NOT_RUN_S`` the node
+        was not run meanwhile: counted, and the watchdog does not count that span (the
+        sensors may have been as paused as this node; :meth:`E2EChecker.not_run`)."""
+        if late <= NOT_RUN_S:
+            return
+        self.not_run += 1
+        self.not_run_s += late
+        self.not_run_max_s = max(self.not_run_max_s, late)
+        if self._armed and self.state != "failsafe":
+            self.codec.checkers["Sensors"].not_run(late)
 
     def _read_before_watchdog(self, msg: can.Message | None, now: float) -> None:
         """Handle ``msg`` (None: no frame came); then, while the watchdog would enter
@@ -606,6 +629,8 @@ class EcuNode:
             "failsafe_entries": self.failsafe_entries,
             "failsafe_entries_held_up": self.failsafe_held_up,
             "held_up": self.held_up,
+            "not_run": {"count": self.not_run, "total_ms": round(1e3 * self.not_run_s, 3),
+                        "max_ms": round(1e3 * self.not_run_max_s, 3)},
             "held_up_max_ms": round(1e3 * self.held_up_max_s, 3),
             "failsafe_exits": self.failsafe_exits,
             "core_errors": self.core_errors,

@@ -139,6 +139,6 @@ def _faults(link: BusLink, codec: FrameCodec, ecu_summaries: list[dict | None],
         "ecu_detected": [None if s is None else {
             "e2e": s.get("e2e"), "failsafe_entries": s.get("failsafe_entries"),
             "failsafe_entries_held_up": s.get("failsafe_entries_held_up"),
-            "held_up": s.get("held_up"),
+            "held_up": s.get("held_up"), "not_run": s.get("not_run"),
             "failsafe_exits": s.get("failsafe_exits")} for s in ecu_summaries],
     }

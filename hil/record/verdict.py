@@ -108,13 +108,20 @@ def _ecu_held_up(ecu: object) -> list[str]:
     not run while the sensor frames came: the platform, not the bench or the bus). ``held_up``
     counts the runs of frames it read too late to answer; older summaries have only the
     failsafe entries those caused."""
-    held = [e for e in ecu_summaries(ecu) if _hold_ups(e)]
-    if not held:
-        return []
-    n = sum(_hold_ups(e) for e in held)
-    worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
-    return [f"the ECU was held up {n} time(s) (a sensor frame waited up to {worst:.1f} ms in "
-            "its socket): its platform, not the bench or the bus"]
+    ecus = ecu_summaries(ecu)
+    reasons = []
+    held = [e for e in ecus if _hold_ups(e)]
+    if held:
+        n = sum(_hold_ups(e) for e in held)
+        worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
+        reasons.append(f"the ECU was held up {n} time(s) (a sensor frame waited up to "
+                       f"{worst:.1f} ms in its socket): its platform, not the bench or the bus")
+    paused = [e["not_run"] for e in ecus if (e.get("not_run") or {}).get("count")]
+    if paused:
+        reasons.append(f"the ECU's process was not run {sum(p['count'] for p in paused)} "
+                       f"time(s), up to {max(p['max_ms'] for p in paused):.1f} ms (its CPU "
+                       "paused; its watchdog does not count those spans)")
+    return reasons
 
 
 def _hold_ups(ecu: dict) -> int:

@@ -277,6 +277,52 @@ def test_the_loop_reads_what_waits_in_the_socket_before_the_watchdog_decides() -
         bench_bus.shutdown()
 
 
+def _node_on_a_test_clock(times: list[float]) -> tuple[EcuNode, can.BusABC, FrameCodec]:
+    """A node whose clock gives ``times`` one per call (then the last one), on a virtual
+    bus; the other end and the bench's codec."""
+    channel = f"ecu-test-{uuid.uuid4().hex}"
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    bench_bus = can.Bus(interface="virtual", channel=channel)
+    ticks = iter(times)
+    last = [times[0]]
+
+    def clock() -> float:
+        last[0] = next(ticks, last[0])
+        return last[0]
+
+    node = EcuNode(node_bus, FrameCodec(), build_core("passive", "estimated",
+                                                      with_mr_model=False),
+                   NodeConfig(watchdog=0.020, rate=1000.0, receive_spin=0.0), clock=clock)
+    return node, bench_bus, FrameCodec()
+
+
+@pytest.mark.parametrize("woke_at, entries, not_run", [(1.046, 0, 1), (1.006, 1, 0)])
+def test_the_watchdog_does_not_count_a_time_the_node_was_not_run(woke_at, entries,
+                                                                 not_run) -> None:
+    """``EcuNode.run`` on a test clock. Its wait (at most a quarter of the watchdog time)
+    ends at 1.046 where it was due at 1.006: the node was not run for 40 ms (a pause of its
+    CPU; the sensors' sender may have been paused as long), so the watchdog does not count
+    them, and the silence it saw is 6 ms: no entry, one pause counted. A wait that ended on
+    time at 1.006 and a check at 1.0205 is the sensors' silence: failsafe."""
+    node, bench_bus, bench = _node_on_a_test_clock([1.001, woke_at, 1.0205])
+    try:
+        node.handle(bench.encode("Sensors", SAMPLE), 1.0, waited_s=0.0)
+        node.poll(1.0)
+        calls = iter(range(3))
+        node.run(lambda: next(calls) >= 2, max_wait=0.05)  # two turns of its loop
+        s = node.summary()
+        assert s["failsafe_entries"] == entries and s["not_run"]["count"] == not_run
+        if not_run:
+            assert s["not_run"]["max_ms"] == pytest.approx(40.0)
+            node.poll(1.0599)  # the watchdog runs on from 1.040: quiet for 20 ms more
+            assert node.state == "normal"
+            node.poll(1.0601)
+            assert node.state == "failsafe"
+    finally:
+        node.bus.shutdown()
+        bench_bus.shutdown()
+
+
 def test_corrupted_frames_do_not_feed_the_watchdog(rig) -> None:
     r = rig("passive", watchdog=0.020)
     r.node.handle(r.sensors(), 0.0)

@@ -215,14 +215,13 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
     assert median < 1.0
 
 
-@pytest.mark.slow
-def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
-        tmp_path: Path, group: tuple[str, int]) -> None:
-    """Sensor frames keep coming at 1 kHz while the ECU process is stopped for 40 ms. Once it
-    runs again it reads them before its watchdog decides: the oldest waited too long to be
-    answered (refused as stale) but came in time, so the sensors were never silent and the
-    ECU does not enter failsafe; it counts the hold-up. (The sensors' own silence, test 1,
-    still trips it.)"""
+def _freeze_ecu(tmp_path: Path, group: tuple[str, int], sender_pauses: bool
+                ) -> tuple[dict, list[float]]:
+    """An ``ecu-run`` answering Sensors frames sent at 1 kHz for 0.3 s, its process stopped
+    (SIGSTOP) from 0.1 to 0.14 s; with ``sender_pauses`` this process sends nothing from
+    0.1 to 0.15 s (a pause of the whole machine, then 10 ms for the ECU to see it alone), and
+    stops the ECU 2 ms into that silence, when the ECU waits. Returns the ECU's summary and
+    the times of the frames sent [s]."""
     address, port = group
     summary_file = tmp_path / "ecu_summary.json"
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
@@ -241,15 +240,16 @@ def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
         _wait_line(lines, "ecu-run: ready on", 20.0)
         _exchange(bus, codec, 50)
         start = time.perf_counter()
-        for k in range(300):  # 1 kHz for 0.3 s, the ECU stopped from 0.1 to 0.14 s
+        for k in range(300):
             while time.perf_counter() < start + k * 0.001:
                 pass
-            if k == 100:
+            if k == (102 if sender_pauses else 100):
                 proc.send_signal(signal.SIGSTOP)
             elif k == 140:
                 proc.send_signal(signal.SIGCONT)
-            bus.send(codec.encode("Sensors", SAMPLE))
-            sent.append(time.perf_counter())
+            if not (sender_pauses and 100 <= k < 150):
+                bus.send(codec.encode("Sensors", SAMPLE))
+                sent.append(time.perf_counter())
             while bus.recv(timeout=0) is not None:
                 pass
         proc.send_signal(signal.SIGTERM)
@@ -260,10 +260,37 @@ def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
             proc.kill()
             proc.wait()
         bus.shutdown()
-    summary = json.loads(summary_file.read_text())
+    return json.loads(summary_file.read_text()), sent
+
+
+@pytest.mark.slow
+def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
+        tmp_path: Path, group: tuple[str, int]) -> None:
+    """Sensor frames keep coming at 1 kHz while the ECU process is stopped for 40 ms. Once it
+    runs again it reads them before its watchdog decides: the oldest waited too long to be
+    answered (refused as stale) but came in time, so the sensors were never silent and the
+    ECU does not enter failsafe; it counts the hold-up. (The sensors' own silence, test 1,
+    still trips it.)"""
+    summary, sent = _freeze_ecu(tmp_path, group, sender_pauses=False)
     assert summary["held_up_max_ms"] >= 20.0  # a frame waited about the 40 ms in its socket
     assert summary["held_up"] >= 1
     assert summary["rejected"]["by_message"]["Sensors"]["stale_input"] >= 1
     if _max_gap(sent) < 0.010:  # this process itself sent every 1 ms: the sensors were alive
         assert summary["failsafe_entries"] == 0, summary
+    assert summary["state"] == "normal"
+
+
+@pytest.mark.slow
+def test_an_ecu_paused_with_its_sensors_does_not_blame_them(tmp_path: Path,
+                                                            group: tuple[str, int]) -> None:
+    """The whole machine paused, as a VM's host does: the sender silent for 50 ms and the ECU
+    stopped for 38 of them while it waited. Its wait ends about 38 ms late: it was not run,
+    so its watchdog does not count that span, and 50 ms of silence with 38 of them unseen is
+    12 ms, no sensor timeout: no failsafe entry, the pause counted in ``not_run``. (Counted
+    in wall clock, the watchdog would have entered failsafe.)"""
+    summary, sent = _freeze_ecu(tmp_path, group, sender_pauses=True)
+    assert summary["not_run"]["count"] >= 1 and summary["not_run"]["max_ms"] >= 25.0, summary
+    assert summary["held_up"] == 0  # nothing waited in its socket: nothing was sent
+    assert 0.050 <= _max_gap(sent) < 0.058
+    assert summary["failsafe_entries"] == 0, summary
     assert summary["state"] == "normal"

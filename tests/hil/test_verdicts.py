@@ -320,5 +320,11 @@ def test_failsafe_ticks_name_an_ecu_that_was_held_up():
     assert degradation_reasons(s, 100)[2] == (
         "the ECU was held up 2 time(s) (a sensor frame waited up to 41.0 ms in its socket): "
         "its platform, not the bench or the bus")
+    # its process not run 30 ms (a pause of its CPU), which its watchdog did not count
+    s["ecu"] = {"failsafe_entries": 0, "not_run": {"count": 1, "total_ms": 30.2,
+                                                   "max_ms": 30.2}}
+    assert degradation_reasons(s, 100)[2] == (
+        "the ECU's process was not run 1 time(s), up to 30.2 ms (its CPU paused; its watchdog "
+        "does not count those spans)")
     s["can"] = {}  # no failsafe on the bench's side: nothing degraded, nothing to explain
     assert degradation_reasons(s, 100) == []
