@@ -149,10 +149,14 @@ def _machine(res: dict) -> list[str]:
 def _reruns(res: dict) -> list[str]:
     """The parts that were run again later, with their command and load."""
     lines = []
+    cpu = res.get("machine", {}).get("cpu")
     for r in res.get("reruns", []):
         rm = r["machine"]
+        other = (f"; on another machine, CPU {rm['cpu']}" if rm.get("cpu") and cpu
+                 and rm["cpu"] != cpu else "")
         lines += [f"- Parts {', '.join(r['parts'])} were run again on {rm.get('date_utc')} with "
-                  f"`{r['command']}` (load average {' / '.join(map(str, rm['load_average']))})."]
+                  f"`{r['command']}` (load average {' / '.join(map(str, rm['load_average']))}"
+                  f"{other})."]
     if res.get("reruns"):
         lines += [""]
     return lines

@@ -148,7 +148,9 @@ def main(argv: list[str] | None = None) -> int:
     res = run(parts, a.quick, rates, a.guest, a.calm, a.wait_calm,
               hogs=(False,) if a.hog == "off" else (False, True), strategies=strategies)
     res["command"] = "python -m bench.run_all" + (" --quick" if a.quick else "") + (
-        " --guest" if a.guest else "") + (" --hog off" if a.hog == "off" else "")
+        " --guest" if a.guest else "") + (" --hog off" if a.hog == "off" else "") + "".join(
+        f" --{opt.replace('_', '-')} {getattr(a, opt)}" for opt in ("rates", "overrun_strategies")
+        if getattr(a, opt) != ap.get_default(opt))
     if a.merge and a.results.exists():
         old = json.loads(a.results.read_text())
         keep = ("machine", "mode", "sizes", "command")
