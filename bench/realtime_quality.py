@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -35,6 +36,7 @@ from bench.common import (
 )
 from bench.report import held_up_text, skip_text
 from hil.loop.scheduler import OVERRUN_STRATEGIES
+from hil.record.verdict import degradation_reasons
 from rt_process import cpu_times
 
 GOAL_OVERRUNS_PER_10K = 1.0  # per 10,000 ticks, above the machine's floor at the same rate
@@ -88,6 +90,8 @@ def _summary_figures(run, rate: float, duration: float, hog: bool, hog_mode: str
             "duration_s": duration,
             "status": s.get("status"), "load_before": round(load_before, 2),
             "verdict_reasons": (s.get("verdict") or {}).get("reasons"),
+            # what degraded the run besides its overrun count (which the floor rule judges)
+            "degraded_besides_overruns": degradation_reasons(s, math.inf),
             "ticks": rt.get("ticks"), "overruns": rt.get("overruns"),
             "overruns_per_10k": rt.get("overruns_per_10k"),
             "lateness_us": rt.get("lateness_us"), "exec_us": rt.get("exec_us"),
@@ -162,10 +166,14 @@ def _ms_to_us(v: float | None) -> float | None:
 
 
 def meets_floor_rule(r: dict) -> bool:
-    """The run completed with no failsafe tick, no ECU failsafe entry and at most its floor's
-    overruns + ``GOAL_OVERRUNS_PER_10K`` per 10,000 ticks."""
+    """The run reached its end with no failsafe tick, no ECU failsafe entry and at most its
+    floor's overruns + ``GOAL_OVERRUNS_PER_10K`` per 10,000 ticks. A run that hil-run calls
+    degraded for its overruns alone (over its own limit, 100 per 10,000, on a machine whose
+    floor is above it) is judged by the floor; degraded for anything else, it fails."""
     floor = r.get("floor") or {}
-    if r["status"] != "completed" or r["overruns_per_10k"] is None or not floor:
+    only_overruns = r["status"] == "degraded" and r.get("degraded_besides_overruns") == []
+    if (r["status"] != "completed" and not only_overruns) or r["overruns_per_10k"] is None \
+            or not floor:
         return False
     return (r.get("failsafe_ticks") == 0 and r.get("ecu_failsafe_entries") == 0
             and r["overruns_per_10k"] <= floor["overruns_per_10k"] + GOAL_OVERRUNS_PER_10K)
@@ -210,15 +218,27 @@ def measure(rates: list[float], duration: float, hogs: tuple[bool, ...] = (False
     finally:
         if tmp is not None:
             tmp.cleanup()
-    first = strategies[0]
-    res = {"runs": runs, "damper": damper, "sensors": sensors, "strategies": list(strategies),
-           "sustainable_rate_hz": sustainable_rate(runs, False, first),
-           "sustainable_rate_hz_hog": (sustainable_rate(runs, True, first) if True in hogs
-                                       else None),
-           "sustainable_rate_hz_by_strategy": {s: sustainable_rate(runs, False, s)
-                                               for s in strategies}}
+    return {"runs": runs, "damper": damper, "sensors": sensors,
+            "strategies": list(strategies)} | judged(runs, strategies)
+
+
+def _best(rates: list[float | None]) -> float | None:
+    known = [r for r in rates if r is not None]
+    return max(known) if known else None
+
+
+def judged(runs: list[dict], strategies: list[str]) -> dict:
+    """The goals over ``runs``: the sustainable rate (the highest under any of
+    ``strategies``; each one's apart), with the CPU hog, and the 1 kHz goal of the first
+    strategy (hil-run's default comes first)."""
+    by_strategy = {s: sustainable_rate(runs, False, s) for s in strategies}
+    hogged = any(r["cpu_hog"] for r in runs)
+    res = {"sustainable_rate_hz": _best(list(by_strategy.values())),
+           "sustainable_rate_hz_hog": (_best([sustainable_rate(runs, True, s)
+                                              for s in strategies]) if hogged else None),
+           "sustainable_rate_hz_by_strategy": by_strategy}
     one_k = [r for r in runs if r["rate_hz"] == 1000 and not r["cpu_hog"]
-             and r["overrun_strategy"] == first]
+             and r["overrun_strategy"] == strategies[0]]
     if one_k:
         r = one_k[0]
         res["goal_1k"] = {

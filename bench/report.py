@@ -212,8 +212,10 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
               "same time one on the ECU's CPU at the ECU's priority (`hil-run --floor`; runs "
               "measured before commit e8a679c: one window, after the run, bench CPU only).",
               "",
-              "Sustainable rate (highest that completed with no failsafe tick, no ECU failsafe "
-              "entry and at most the floor's overruns + 1 per 10,000 ticks): "
+              "Sustainable rate (the highest rate, under either overrun strategy, whose run "
+              "reached its end with no failsafe tick, no ECU failsafe entry and at most the "
+              "floor's overruns + 1 per 10,000 ticks; a run hil-run calls degraded for its "
+              "overruns alone is judged by the floor): "
               f"**{_rate(rt.get('sustainable_rate_hz'))}** without extra load, "
               + (f"{_rate(rt.get('sustainable_rate_hz_hog'))} with the CPU hog"
                  if any(r["cpu_hog"] for r in rt["runs"]) else "no runs with the CPU hog")

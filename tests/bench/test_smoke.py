@@ -55,6 +55,14 @@ def test_sustainable_rate_is_the_highest_rate_within_the_floor_rule():
     runs.append({**run(5000, 2.0, 2.0), "overrun_strategy": "skip"})
     assert realtime_quality.sustainable_rate(runs, strategy="skip") == 5000
     assert realtime_quality.sustainable_rate(runs) is None
+    # degraded by its overruns alone (hil-run's own limit) on a machine whose floor is higher:
+    # the floor judges it; degraded by anything else (or not known), it fails
+    noisy = {**run(1000, 186.0, 529.0, status="degraded"), "overrun_strategy": "skip",
+             "degraded_besides_overruns": []}
+    assert realtime_quality.sustainable_rate([noisy], strategy="skip") == 1000
+    for besides in (["3 failsafe ticks"], None):
+        noisy["degraded_besides_overruns"] = besides
+        assert realtime_quality.sustainable_rate([noisy], strategy="skip") is None
 
 
 def test_log_histogram_keeps_every_value():
