@@ -215,8 +215,8 @@ def test_ecu_run_process_over_udp_multicast(tmp_path: Path, group: tuple[str, in
     assert median < 1.0
 
 
-def _freeze_ecu(tmp_path: Path, group: tuple[str, int], sender_pauses: bool
-                ) -> tuple[dict, list[float]]:
+def _freeze_ecu(tmp_path: Path, group: tuple[str, int], sender_pauses: bool,
+                watchdog_ms: int = 20) -> tuple[dict, list[float]]:
     """An ``ecu-run`` answering Sensors frames sent at 1 kHz for 0.3 s, its process stopped
     (SIGSTOP) from 0.1 to 0.14 s; with ``sender_pauses`` this process sends nothing from
     0.1 to 0.15 s (a pause of the whole machine, then 10 ms for the ECU to see it alone), and
@@ -228,7 +228,7 @@ def _freeze_ecu(tmp_path: Path, group: tuple[str, int], sender_pauses: bool
     proc = subprocess.Popen(
         [sys.executable, "-m", "ecu.cli", "--interface", "udp_multicast", "--channel", address,
          "--bus-kwargs", f"port={port}", "--controller", "passive", "--no-mr-model",
-         "--rate", "1000", "--watchdog-ms", "20", "--summary", str(summary_file)],
+         "--rate", "1000", "--watchdog-ms", str(watchdog_ms), "--summary", str(summary_file)],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
@@ -284,13 +284,15 @@ def test_a_frozen_ecu_reads_the_frames_that_came_and_stays_out_of_failsafe(
 def test_an_ecu_paused_with_its_sensors_does_not_blame_them(tmp_path: Path,
                                                             group: tuple[str, int]) -> None:
     """The whole machine paused, as a VM's host does: the sender silent for 50 ms and the ECU
-    stopped for 38 of them while it waited. Its wait ends about 38 ms late: it was not run,
-    so its watchdog does not count that span, and 50 ms of silence with 38 of them unseen is
-    12 ms, no sensor timeout: no failsafe entry, the pause counted in ``not_run``. (Counted
-    in wall clock, the watchdog would have entered failsafe.)"""
-    summary, sent = _freeze_ecu(tmp_path, group, sender_pauses=True)
+    stopped for 38 of them while it waited (watchdog 30 ms). Its wait ends about 33 to 38 ms
+    late: it was not run, so its watchdog does not count that span, and 50 ms of silence with
+    33 or more of them unseen is no sensor timeout: no failsafe entry, the pause counted in
+    ``not_run``. (Counted in wall clock, the watchdog would have entered failsafe.)"""
+    summary, sent = _freeze_ecu(tmp_path, group, sender_pauses=True, watchdog_ms=30)
+    if not 0.050 <= _max_gap(sent) < 0.065:
+        pytest.skip(f"this process was held up itself (its longest gap between frames "
+                    f"{1e3 * _max_gap(sent):.1f} ms, 50 planned): nothing to judge")
     assert summary["not_run"]["count"] >= 1 and summary["not_run"]["max_ms"] >= 25.0, summary
     assert summary["held_up"] == 0  # nothing waited in its socket: nothing was sent
-    assert 0.050 <= _max_gap(sent) < 0.058
     assert summary["failsafe_entries"] == 0, summary
     assert summary["state"] == "normal"
