@@ -79,6 +79,8 @@ class Sniffed:
     secured: bool = False
     command: dict | None = None  # newest genuine command's values, counter, frame
     command_counter: int = -1
+    command_time: float = 0.0  # receive timestamp of the newest genuine command [s]
+    command_period: float = 0.0  # the mean spacing of genuine commands [s] (0: not known)
     sensors_counter: int = -1
     sensors_crc: int = 0
     recorded: list[bytes] = field(default_factory=list)  # genuine command frames, for replay
@@ -127,6 +129,10 @@ class Intruder:
             return "Sensors"
         s.command = self.codec.decode_payload("CurrentCommand", authentic)
         s.command_counter = self.codec.counter_of(frame)
+        if 0 < s.command_time < msg.timestamp < s.command_time + 1.0:
+            dt = msg.timestamp - s.command_time
+            s.command_period = dt if not s.command_period else 0.9 * s.command_period + 0.1 * dt
+        s.command_time = msg.timestamp
         s.seen_command = True
         if len(s.recorded) < 64:
             s.recorded.append(data)
@@ -145,13 +151,24 @@ class Intruder:
         return False
 
     # -- building ----------------------------------------------------------------------
+    def _genuine_counter_now(self) -> int:
+        """The genuine command counter now: the newest one heard, moved on by the commands
+        sent since it came (its receive timestamp, their spacing). A slow intruder reads a
+        backlog: the newest frame it has read may be several periods old, and a "jump" of
+        8 from a counter 6 behind would land in sequence."""
+        s = self.sniffed
+        if s.command_period <= 0 or s.command_time <= 0:
+            return s.command_counter
+        return s.command_counter + int(round((time.time() - s.command_time) / s.command_period))
+
     def _command(self, counter_ahead: int, current: float, crc_xor: int = 0) -> bytes:
         s = self.sniffed
         values = dict(s.command or {})
         values.update(current=current, sensor_counter=max(s.sensors_counter, 0),
                       sensor_crc=s.sensors_crc)
         payload = bytearray(self.codec.encode_payload(
-            "CurrentCommand", values, (s.command_counter + counter_ahead) % 16, strict=False))
+            "CurrentCommand", values, (self._genuine_counter_now() + counter_ahead) % 16,
+            strict=False))
         payload[0] ^= crc_xor
         return bytes(payload)
 

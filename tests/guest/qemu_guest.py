@@ -5,8 +5,8 @@ This harness boots a stock Debian kernel under QEMU with software emulation (TCG
 host's root filesystem shared read-only over 9p, so the guest runs the host's own Python,
 venv, project and ``candump``. A second, writable 9p share (mounted at ``/run/out`` in the
 guest) brings results back. In the guest a wrapper script creates ``vcan0``, records every
-frame with ``candump -L vcan0 > /run/out/candump.log``, runs the payload, writes the payload's
-exit status to ``/run/out/exit_status`` and powers the guest off.
+frame with ``candump -L -r 8388608 vcan0 > /run/out/candump.log``, runs the payload, writes
+the payload's exit status to ``/run/out/exit_status`` and powers the guest off.
 
 Everything comes from Debian packages: ``qemu-system-x86`` (``--no-install-recommends``),
 ``busybox-static``, ``cpio``, ``can-utils``, ``iproute2`` and a ``linux-image-*-amd64``
@@ -481,7 +481,9 @@ if mount -t 9p -o trans=virtio,version=9p2000.L,msize={MSIZE} outdir /run/out; t
   export MPLBACKEND=Agg MPLCONFIGDIR=/run/tmp/matplotlib
 {exports}  if ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 \\
       && ip link set up vcan0; then
-    candump -L vcan0 > /run/out/candump.log 2> /run/out/candump.err &
+    # a large receive buffer: candump writes through 9p, and when a write stalls it, a
+    # full socket queue would drop frames (the wire's witness must hold every one)
+    candump -L -r 8388608 vcan0 > /run/out/candump.log 2> /run/out/candump.err &
     CANDUMP=$!
     i=0
     while ! grep -q vcan0 /proc/net/can/rcvlist_all 2>/dev/null && [ $i -lt 500 ]; do
