@@ -8,7 +8,7 @@ hops plus the ECU's decode, estimation, control law, inverse model and encode). 
 out on a fixed period, one in flight at a time. Transports: python-can UDP multicast on
 loopback here (``ecu-run`` spawned as its own process); SocketCAN ``vcan0`` in the QEMU guest
 of ``tests/guest/qemu_guest.py`` (software-emulated CPU: figures are EMULATED, not this
-machine's). ``client`` runs only the sending side on a given bus (what the guest runs).
+machine's). The sending side is :mod:`bench.bus_ping` (what the guest runs).
 """
 
 from __future__ import annotations
@@ -17,77 +17,21 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
-
-import can
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import REPO, pct  # noqa: E402
-
-
-def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
-              timeout_s: float = 0.05, warmup: int = 20, secoc: object | None = None) -> dict:
-    """Send ``count`` Sensors frames, one per period; round-trip times of their answers.
-    With ``secoc`` (a :class:`can_protocol.secoc.SecOc`) the frames are secured and the
-    answers verified, both inside the timed span."""
-    from can_protocol import FrameCodec
-
-    tx, rx = FrameCodec(), FrameCodec()
-    cmd_id = rx.frame_id("CurrentCommand")
-    rtt: list[float] = []
-    lost = 0
-    clock = time.perf_counter
-    t_next = clock()
-    for i in range(count + warmup):
-        t_next += period_s
-        counter = i % 16
-        phase = 2e-3 * np.sin(0.01 * i)
-        msg = tx.encode("Sensors", {"body_acc": 10 * phase, "wheel_acc": 100 * phase,
-                                    "susp_defl": phase}, counter=counter)
-        t0 = clock()
-        bus.send(msg if secoc is None else secoc.secure(msg))
-        got = None
-        while got is None:
-            left = t0 + timeout_s - clock()
-            if left <= 0:
-                break
-            m = bus.recv(timeout=left)
-            if m is None or m.arbitration_id != cmd_id or m.is_extended_id:
-                continue
-            if secoc is not None:
-                m = secoc.verify(m).authentic
-                if m is None:
-                    continue
-            dec = rx.decode(m)
-            if dec.values.get("sensor_counter") == counter:
-                got = clock() - t0
-        if i >= warmup:
-            if got is None:
-                lost += 1
-            else:
-                rtt.append(got)
-        pause = t_next - clock()
-        if pause > 0:
-            time.sleep(pause)
-    us = np.asarray(rtt) * 1e6
-    p50, p99, p999 = pct(us)
-    return {"count": count, "answered": int(us.size), "lost": lost, "period_s": period_s,
-            "rtt_us": {"p50": round(p50, 1), "p99": round(p99, 1), "p999": round(p999, 1),
-                       "max": round(float(us.max()), 1) if us.size else None,
-                       "min": round(float(us.min()), 1) if us.size else None}}
+from bench.bus_ping import ping_pong  # noqa: E402
+from bench.common import REPO  # noqa: E402
+from can_protocol.secoc import SecOc  # noqa: E402
+from hil.ecu_link.bus_choice import choose_bus, open_bus  # noqa: E402
+from hil.ecu_link.ecu_process import EcuProcess  # noqa: E402
 
 
 def measure_udp(count: int = 2000, period_s: float = 0.002, secoc_key: bytes | None = None
                 ) -> dict:
     """UDP multicast on loopback, ``ecu-run`` spawned as its own process (with SecOC when
     ``secoc_key`` is given)."""
-    from can_protocol.secoc import SecOc
-    from hil.ecu_link.bus_choice import choose_bus, open_bus
-    from hil.ecu_link.ecu_process import EcuProcess
-
     choice = choose_bus("udp_multicast", None, private_group=True)
     with tempfile.TemporaryDirectory(prefix="bench-bus-") as tmp:
         extra = ["--watchdog-ms", "1000"]
@@ -125,7 +69,7 @@ def measure_guest(count: int = 300, period_s: float = 0.02, timeout_s: float = 6
         out = Path(tmp)
         try:
             res = qemu_guest.run_project_command_in_guest(
-                [sys.executable, "-m", "bench.bus_latency", "client", "--interface",
+                [sys.executable, "-m", "bench.bus_ping", "--interface",
                  "socketcan", "--channel", "vcan0", "--count", str(count), "--period",
                  str(period_s), "--json", "/run/out/rtt.json"],
                 out, timeout_s=timeout_s,
@@ -164,24 +108,7 @@ def _text(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``bus_latency [--guest]`` or ``bus_latency client --interface I --channel C``."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "client":
-        ap = argparse.ArgumentParser(prog="bus_latency client")
-        ap.add_argument("--interface", required=True)
-        ap.add_argument("--channel", required=True)
-        ap.add_argument("--count", type=int, default=300)
-        ap.add_argument("--period", type=float, default=0.02)
-        ap.add_argument("--json", type=Path, required=True)
-        a = ap.parse_args(argv[1:])
-        bus = can.Bus(interface=a.interface, channel=a.channel)
-        try:
-            res = ping_pong(bus, a.count, a.period, timeout_s=max(0.05, 5 * a.period))
-        finally:
-            bus.shutdown()
-        a.json.write_text(json.dumps(res))
-        print(json.dumps(res))
-        return 0
+    """``bus_latency [--guest]``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=2000, help="frames over UDP multicast")
     ap.add_argument("--guest", action="store_true", help="also SocketCAN in the QEMU guest")

@@ -29,13 +29,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.bus_latency import measure_udp  # noqa: E402
 from bench.common import REPO, env_with_repo, load_average, pct  # noqa: E402
+from can_protocol import FrameCodec  # noqa: E402
+from can_protocol.secoc import SecOc  # noqa: E402
 
 
 def cmac_cost(frames: int = 20_000) -> dict:
     """Microseconds per frame: codec encode + decode, SecOC secure, SecOC verify."""
-    from can_protocol import FrameCodec
-    from can_protocol.secoc import SecOc
-
     tx, rx, key = FrameCodec(), FrameCodec(), bytes(range(16))
     sender, receiver = SecOc(key), SecOc(key)
     values = {"body_acc": 1.5, "wheel_acc": -20.0, "susp_defl": 0.01}

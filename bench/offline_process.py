@@ -12,6 +12,9 @@ FMU loading and the run folder included, as a user waits for them):
 The ratio is simulate_fmu's wall time over ours (>= 1: the goal of issue 15 met). Both are
 measured back to back in this session, with the load averages before each; so is a third
 process that only imports what an offline run imports (its floor before the first step).
+Every process finds its modules compiled, as an installed package has them: bytecode goes to
+a temporary ``PYTHONPYCACHEPREFIX`` (whatever ``PYTHONDONTWRITEBYTECODE`` says), filled by one
+untimed run of each command first.
 """
 
 from __future__ import annotations
@@ -60,10 +63,19 @@ def simulate_fmu_command(duration: float) -> list[str]:
     return [sys.executable, "-c", SIMULATE_FMU_SCRIPT, str(_fmu()), f"{duration:g}"]
 
 
-def time_process(cmd: list[str], timeout_s: float) -> float:
+def bytecode_env(cache: Path) -> dict[str, str]:
+    """The environment of a measured process: the repository on PYTHONPATH, bytecode written
+    to and read from ``cache`` (never into the source tree)."""
+    env = env_with_repo()
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPYCACHEPREFIX"] = str(cache)
+    return env
+
+
+def time_process(cmd: list[str], timeout_s: float, env: dict[str, str]) -> float:
     """Wall time [s] of one process from start to exit (raises BenchError if it fails)."""
     t = time.perf_counter()
-    p = subprocess.run(cmd, cwd=REPO, env=env_with_repo(), capture_output=True, text=True,
+    p = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True,
                        timeout=timeout_s)
     wall = time.perf_counter() - t
     if p.returncode != 0:
@@ -72,13 +84,14 @@ def time_process(cmd: list[str], timeout_s: float) -> float:
     return wall
 
 
-def best_wall(make_cmd, repeats: int, timeout_s: float) -> dict:
+def best_wall(make_cmd, repeats: int, timeout_s: float, env: dict[str, str]) -> dict:
     """Best and all wall times [s] of ``repeats`` processes ``make_cmd(i)``, with the
-    1-minute load average before each."""
+    1-minute load average before each, after one untimed ``make_cmd(-1)`` (it compiles)."""
+    time_process(make_cmd(-1), timeout_s, env)
     walls, loads = [], []
     for i in range(max(1, repeats)):
         loads.append(round(load_average()[0], 2))
-        walls.append(round(time_process(make_cmd(i), timeout_s), 4))
+        walls.append(round(time_process(make_cmd(i), timeout_s, env), 4))
     return {"wall_s": min(walls), "all_wall_s": walls, "load_before": loads}
 
 
@@ -89,12 +102,14 @@ def measure(duration: float = 60.0, repeats: int = 3, say=print) -> dict:
     _fmu()  # built (and cached) before any timing
     say(f"offline_process: {duration:g} s at 1 ms, best of {repeats} ...")
     res: dict = {"duration_s": duration, "steps": steps, "repeats": repeats,
+                 "bytecode_cached": True,
                  "load_average_start": [round(v, 2) for v in load_average()]}
     with tempfile.TemporaryDirectory(prefix="bench-offline-") as tmp:
+        env = bytecode_env(Path(tmp) / "pycache")
         ours = best_wall(lambda i: hil_command(duration, Path(tmp) / f"run{i}"), repeats,
-                         timeout_s)
-    theirs = best_wall(lambda i: simulate_fmu_command(duration), repeats, timeout_s)
-    floor = best_wall(lambda i: import_floor_command(), repeats, timeout_s)
+                         timeout_s, env)
+        theirs = best_wall(lambda i: simulate_fmu_command(duration), repeats, timeout_s, env)
+        floor = best_wall(lambda i: import_floor_command(), repeats, timeout_s, env)
     for r in (ours, theirs):
         r["steps_per_s"] = round(steps / r["wall_s"], 1)
     res["hil-run --offline (closed loop, whole process)"] = ours

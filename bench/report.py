@@ -372,7 +372,9 @@ def _offline_process(res: dict) -> list[str]:
     lines = ["### Offline closed loop against simulate_fmu, whole processes", "",
              f"`bench/offline_process.py`: {_fmt(op['duration_s'])} s of simulated time at "
              f"1 ms, best of {op['repeats']} processes each, back to back (start-up, "
-             "imports, FMU loading and the run folder included):", ""]
+             "imports, FMU loading and the run folder included"
+             + ("; every module compiled beforehand, as an installed package has it"
+                if op.get("bytecode_cached") else "") + "):", ""]
     rows = [[label, _fmt(r["wall_s"], "{:.3f}"), _fmt(r.get("steps_per_s"), "{:,.0f}"),
              _fmt(r["load_before"])]
             for label, r in op.items() if isinstance(r, dict) and "wall_s" in r]
