@@ -34,7 +34,10 @@ import attack_check  # noqa: E402
 pytestmark = pytest.mark.guest
 
 RATE = 100.0
-DURATION = 8.0  # s: the plan ends at ~3.4 s, the flood at ~4.6 s, the rest is recovery
+#: [s] The plan (the flood last) ends at ~4.6 s on a quick host and took 10.2 s after the
+#: intruder armed on a slow one (2026-12-21: the flood then ended after the 8 s run's
+#: last tick, leaving no recovery to judge); the rest is recovery.
+DURATION = 14.0
 GAP = 0.04
 FLOOD = 20_000
 MAX_TICK_S = 2.0  # emulated CPU: 20 times slower than the host's 0.1 s class
