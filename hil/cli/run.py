@@ -23,6 +23,8 @@ from hil.loop.scheduler import OVERRUN_STRATEGIES
 from hil.record.verdict import (
     DEFAULT_OVERRUN_LIMIT_PER_10K,
     Verdict,
+    ecu_hold_ups,
+    ecu_pauses,
     ecu_summaries,
     silences_text,
     steal_text,
@@ -354,20 +356,19 @@ def _print_ecu_failsafe(summary: dict) -> None:
     ecus = ecu_summaries(summary.get("ecu"))
     entries = sum(int(e.get("failsafe_entries") or 0) for e in ecus)
     held_up = sum(int(e.get("failsafe_entries_held_up") or 0) for e in ecus)
-    hold_ups = sum(int(e.get("held_up") or 0) for e in ecus)
-    paused = [e["not_run"] for e in ecus if (e.get("not_run") or {}).get("count")]
+    hold_ups, worst = ecu_hold_ups(ecus)
+    paused, longest = ecu_pauses(ecus)
     silences = (summary.get("realtime") or {}).get("silences") or {}
     if not entries and not hold_ups and not paused and not silences.get("count"):
         return
     text = f"ECU failsafe entries: {entries}"
     text += f" (the ECU held up itself: {held_up})" if entries else ""
     if hold_ups:
-        worst = max(float(e.get("held_up_max_ms") or 0.0) for e in ecus)
         text += (f"; the ECU held up {hold_ups} time(s), a sensor frame up to {worst:g} ms "
                  "in its socket (not answered; its watchdog counts from the arrival)")
     if paused:
-        text += (f"; the ECU not run {sum(p['count'] for p in paused)} time(s), up to "
-                 f"{max(p['max_ms'] for p in paused):g} ms (not counted by its watchdog)")
+        text += (f"; the ECU not run {paused} time(s), up to {longest:g} ms (not counted by "
+                 "its watchdog)")
     if silences.get("count"):
         text += f"; {silences_text(silences)}"
         steal = steal_text((summary.get("realtime") or {}).get("platform_s"))

@@ -110,22 +110,30 @@ def _ecu_held_up(ecu: object) -> list[str]:
     failsafe entries those caused."""
     ecus = ecu_summaries(ecu)
     reasons = []
-    held = [e for e in ecus if _hold_ups(e)]
+    held, worst = ecu_hold_ups(ecus)
     if held:
-        n = sum(_hold_ups(e) for e in held)
-        worst = max(float(e.get("held_up_max_ms") or 0.0) for e in held)
-        reasons.append(f"the ECU was held up {n} time(s) (a sensor frame waited up to "
+        reasons.append(f"the ECU was held up {held} time(s) (a sensor frame waited up to "
                        f"{worst:.1f} ms in its socket): its platform, not the bench or the bus")
-    paused = [e["not_run"] for e in ecus if (e.get("not_run") or {}).get("count")]
+    paused, longest = ecu_pauses(ecus)
     if paused:
-        reasons.append(f"the ECU's process was not run {sum(p['count'] for p in paused)} "
-                       f"time(s), up to {max(p['max_ms'] for p in paused):.1f} ms (its CPU "
-                       "paused; its watchdog does not count those spans)")
+        reasons.append(f"the ECU's process was not run {paused} time(s), up to {longest:.1f} "
+                       "ms (its CPU paused; its watchdog does not count those spans)")
     return reasons
 
 
-def _hold_ups(ecu: dict) -> int:
-    return int(ecu.get("held_up") or ecu.get("failsafe_entries_held_up") or 0)
+def ecu_hold_ups(ecus: list[dict]) -> tuple[int, float]:
+    """Runs of sensor frames the ECUs read too late to answer (older summaries: the failsafe
+    entries those caused), and the longest wait of a sensor frame in a socket [ms]."""
+    n = sum(int(e.get("held_up") or e.get("failsafe_entries_held_up") or 0) for e in ecus)
+    return n, max((float(e.get("held_up_max_ms") or 0.0) for e in ecus), default=0.0)
+
+
+def ecu_pauses(ecus: list[dict]) -> tuple[int, float]:
+    """Waits of the ECUs that ended more than ``ecu.node.NOT_RUN_S`` late (their processes
+    not run), and the latest of them [ms]."""
+    paused = [e["not_run"] for e in ecus if (e.get("not_run") or {}).get("count")]
+    return (sum(p["count"] for p in paused),
+            max((float(p["max_ms"]) for p in paused), default=0.0))
 
 
 def silences_text(silences: dict) -> str:
