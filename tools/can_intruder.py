@@ -56,6 +56,7 @@ sys.modules.setdefault("asammdf", None)  # python-can's MF4 writer: start-up we 
 import can  # noqa: E402
 
 from can_protocol import FrameCodec  # noqa: E402
+from can_protocol.e2e import COUNTER_MODULO  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402
 from can_protocol.transport import open_bus  # noqa: E402
 
@@ -79,8 +80,6 @@ class Sniffed:
     secured: bool = False
     command: dict | None = None  # newest genuine command's values, counter, frame
     command_counter: int = -1
-    command_time: float = 0.0  # receive timestamp of the newest genuine command [s]
-    command_period: float = 0.0  # the mean spacing of genuine commands [s] (0: not known)
     sensors_counter: int = -1
     sensors_crc: int = 0
     recorded: list[bytes] = field(default_factory=list)  # genuine command frames, for replay
@@ -129,10 +128,6 @@ class Intruder:
             return "Sensors"
         s.command = self.codec.decode_payload("CurrentCommand", authentic)
         s.command_counter = self.codec.counter_of(frame)
-        if 0 < s.command_time < msg.timestamp < s.command_time + 1.0:
-            dt = msg.timestamp - s.command_time
-            s.command_period = dt if not s.command_period else 0.9 * s.command_period + 0.1 * dt
-        s.command_time = msg.timestamp
         s.seen_command = True
         if len(s.recorded) < 64:
             s.recorded.append(data)
@@ -150,24 +145,33 @@ class Intruder:
                 return True
         return False
 
-    # -- building ----------------------------------------------------------------------
-    def _genuine_counter_now(self) -> int:
-        """The genuine command counter now: the newest one heard, moved on by the commands
-        sent since it came (its receive timestamp, their spacing). A slow intruder reads a
-        backlog: the newest frame it has read may be several periods old, and a "jump" of
-        8 from a counter 6 behind would land in sequence."""
-        s = self.sniffed
-        if s.command_period <= 0 or s.command_time <= 0:
-            return s.command_counter
-        return s.command_counter + int(round((time.time() - s.command_time) / s.command_period))
+    def catch_up(self, max_frames: int = 10_000) -> int:
+        """Read the frames that came before now (at most ``max_frames``): a slow intruder
+        has a backlog, and the newest frame it has read may be several periods old (a
+        "jump" of 8 from a counter 6 behind lands in sequence). It stops at the first frame
+        that came after it began, so an intruder that reads only as fast as the bus carries
+        (an emulated CPU) is not held here. The number read."""
+        began = time.time()  # the clock of the bus's receive timestamps
+        for n in range(max_frames):
+            try:
+                msg = self.bus.recv(0.0)
+            except can.CanError:  # a datagram that is no frame
+                continue
+            if msg is None:
+                return n
+            self._learn(msg)
+            if msg.timestamp >= began:
+                return n + 1
+        return max_frames
 
+    # -- building ----------------------------------------------------------------------
     def _command(self, counter_ahead: int, current: float, crc_xor: int = 0) -> bytes:
         s = self.sniffed
         values = dict(s.command or {})
         values.update(current=current, sensor_counter=max(s.sensors_counter, 0),
                       sensor_crc=s.sensors_crc)
         payload = bytearray(self.codec.encode_payload(
-            "CurrentCommand", values, (self._genuine_counter_now() + counter_ahead) % 16,
+            "CurrentCommand", values, (s.command_counter + counter_ahead) % COUNTER_MODULO,
             strict=False))
         payload[0] ^= crc_xor
         return bytes(payload)
@@ -199,8 +203,10 @@ class Intruder:
         action()
 
     def _after(self, name: str) -> None:
-        """Wait (at most 20 periods) for the next genuine ``name`` frame."""
+        """Wait (at most 20 periods) for the next genuine ``name`` frame, then read what is
+        still waiting: the counters are the newest the bus has carried."""
         self.listen(time.monotonic() + 20 * self.gap_s, stop_at=name)
+        self.catch_up()
 
     def _inject_bad_crc(self) -> None:
         self._after("CurrentCommand")
@@ -242,7 +248,7 @@ class Intruder:
         self._spoof_n += 1
         payload = self.codec.encode_payload(
             "Sensors", {"body_acc": 3.0, "wheel_acc": wheel, "susp_defl": 0.02},
-            (s.sensors_counter + 1) % 16)
+            (s.sensors_counter + 1) % COUNTER_MODULO)
         data, fd = self._secure_like(payload)
         self._send("spoof_sensors", self.sensors_id, data, fd, "ecu")
 
@@ -341,7 +347,9 @@ def main(argv: list[str] | None = None) -> int:
     kwargs = {"interface": args.interface, "channel": args.channel}
     if args.interface == "socketcan":
         kwargs["fd"] = True
-    bus = open_bus(**kwargs)
+    codec = FrameCodec()  # it listens to the two messages it forges, nothing else
+    bus = open_bus(receive_ids=(codec.frame_id("CurrentCommand"), codec.frame_id("Sensors")),
+                   **kwargs)
     intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed),
                         args.flood_seconds, args.channel if args.flood_cangen else None)
     try:

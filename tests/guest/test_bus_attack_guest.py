@@ -4,11 +4,16 @@ can-utils' ``cangen`` for the flood.
 
 In the guest Python runs about 20 times slower, so the run is 100 Hz with a 200 ms watchdog
 (the default 20 ms trips constantly there, in clean runs too) and the intruder waits 40 ms
-between its frames. What must hold, as on the host (tests/hil/test_bus_attack.py): every tick
-runs, the flood holds no tick longer than ``MAX_TICK_S``, nothing forged is ever applied,
-every forged frame is counted by kind; and what only SocketCAN shows: the kernel filters keep
-the flood away from both nodes (only the bus monitor hears it), candump's own record of the
-wire holds every forged frame, and the bench's trace names ``vcan0`` for can-utils.
+between its frames. The bench and its ECU run without SCHED_FIFO there: at their real-time
+priorities, pinned one to each of the guest's two emulated CPUs and each using most of it, they
+left the intruder, candump and the bus monitor without a CPU for seconds (2026-12-21: the
+intruder stalled 3.3 s in one run and 12 s in another, its flood came after the run's last
+tick); real time is measured on the host, not in an emulator. What must hold, as on the host
+(tests/hil/test_bus_attack.py): every tick runs, the flood holds no tick longer than
+``MAX_TICK_S``, nothing forged is ever applied, every forged frame is counted by kind; and what
+only SocketCAN shows: the kernel filters keep the flood away from both nodes (only the bus
+monitor hears it), candump's own record of the wire holds every forged frame, and the bench's
+trace names ``vcan0`` for can-utils.
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ def _payload(python: str) -> str:
                 "--flood-frames", str(FLOOD), "--flood-seconds", "2", "--arm-timeout", "400"]
     run = ["--interface", "socketcan", "--channel", "vcan0", "--rate", f"{RATE:g}",
            "--duration", f"{DURATION:g}", "--watchdog-ms", "200", "--ecu-start-timeout", "400",
-           "--compare", "none", "--no-plots", "--quiet"]
+           "--compare", "none", "--no-plots", "--quiet", "--no-rt-setup"]
     lines = ["#!/bin/sh", f"export PYTHONPATH={q(str(REPO_ROOT))}",
              f"export PATH={q(str(Path(python).parent))}:$PATH",
              "nrx() { cat /proc/net/can/rcvlist_* 2>/dev/null | grep -c ' vcan0 '; }"]
