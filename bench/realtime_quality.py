@@ -34,7 +34,7 @@ from bench.common import (
     stalls,
     start_hog,
 )
-from bench.report import held_up_text, skip_text
+from bench.report import held_up_text, skip_text, steal_text_of
 from hil.loop.scheduler import OVERRUN_STRATEGIES
 from hil.record.verdict import degradation_reasons
 from rt_process import cpu_times
@@ -268,7 +268,8 @@ def row_text(r: dict) -> str:
             f"{ta['p50']}/{ta['p99']} us, bus round trip p50/p99 {bus.get('p50')}/"
             f"{bus.get('p99')} us, cmd age p50/p99 {age.get('p50')}/{age.get('p99')} us, "
             f"CPU bench/ECU {cpu['bench']}/{cpu['ecu']} %, floor overruns "
-            f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, failsafe ticks "
+            f"{(r.get('floor') or {}).get('overruns_per_10k')}/10k, steal run/floor "
+            f"{steal_text_of(r)} s, failsafe ticks "
             f"{r.get('failsafe_ticks')}, ECU failsafe entries {r.get('ecu_failsafe_entries')}"
             f"{f' ({held_up_text(r)})' if held_up_text(r) else ''}, "
             f"{r.get('overrun_strategy')}{f', skipped {skip_text(r)}' if skip_text(r) else ''}, "

@@ -202,6 +202,7 @@ def _realtime_section(res: dict, img_dir: Path, img_rel: str) -> list[str]:
                      "lateness p50/p99/p99.9/max [us]", "overruns /10k",
                      "floor: overruns /10k (before, after), p99 [us]",
                      "ECU CPU floor: overruns /10k (before, after)",
+                     "steal on the bench CPU, run / floor [s]",
                      "failsafe ticks / ECU entries (of them held up, longest wait; bench silences)",
                      "exec p50/p99 [us]", "ECU turnaround p50/p99 [us]",
                      "bus round trip p50/p99 [us]", "cmd age p50/p99 [us]",
@@ -266,6 +267,13 @@ def held_up_text(r: dict) -> str:
     return "; ".join(parts)
 
 
+def steal_text_of(r: dict) -> str:
+    """What the hypervisor took from the bench's CPU [s] in the run and in its floor windows,
+    ``run / floor`` (``-`` where not measured: floors before 2026-12-21 did not say)."""
+    run = ((r.get("platform_s") or {}).get("bench") or {}).get("steal")
+    return f"{_fmt(run)} / {_fmt((r.get('floor') or {}).get('steal_s'))}"
+
+
 def _phases_text(floor: dict) -> str:
     """`` (before, after)`` overruns per 10,000 ticks of a floor, or nothing (one window)."""
     if "before" not in floor or "after" not in floor:
@@ -287,7 +295,7 @@ def _realtime_row(r: dict) -> list[str]:
                       if ecu_floor else "-")
     return [f"{r['rate_hz'] / 1e3:g} kHz", "yes" if r["cpu_hog"] else "no",
             r.get("overrun_strategy") or "queue", skip_text(r) or "-", _quantiles(lat),
-            _fmt(r.get("overruns_per_10k")), floor_text, ecu_floor_text,
+            _fmt(r.get("overruns_per_10k")), floor_text, ecu_floor_text, steal_text_of(r),
             f"{_fmt(r.get('failsafe_ticks'))} / {_fmt(r.get('ecu_failsafe_entries'))}"
             + (f" ({held_up_text(r)})" if held_up_text(r) else ""),
             _p50_p99(ex), _p50_p99(ta),

@@ -126,6 +126,16 @@ def _enlarge_receive_buffer(sock: socket.socket) -> None:
         pass
 
 
+def enlarge_receive_buffer(bus: can.BusABC) -> bool:
+    """Give the bus's socket the large receive buffer (done already for UDP multicast and for
+    a filtered SocketCAN bus), for a reader that reads in bursts; False when the bus has no
+    socket."""
+    sock = _socket_of(bus)
+    if sock is not None:
+        _enlarge_receive_buffer(sock)
+    return sock is not None
+
+
 def _socket_of(bus: can.BusABC) -> socket.socket | None:
     sock = getattr(bus, "socket", None)  # SocketCAN
     if sock is None:

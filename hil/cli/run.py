@@ -382,17 +382,33 @@ def _floor_phases_text(part: dict) -> str:
                      if when in part)
 
 
+def _steal_beside(floor_steal: float | None, floor_s: float, run_steal: float | None,
+                  run_s: float) -> str:
+    """``; steal 0.4 s of its 60 s (the run's: 2.3 s of 60 s)``, or "" when not known."""
+    if floor_steal is None or run_steal is None:
+        return ""
+    return (f"; steal {floor_steal:g} s of its {floor_s:g} s (the run's: {run_steal:g} s of "
+            f"{run_s:g} s)")
+
+
 def _print_floor(floor: dict, rt: dict) -> None:
-    """The machine's floor beside the run's figures: the bench's CPU, the ECU's if probed."""
+    """The machine's floor beside the run's figures: the bench's CPU, the ECU's if probed,
+    each with what the hypervisor took from that CPU (steal) in the floor and in the run."""
+    platform = rt.get("platform_s") or {}
+    run_s = (rt["ticks"] + (rt.get("skipped_instants") or 0)) / rt["rate_hz"]  # wall clock
     print(f"machine floor, bare loops of {floor['seconds']:g} s in all on the bench's CPU at "
           f"its priority: overruns {floor['overruns_per_10k']:g} per 10,000 ticks "
           f"({_floor_phases_text(floor)}; the run: {rt['overruns_per_10k']:g}), lateness p99 "
-          f"{floor['lateness_us']['p99']} us (the run: {rt['lateness_us']['p99']} us)")
+          f"{floor['lateness_us']['p99']} us (the run: {rt['lateness_us']['p99']} us)"
+          + _steal_beside(floor.get("steal_s"), floor["seconds"],
+                          (platform.get("bench") or {}).get("steal"), run_s))
     ecu = floor.get("ecu_cpu")
     if ecu:
         print(f"machine floor on the ECU's CPU {ecu['cpu']} (SCHED_FIFO {ecu['priority']}): "
               f"overruns {ecu['overruns_per_10k']:g} per 10,000 ticks "
-              f"({_floor_phases_text(ecu)})")
+              f"({_floor_phases_text(ecu)})"
+              + _steal_beside(ecu.get("steal_s"), floor["seconds"],
+                              (platform.get("ecu") or {}).get("steal"), run_s))
 
 
 def _print_faults(summary: dict) -> None:

@@ -17,6 +17,7 @@ import json
 import subprocess
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,36 +40,62 @@ def floor_record(rate_hz: float, seconds: float, strategy: str = "queue") -> Tic
     return sched.run(max(1, int(round(seconds * rate_hz))), lambda k: None)
 
 
-def floor_figures(records: Sequence[TickRecord], rate_hz: float) -> dict:
-    """Seconds, ticks, overruns (also per 10,000 ticks) and lateness [us] of the floor
-    loops ``records`` together."""
+@dataclass
+class FloorPhase:
+    """One window of the floor: the bench CPU's loop, what the hypervisor took from that CPU
+    meanwhile (``steal_s`` [s], None where the kernel does not say) and the ECU CPU's probe
+    (its figures, None when not probed)."""
+
+    record: TickRecord
+    steal_s: float | None = None
+    probe: dict | None = None
+
+
+def _total(values: Sequence[float | None]) -> float | None:
+    """The sum, None when any is None."""
+    return None if any(v is None for v in values) else round(sum(values), 3)
+
+
+def floor_figures(records: Sequence[TickRecord], rate_hz: float,
+                  steal_s: float | None = None) -> dict:
+    """Seconds, ticks, overruns (also per 10,000 ticks), lateness [us] and the steal
+    ``steal_s`` [s] of the floor loops ``records`` together."""
     ticks = sum(r.ticks for r in records)
     overruns = sum(r.overruns for r in records)
     lateness = np.concatenate([r.lateness_ns[: r.ticks] for r in records])
     return {"seconds": round(ticks / rate_hz, 6), "ticks": ticks, "overruns": overruns,
             "overruns_per_10k": round(1e4 * overruns / ticks, 3) if ticks else None,
-            "lateness_us": percentiles_us(lateness)}
+            "lateness_us": percentiles_us(lateness), "steal_s": steal_s}
 
 
-def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue") -> dict:
-    """The figures (:func:`floor_figures`) of one floor loop of ``seconds`` [s]."""
-    return floor_figures([floor_record(rate_hz, seconds, strategy)], rate_hz)
+def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue",
+                  cpu: int | None = None) -> dict:
+    """The figures (:func:`floor_figures`) of one floor loop of ``seconds`` [s], with the
+    steal of ``cpu`` (the one this thread is pinned to) meanwhile."""
+    times = CpuTimes({"floor": cpu})
+    times.start()
+    record = floor_record(rate_hz, seconds, strategy)
+    times.stop()
+    return floor_figures([record], rate_hz, times.steal_s("floor"))
 
 
-def floor_summary(phases: dict[str, tuple[TickRecord, dict | None]], rate_hz: float) -> dict:
-    """The summary's ``floor``: the bench CPU's figures over all ``phases`` (when -> (its
-    record, the ECU CPU probe's figures or None)), each phase's, and the ECU CPU's."""
-    out = floor_figures([rec for rec, _probe in phases.values()], rate_hz)
-    for when, (rec, _probe) in phases.items():
-        out[when] = floor_figures([rec], rate_hz)
-    probes = {when: fig for when, (_rec, fig) in phases.items() if fig is not None}
+def floor_summary(phases: dict[str, FloorPhase], rate_hz: float) -> dict:
+    """The summary's ``floor``: the bench CPU's figures over all ``phases`` (when -> its
+    :class:`FloorPhase`), each phase's, and the ECU CPU's."""
+    out = floor_figures([ph.record for ph in phases.values()], rate_hz,
+                        _total([ph.steal_s for ph in phases.values()]))
+    for when, ph in phases.items():
+        out[when] = floor_figures([ph.record], rate_hz, ph.steal_s)
+    probes = {when: ph.probe for when, ph in phases.items() if ph.probe is not None}
     if probes:
         ticks = sum(f["ticks"] for f in probes.values())
         overruns = sum(f["overruns"] for f in probes.values())
         first = next(iter(probes.values()))
         out["ecu_cpu"] = {"cpu": first["cpu"], "priority": first["priority"], "ticks": ticks,
                           "overruns": overruns,
-                          "overruns_per_10k": round(1e4 * overruns / ticks, 3), **probes}
+                          "overruns_per_10k": round(1e4 * overruns / ticks, 3),
+                          "steal_s": _total([f.get("steal_s") for f in probes.values()]),
+                          **probes}
     return out
 
 
@@ -93,6 +120,11 @@ class CpuTimes:
 
     def _read(self) -> dict[str, dict]:
         return {role: t for role, cpu in self.cpus.items() if (t := cpu_times(cpu))}
+
+    def steal_s(self, role: str) -> float | None:
+        """What the hypervisor took from ``role``'s CPU [s]; None when it was not read at
+        both ends."""
+        return self.figures().get(role, {}).get("steal")
 
     def figures(self) -> dict:
         """Role -> its CPU and the seconds of each of :data:`PLATFORM_TIMES` (1/100 s
@@ -160,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     print("ready", flush=True)
     if sys.stdin.readline().strip() != "go":
         return 1
-    print(json.dumps(measure_floor(args.rate, args.seconds, args.strategy)), flush=True)
+    print(json.dumps(measure_floor(args.rate, args.seconds, args.strategy, args.cpu)),
+          flush=True)
     return 0
 
 

@@ -33,13 +33,13 @@ from hil.ecu_link.command_checks import ReceptionPolicy
 from hil.ecu_link.ecu_process import ECU_PRIORITY, EcuSupervisor
 from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
-from hil.loop.floor import CpuTimes, FloorProbe, floor_record, floor_summary
+from hil.loop.floor import CpuTimes, FloorPhase, FloorProbe, floor_record, floor_summary
 from hil.loop.idle import IdleWriter
 from hil.loop.interrupts import Interrupts
 from hil.loop.plan import RunPlan
 from hil.loop.progress import ProgressLine
 from hil.loop.realtime_task import WAIT_SHARE_OF_WATCHDOG, heartbeat, make_task
-from hil.loop.scheduler import RealtimeScheduler, TickRecord
+from hil.loop.scheduler import RealtimeScheduler
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import open_plant, start_values_for
 from hil.record.bus_monitor import BusMonitor
@@ -289,11 +289,10 @@ def _after_ticks(plan: RunPlan, session: RealtimeSession, link: BusLink, loop: P
 
 
 def _measure_floor(plan: RunPlan, session: RealtimeSession, when: str,
-                   say: Say) -> tuple[TickRecord, dict | None]:
+                   say: Say) -> FloorPhase:
     """The machine's floor ``when`` ("before" or "after" the run): a bare loop on the
-    bench's CPU here and, for a spawned ECU, one on the ECU's CPU at its priority in a probe
-    process at the same time (:mod:`hil.loop.floor`); (the bench's record, the probe's
-    figures or None)."""
+    bench's CPU here, with that CPU's steal meanwhile, and, for a spawned ECU, one on the
+    ECU's CPU at its priority in a probe process at the same time (:mod:`hil.loop.floor`)."""
     config = plan.config
     say(f"machine floor {when} the run: a bare loop for {config.floor_s:g} s at "
         f"{config.rate_hz:g} Hz ...")
@@ -302,11 +301,14 @@ def _measure_floor(plan: RunPlan, session: RealtimeSession, when: str,
         probe = FloorProbe(config.rate_hz, config.floor_s, config.overrun_strategy,
                            session.ecus.cpu, ECU_PRIORITY)
         probe.go()
+    times = CpuTimes({"bench": session.bench_cpu})
+    times.start()
     record = floor_record(config.rate_hz, config.floor_s, config.overrun_strategy)
+    times.stop()
     figures = probe.figures() if probe is not None else None
     if probe is not None and figures is None:
         say(f"warning: the floor on the ECU's CPU {probe.cpu} was not measured ({probe.error})")
-    return record, figures
+    return FloorPhase(record, times.steal_s("bench"), figures)
 
 
 def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,

@@ -34,13 +34,19 @@ import can
 
 from can_protocol.errors import CanProtocolError
 from can_protocol.reception import id_key
-from can_protocol.transport import open_bus, socket_drops
+from can_protocol.transport import enlarge_receive_buffer, open_bus, socket_drops
 from rt_process import child_setup, module_argv, stop_child
 
 READY = "bus-monitor: ready"
 RESULT = "bus_monitor.json"
 FULL_TRACE = "candump_full.log"
 NICE = 10
+#: [s] The monitor reads what waits, then sleeps this long: a reader blocked on its socket
+#: would be woken by every frame, and each sender would pay for the wake-up (an interrupt to
+#: the monitor's CPU, the ECU's, on every Sensors frame the bench sends). 10 ms of frames is
+#: about 30 at 1 kHz, 150 at 5 kHz: far below the socket's receive buffer.
+POLL_S = 0.01
+STOP_READS = 100_000  # frames read at most once stopped (what waited, under a flood a part)
 
 
 class BusMonitor:
@@ -87,28 +93,47 @@ class BusMonitor:
             return None
 
 
+class _Tally:
+    """What the monitor heard: frames per ID, CAN FD frames, datagrams that were no frame."""
+
+    def __init__(self, writer: can.Listener | None, channel: str):
+        self.writer, self.channel = writer, channel
+        self.per_id: dict[str, int] = {}
+        self.counts = {"frames": 0, "fd_frames": 0, "undecodable": 0}
+
+    def read_waiting(self, bus: can.BusABC, limit: int) -> int:
+        """Read and count what waits on ``bus``, at most ``limit`` reads; the frames read."""
+        n = 0
+        for _ in range(limit):
+            try:
+                msg = bus.recv(0.0)
+            except can.CanOperationError:
+                self.counts["undecodable"] += 1
+                continue
+            if msg is None:
+                break
+            n += 1
+            self.counts["frames"] += 1
+            self.counts["fd_frames"] += msg.is_fd
+            key = id_key(msg)
+            self.per_id[key] = self.per_id.get(key, 0) + 1
+            if self.writer is not None:
+                msg.is_rx, msg.channel = True, self.channel
+                self.writer.on_message_received(msg)
+        return n
+
+
 def _listen(bus: can.BusABC, writer: can.Listener | None, channel: str, stop: dict) -> dict:
-    """Count (and log, under ``channel``) every frame until ``stop["flag"]``."""
-    per_id: dict[str, int] = {}
-    frames = fd_frames = undecodable = 0
+    """Count (and log, under ``channel``) every frame until ``stop["flag"]``, then what waits
+    still (at most ``STOP_READS`` frames: a flood never empties the socket): read what waits,
+    then sleep ``POLL_S``, never blocked on the socket (see ``POLL_S``)."""
+    tally = _Tally(writer, channel)
     t0 = time.monotonic()
     while not stop["flag"]:
-        try:
-            msg = bus.recv(0.2)
-        except can.CanOperationError:
-            undecodable += 1
-            continue
-        if msg is None:
-            continue
-        frames += 1
-        fd_frames += msg.is_fd
-        key = id_key(msg)
-        per_id[key] = per_id.get(key, 0) + 1
-        if writer is not None:
-            msg.is_rx, msg.channel = True, channel
-            writer.on_message_received(msg)
-    return {"frames": frames, "fd_frames": fd_frames, "undecodable": undecodable,
-            "per_id": dict(sorted(per_id.items())),
+        if tally.read_waiting(bus, 1000) == 0:
+            time.sleep(POLL_S)
+    tally.read_waiting(bus, STOP_READS)
+    return {**tally.counts, "per_id": dict(sorted(tally.per_id.items())),
             "seconds": round(time.monotonic() - t0, 3), "socket_drops": socket_drops(bus)}
 
 
@@ -134,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CanProtocolError as exc:
         print(f"bus-monitor: error: {exc}", file=sys.stderr)
         return 2
+    enlarge_receive_buffer(bus)  # it reads in bursts (POLL_S)
     writer = (can.CanutilsLogWriter(args.out / FULL_TRACE, channel=args.trace_channel)
               if args.full_trace else None)
     print(READY, flush=True)

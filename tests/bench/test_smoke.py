@@ -98,7 +98,12 @@ def test_realtime_quality_one_short_run(tmp_path, capsys):
     assert run["floor"]["ticks"] == 300 and run["failsafe_ticks"] >= 0  # measured, not absent
     assert run["cmd_age_us"]["p50"] <= run["cmd_age_us"]["p99"]
     assert sum(run["lateness_hist"]["counts"]) == run["ticks"]
-    assert "sustainable rate" in capsys.readouterr().out
+    # the steal of the bench's CPU in the run and in its floor windows, printed beside them
+    steal = (run["platform_s"]["bench"]["steal"], run["floor"]["steal_s"])
+    assert min(steal) >= 0.0
+    printed = capsys.readouterr().out
+    assert f"steal run/floor {steal[0]:g} / {steal[1]:g} s" in printed
+    assert "sustainable rate" in printed
     RESULTS["realtime_quality"] = res
 
 
@@ -194,6 +199,7 @@ def test_report_renders_what_the_runs_measured(tmp_path):
     res = dict(RESULTS, machine=machine_info(), mode="smoke")
     text = report.render(res, tmp_path)
     assert "## Real-time quality" in text and "## Machine" in text
+    assert "steal on the bench CPU, run / floor [s]" in text
     assert (tmp_path / "bench_lateness.png").stat().st_size > 1000
     if "peers" in res:
         assert (tmp_path / "bench_throughput.png").exists()

@@ -10,9 +10,11 @@ import pytest
 from hil.loop.floor import (
     PLATFORM_TIMES,
     CpuTimes,
+    FloorPhase,
     FloorProbe,
     floor_figures,
     floor_summary,
+    measure_floor,
 )
 from hil.loop.scheduler import TickRecord
 from hil.record.verdict import steal_text
@@ -29,22 +31,45 @@ def _record(lateness_us, period_us=1000):
 
 def test_two_windows_are_counted_together_and_apart():
     before, after = _record([1, 2, 1500, 3]), _record([5, 2500, 3000, 4, 1, 2])
-    s = floor_summary({"before": (before, None), "after": (after, None)}, 1000.0)
-    assert (s["ticks"], s["overruns"], s["seconds"]) == (10, 3, 0.01)
+    s = floor_summary({"before": FloorPhase(before, 0.25), "after": FloorPhase(after, 0.5)},
+                      1000.0)
+    assert (s["ticks"], s["overruns"], s["seconds"], s["steal_s"]) == (10, 3, 0.01, 0.75)
     assert s["overruns_per_10k"] == pytest.approx(3e4 / 10)
     assert s["lateness_us"]["max"] == 3000.0
-    assert s["before"] == floor_figures([before], 1000.0) and s["before"]["overruns"] == 1
+    assert s["before"] == floor_figures([before], 1000.0, 0.25)
+    assert s["before"]["overruns"] == 1 and s["before"]["steal_s"] == 0.25
     assert s["after"]["overruns"] == 2 and "ecu_cpu" not in s
+    unknown = floor_summary({"before": FloorPhase(before, None), "after": FloorPhase(after, 0.5)},
+                            1000.0)
+    assert unknown["steal_s"] is None and unknown["after"]["steal_s"] == 0.5
 
 
 def test_the_ecu_cpu_probes_add_up():
-    probe = {"cpu": 0, "priority": 70, "ticks": 100, "overruns": 1, "overruns_per_10k": 100.0}
-    s = floor_summary({"before": (_record([1]), probe),
-                       "after": (_record([1]), {**probe, "overruns": 3})}, 1000.0)
+    probe = {"cpu": 0, "priority": 70, "ticks": 100, "overruns": 1, "overruns_per_10k": 100.0,
+             "steal_s": 0.01}
+    s = floor_summary({"before": FloorPhase(_record([1]), 0.0, probe),
+                       "after": FloorPhase(_record([1]), 0.0, {**probe, "overruns": 3,
+                                                                 "steal_s": 0.02})}, 1000.0)
     ecu = s["ecu_cpu"]
-    assert (ecu["cpu"], ecu["ticks"], ecu["overruns"], ecu["overruns_per_10k"]) == (
-        0, 200, 4, 200.0)
+    assert (ecu["cpu"], ecu["ticks"], ecu["overruns"], ecu["overruns_per_10k"],
+            ecu["steal_s"]) == (0, 200, 4, 200.0, 0.03)
     assert ecu["after"]["overruns"] == 3
+
+
+def test_a_floor_loop_reads_the_steal_of_its_cpu():
+    """A floor loop pinned to a CPU reads that CPU's steal around the loop (/proc/stat, 10 ms
+    resolution: a short loop on a quiet host reads 0); one not pinned reads none."""
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    old = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        before = cpu_times(cpu)["steal"]
+        fig = measure_floor(1000.0, 0.2, cpu=cpu)
+        after = cpu_times(cpu)["steal"]
+    finally:
+        os.sched_setaffinity(0, old)
+    assert fig["ticks"] == 200 and 0.0 <= fig["steal_s"] <= after - before + 1e-9
+    assert measure_floor(1000.0, 0.01)["steal_s"] is None
 
 
 def test_a_probe_that_cannot_run_says_why_in_one_line():

@@ -109,6 +109,12 @@ def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dro
     for part in (floor, floor["ecu_cpu"]):
         assert part["before"]["ticks"] == part["after"]["ticks"] == 1000
         assert part["overruns"] == part["before"]["overruns"] + part["after"]["overruns"]
+    # what the hypervisor took from each CPU in the floor windows, beside the run's
+    for part, role in ((floor, "bench"), (floor["ecu_cpu"], "ecu")):
+        assert part["steal_s"] == pytest.approx(
+            part["before"]["steal_s"] + part["after"]["steal_s"]) and part["steal_s"] >= 0
+        assert role in rt["platform_s"]
+    assert f"steal {floor['steal_s']:g} s of its 2 s (the run's: " in res.stdout
     assert f"pinned to CPU {floor['ecu_cpu']['cpu']}" not in summary["realtime_setup"]
     assert max(floor["ecu_cpu"][w]["lateness_us"]["max"] for w in ("before", "after")) < 1000.0
     timing = np.load(out / "timing.npz")
