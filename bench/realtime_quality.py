@@ -246,6 +246,7 @@ def judged(runs: list[dict], strategies: list[str]) -> dict:
             "p99_met": r["lateness_us"]["p99"] <= GOAL_P99_US_AT_1K,
             "overruns_per_10k": r["overruns_per_10k"],
             "floor_overruns_per_10k": (r.get("floor") or {}).get("overruns_per_10k"),
+            "steal_run_floor": steal_text_of(r),
             "overruns_met": meets_floor_rule(r)}
     return res
 

@@ -502,7 +502,10 @@ def _goals(res: dict) -> list[str]:
                      _fmt(g["p99_met"])])
         rows.append(["1 kHz: overruns <= the floor's + 1 per 10,000 ticks, no failsafe",
                      f"{_fmt(g['overruns_per_10k'])} (floor "
-                     f"{_fmt(g.get('floor_overruns_per_10k'))})", _fmt(g["overruns_met"])])
+                     f"{_fmt(g.get('floor_overruns_per_10k'))}"
+                     + (f"; steal on the bench CPU, run / floor: {g['steal_run_floor']} s"
+                        if g.get("steal_run_floor") else "")
+                     + ")", _fmt(g["overruns_met"])])
     if rt:
         s = rt.get("sustainable_rate_hz")
         rows.append(["sustainable rate >= 5 kHz", _rate(s),

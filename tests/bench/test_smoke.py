@@ -103,6 +103,7 @@ def test_realtime_quality_one_short_run(tmp_path, capsys):
     assert min(steal) >= 0.0
     printed = capsys.readouterr().out
     assert f"steal run/floor {steal[0]:g} / {steal[1]:g} s" in printed
+    assert res["goal_1k"]["steal_run_floor"] == f"{steal[0]:g} / {steal[1]:g}"
     assert "sustainable rate" in printed
     RESULTS["realtime_quality"] = res
 
@@ -200,6 +201,7 @@ def test_report_renders_what_the_runs_measured(tmp_path):
     text = report.render(res, tmp_path)
     assert "## Real-time quality" in text and "## Machine" in text
     assert "steal on the bench CPU, run / floor [s]" in text
+    assert "; steal on the bench CPU, run / floor: " in text  # beside the 1 kHz goal
     assert (tmp_path / "bench_lateness.png").stat().st_size > 1000
     if "peers" in res:
         assert (tmp_path / "bench_throughput.png").exists()
