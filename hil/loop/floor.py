@@ -68,15 +68,22 @@ def floor_figures(records: Sequence[TickRecord], rate_hz: float,
             "lateness_us": percentiles_us(lateness), "steal_s": steal_s}
 
 
-def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue",
-                  cpu: int | None = None) -> dict:
-    """The figures (:func:`floor_figures`) of one floor loop of ``seconds`` [s], with the
-    steal of ``cpu`` (the one this thread is pinned to) meanwhile."""
+def floor_phase(rate_hz: float, seconds: float, strategy: str = "queue",
+                cpu: int | None = None) -> FloorPhase:
+    """One floor window (:func:`floor_record`) with the steal of ``cpu`` (the one this thread
+    is pinned to, None: not read) meanwhile."""
     times = CpuTimes({"floor": cpu})
     times.start()
     record = floor_record(rate_hz, seconds, strategy)
     times.stop()
-    return floor_figures([record], rate_hz, times.steal_s("floor"))
+    return FloorPhase(record, times.steal_s("floor"))
+
+
+def measure_floor(rate_hz: float, seconds: float, strategy: str = "queue",
+                  cpu: int | None = None) -> dict:
+    """The figures (:func:`floor_figures`) of one :func:`floor_phase`."""
+    phase = floor_phase(rate_hz, seconds, strategy, cpu)
+    return floor_figures([phase.record], rate_hz, phase.steal_s)
 
 
 def floor_summary(phases: dict[str, FloorPhase], rate_hz: float) -> dict:

@@ -33,7 +33,7 @@ from hil.ecu_link.command_checks import ReceptionPolicy
 from hil.ecu_link.ecu_process import ECU_PRIORITY, EcuSupervisor
 from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
-from hil.loop.floor import CpuTimes, FloorPhase, FloorProbe, floor_record, floor_summary
+from hil.loop.floor import CpuTimes, FloorPhase, FloorProbe, floor_phase, floor_summary
 from hil.loop.idle import IdleWriter
 from hil.loop.interrupts import Interrupts
 from hil.loop.plan import RunPlan
@@ -301,14 +301,12 @@ def _measure_floor(plan: RunPlan, session: RealtimeSession, when: str,
         probe = FloorProbe(config.rate_hz, config.floor_s, config.overrun_strategy,
                            session.ecus.cpu, ECU_PRIORITY)
         probe.go()
-    times = CpuTimes({"bench": session.bench_cpu})
-    times.start()
-    record = floor_record(config.rate_hz, config.floor_s, config.overrun_strategy)
-    times.stop()
-    figures = probe.figures() if probe is not None else None
-    if probe is not None and figures is None:
+    phase = floor_phase(config.rate_hz, config.floor_s, config.overrun_strategy,
+                        session.bench_cpu)
+    phase.probe = probe.figures() if probe is not None else None
+    if probe is not None and phase.probe is None:
         say(f"warning: the floor on the ECU's CPU {probe.cpu} was not measured ({probe.error})")
-    return FloorPhase(record, times.steal_s("bench"), figures)
+    return phase
 
 
 def _send_last_status(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler,
