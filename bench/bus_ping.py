@@ -22,6 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import pct  # noqa: E402
 from can_protocol import FrameCodec  # noqa: E402
+from can_protocol.errors import BusUnavailableError  # noqa: E402
+from can_protocol.transport import open_bus  # noqa: E402
 
 
 def ping_pong(bus: can.BusABC, count: int, period_s: float = 0.002,
@@ -83,7 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--period", type=float, default=0.02)
     ap.add_argument("--json", type=Path, required=True)
     a = ap.parse_args(argv)
-    bus = can.Bus(interface=a.interface, channel=a.channel)
+    try:
+        bus = open_bus(interface=a.interface, channel=a.channel)
+    except BusUnavailableError as exc:
+        print(f"bus_ping: error: {exc}", file=sys.stderr)
+        return 2
     try:
         res = ping_pong(bus, a.count, a.period, timeout_s=max(0.05, 5 * a.period))
     finally:

@@ -56,7 +56,7 @@ sys.modules.setdefault("asammdf", None)  # python-can's MF4 writer: start-up we 
 import can  # noqa: E402
 
 from can_protocol import FrameCodec  # noqa: E402
-from can_protocol.e2e import COUNTER_MODULO  # noqa: E402
+from can_protocol.e2e import COUNTER_MODULO, next_counter  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402
 from can_protocol.transport import open_bus  # noqa: E402
 
@@ -248,7 +248,7 @@ class Intruder:
         self._spoof_n += 1
         payload = self.codec.encode_payload(
             "Sensors", {"body_acc": 3.0, "wheel_acc": wheel, "susp_defl": 0.02},
-            (s.sensors_counter + 1) % COUNTER_MODULO)
+            next_counter(s.sensors_counter))
         data, fd = self._secure_like(payload)
         self._send("spoof_sensors", self.sensors_id, data, fd, "ecu")
 

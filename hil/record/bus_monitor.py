@@ -46,6 +46,7 @@ NICE = 10
 #: the monitor's CPU, the ECU's, on every Sensors frame the bench sends). 10 ms of frames is
 #: about 30 at 1 kHz, 150 at 5 kHz: far below the socket's receive buffer.
 POLL_S = 0.01
+READS_PER_WAKE = 1000  # frames read at most between two looks at the stop flag
 STOP_READS = 100_000  # frames read at most once stopped (what waited, under a flood a part)
 
 
@@ -130,7 +131,7 @@ def _listen(bus: can.BusABC, writer: can.Listener | None, channel: str, stop: di
     tally = _Tally(writer, channel)
     t0 = time.monotonic()
     while not stop["flag"]:
-        if tally.read_waiting(bus, 1000) == 0:
+        if tally.read_waiting(bus, READS_PER_WAKE) == 0:
             time.sleep(POLL_S)
     tally.read_waiting(bus, STOP_READS)
     return {**tally.counts, "per_id": dict(sorted(tally.per_id.items())),

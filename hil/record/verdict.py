@@ -130,7 +130,7 @@ def ecu_hold_ups(ecus: list[dict]) -> tuple[int, float]:
 
 def ecu_pauses(ecus: list[dict]) -> tuple[int, float]:
     """Waits of the ECUs that ended more than ``ecu.node.NOT_RUN_S`` late (their processes
-    not run), and the latest of them [ms]."""
+    not run), and the longest of them [ms]."""
     paused = [e["not_run"] for e in ecus if (e.get("not_run") or {}).get("count")]
     return (sum(p["count"] for p in paused),
             max((float(p["max_ms"]) for p in paused), default=0.0))
