@@ -23,6 +23,9 @@ CATCH_UP_MODES = ("wait", "race", "lockstep")
 #: 1 lets the ECU answer frame k while the bench computes tick k + 1, as it does on time.
 DEFAULT_CATCH_UP_LAG = 1
 TRACE_FORMATS = ("asc", "blf", "mf4")
+#: How an offline run steps: compiled where that gives the Python loop's rows (auto), or the
+#: Python loop always (the reference).
+OFFLINE_LOOPS = ("auto", "python")
 
 
 @dataclass
@@ -72,6 +75,7 @@ class RunConfig:
     floor_s: float = 0.0
     sensor_model: str = "perfect"  # a preset of hil.sensors or a TOML file
     frame_scaling: bool = True  # offline: every frame through the DBC's scaling
+    offline_loop: str = "auto"  # OFFLINE_LOOPS
     ecu_compute_delay_s: float = 0.0
     ecu_period_s: float | None = None  # the ECU's own task period; None: answer each frame
     ecu_receive_spin_s: float | None = None  # the ECU's polling around a frame; None: its own
@@ -110,6 +114,9 @@ class RunConfig:
         if self.overrun_strategy not in OVERRUN_STRATEGIES:
             raise ConfigError(f"unknown --overrun-strategy '{self.overrun_strategy}'; choose "
                               f"{' or '.join(OVERRUN_STRATEGIES)}")
+        if self.offline_loop not in OFFLINE_LOOPS:
+            raise ConfigError(f"unknown --offline-loop '{self.offline_loop}'; choose "
+                              f"{' or '.join(OFFLINE_LOOPS)}")
         if self.catch_up not in CATCH_UP_MODES:
             raise ConfigError(f"unknown --catch-up '{self.catch_up}'; choose wait or race")
         if not 0 <= self.catch_up_lag < ECHO_WINDOW:

@@ -142,7 +142,8 @@ def run_offline(plan: RunPlan, summary: dict, say: Say) -> dict:
                              core.needs)
     wall = time.perf_counter() - t_wall
     summary["offline"] = {"wall_s": round(wall, 3),
-                          "steps_per_s": round(plan.n_ticks / wall, 1) if wall > 0 else None}
+                          "steps_per_s": round(plan.n_ticks / wall, 1) if wall > 0 else None,
+                          "loop": data["_loop"]}
     if data["_stop"]:
         summary["stop"] = data["_stop"]
     if data["_notes"]:

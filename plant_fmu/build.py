@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
-import shutil
 import subprocess
 import tempfile
 import uuid
@@ -19,6 +18,8 @@ import zipfile
 from pathlib import Path
 
 from fmpy import platform, platform_tuple
+
+import native_lib
 
 from . import codegen
 from .errors import BuildError, CompilerNotFoundError, UnknownModelError
@@ -45,12 +46,12 @@ def fmi_header_dir() -> Path:
 
 def find_compiler() -> str:
     """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH."""
-    for cand in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cand and shutil.which(cand.split()[0]):
-            return cand
-    raise CompilerNotFoundError(
-        "no C compiler found: install gcc (e.g. apt-get install gcc) or set CC"
-    )
+    cc = native_lib.find_compiler()
+    if cc is None:
+        raise CompilerNotFoundError(
+            "no C compiler found: install gcc (e.g. apt-get install gcc) or set CC"
+        )
+    return cc
 
 
 def _hashed_files() -> list[tuple[str, Path]]:

@@ -13,6 +13,7 @@ from hil.config import (
     DAMPERS,
     DEFAULT_CATCH_UP_LAG,
     ECU_MODES,
+    OFFLINE_LOOPS,
     SENSOR_MODES,
     TRACE_FORMATS,
     RunConfig,
@@ -120,6 +121,9 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
                          "calibration [s] (default 1)")
     rt.add_argument("--no-frame-scaling", action="store_true",
                     help="offline: plain floats to the ECU instead of the DBC's scaling")
+    rt.add_argument("--offline-loop", default="auto", choices=OFFLINE_LOOPS,
+                    help="offline: compiled ticks where they give the Python loop's rows bit "
+                         "for bit (auto, default), or the Python loop (the reference)")
     rt.add_argument("--ecu", default="spawn", choices=ECU_MODES,
                     help="spawn the ECU process (default) or wait for one on the bus")
     rt.add_argument("--ecu-start-timeout", type=float, default=30.0,
@@ -252,7 +256,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         ecu_start_timeout_s=args.ecu_start_timeout, catch_up=args.catch_up,
         catch_up_lag=args.catch_up_lag,
         faults=fault_plan_from_args(args), sensor_model=args.sensor_model,
-        frame_scaling=not args.no_frame_scaling, ecu_compute_delay_s=args.ecu_delay_ms / 1e3,
+        frame_scaling=not args.no_frame_scaling, offline_loop=args.offline_loop,
+        ecu_compute_delay_s=args.ecu_delay_ms / 1e3,
         standstill_s=args.standstill,
         ecu_period_s=None if args.ecu_period_ms is None else args.ecu_period_ms / 1e3,
         ecu_receive_spin_s=(None if args.ecu_receive_spin_us is None

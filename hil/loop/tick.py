@@ -52,13 +52,16 @@ class PlantLoop:
         self._in_slots = [DRIVEN_INPUTS.index(r) for r in self._in_roles]
         self._in_conv = [(binding.inputs[r].scale, binding.inputs[r].offset)
                          for r in self._in_roles]
-        self._write = plant.real_writer([binding.inputs[r].name for r in self._in_roles])
+        #: the FMU variables of the driven inputs and of the outputs, in the tick's order
+        self.input_variables = [binding.inputs[r].name for r in self._in_roles]
+        self._write = plant.real_writer(self.input_variables)
         self.output_names = [r for r in OUTPUT_ROLES if r in binding.outputs]
         self._out_conv = [(binding.outputs[r].scale, binding.outputs[r].offset)
                           for r in self.output_names]
         self._identity = all(c == (1.0, 0.0) for c in self._in_conv + self._out_conv)
         self._all_driven = self._identity and self._in_roles == list(DRIVEN_INPUTS)
-        self._read_raw = plant.real_reader([binding.outputs[r].name for r in self.output_names])
+        self.output_variables = [binding.outputs[r].name for r in self.output_names]
+        self._read_raw = plant.real_reader(self.output_variables)
         self._slots = [self.output_names.index(r) if r in binding.outputs else -1
                        for r in OUTPUT_ROLES]
         self._every_output = self._slots == list(range(len(OUTPUT_ROLES)))  # y is the row

@@ -302,13 +302,18 @@ class FmuPlant(FmuInstance):
                 return
             _event, terminate, early, last = self._fmu.doStep(t, h)
         except FMICallException as exc:
-            if self.fmi_version == 2 and exc.status == 2 and self._fmi2_terminated():
-                raise self.error(exc, PlantStopped) from exc
-            raise self.error(exc) from exc
+            raise self.step_error(exc) from exc
         if terminate:
             raise PlantStopped(f"the FMU asked to terminate the simulation at t = {last:.6g} s")
         if early:
             raise FmuError(f"the FMU returned early from doStep at t = {last:.6g} s")
+
+    def step_error(self, exc: FMICallException) -> FmuError:
+        """The error of a failed doStep: PlantStopped when an FMI 2.0 FMU has ended the
+        simulation itself (it returned discard and says it terminated), else FmuError."""
+        if self.fmi_version == 2 and exc.status == 2 and self._fmi2_terminated():
+            return self.error(exc, PlantStopped)
+        return self.error(exc)
 
     def _fmi2_terminated(self) -> bool:
         try:

@@ -20,7 +20,8 @@ sys.path.insert(0, str(Path(__file__).parent / "fmus"))
 import builders  # noqa: E402
 from test_verdicts import TP_MAPPING, hil, one_line_error, summary  # noqa: E402
 
-PACKAGES = ("hil", "ecu", "can_protocol", "plant_fmu", "paper", "mr_rig", "rt_process")
+PACKAGES = ("hil", "ecu", "can_protocol", "plant_fmu", "paper", "mr_rig", "rt_process",
+            "native_lib")
 
 
 @pytest.fixture(scope="module")

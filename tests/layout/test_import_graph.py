@@ -11,9 +11,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("hil", "paper", "mr_rig", "sweep", "ecu", "can_protocol", "plant_fmu",
-            "rt_process")
+            "rt_process", "native_lib")
 #: Packages below the bench: they never import it (nor what sits beside it).
-BELOW_THE_BENCH = ("ecu", "can_protocol", "plant_fmu", "rt_process")
+BELOW_THE_BENCH = ("ecu", "can_protocol", "plant_fmu", "rt_process", "native_lib")
 BENCH_AND_BESIDE = ("hil", "paper", "mr_rig", "sweep")
 
 

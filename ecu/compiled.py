@@ -1,0 +1,178 @@
+"""The ECU core compiled (``ecu/c/ecu_core.c``): the same commands as :class:`EcuCore`,
+bit for bit, at a fraction of the cost a tick.
+
+The Python classes stay the definition of every law; the C form is written operation for
+operation after them and tested against them (tests/ecu/test_compiled_core.py). What it
+covers: the complementary estimator, every law of :mod:`ecu.laws`, the inverse MR model or
+none. :func:`compiled_form` says why a core has no compiled form (the ideal estimator, a law
+it does not know); :class:`CompiledCore` copies the state of a Python core in and out, so a
+run can start in Python and go on compiled.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from can_protocol.signals import SENSOR_SIGNALS
+from ecu import laws
+from ecu.core import Command, EcuCore
+from ecu.estimation import ComplementaryEstimator
+from ecu.mr_model import MRInverseModel
+from native_lib import load_library
+
+__all__ = ["C_DIR", "MEASUREMENT", "SOURCES", "CompiledCore", "EcuCoreStruct", "compiled_form",
+           "library"]
+
+C_DIR = Path(__file__).resolve().parent / "c"
+SOURCES = (C_DIR / "ecu_core.c",)
+#: The measurement the compiled core takes, in its order (ecu_core.h: ECU_BODY_ACC ...).
+MEASUREMENT = SENSOR_SIGNALS
+_c_double, _c_int32, _c_int64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64
+
+
+class EstimatorStruct(ctypes.Structure):
+    """``ecu_estimator``: gains, then state."""
+    _fields_ = [*((n, _c_double) for n in ("l1", "l2", "l3", "h1", "h2", "calibration_s")),
+                ("started", _c_int32), ("has_offset", _c_int32), ("cal_n", _c_int64),
+                *((n, _c_double) for n in ("elapsed", "x", "v", "b", "p", "w", "a_rel",
+                                            "a_body", "offset", "cal_sum"))]
+
+
+class LawStruct(ctypes.Structure):
+    """``ecu_law``."""
+    _fields_ = [("kind", _c_int32), ("continuous", _c_int32), ("has_fixed_current", _c_int32),
+                ("pad", _c_int32),
+                *((n, _c_double) for n in ("c_min", "c_max", "ks", "c", "gain", "weight",
+                                            "alpha2", "fixed_current"))]
+
+
+class MrStruct(ctypes.Structure):
+    """``ecu_mr_model``."""
+    _fields_ = [("coef", ((_c_double * 8) * 3) * 2), ("i_max", _c_double),
+                ("has_v_range", _c_int32), ("pad", _c_int32), ("v_lo", _c_double),
+                ("v_hi", _c_double)]
+
+
+class EcuCoreStruct(ctypes.Structure):
+    """``ecu_core``."""
+    _fields_ = [("est", EstimatorStruct), ("law", LawStruct), ("has_mr", _c_int32),
+                ("pad", _c_int32), ("mr", MrStruct)]
+
+
+#: Python estimator attribute -> struct field (the state a run hands over).
+_STATE = {"_elapsed": "elapsed", "_x": "x", "_v": "v", "_b": "b", "_p": "p", "_w": "w",
+          "_a_rel": "a_rel", "_a_body": "a_body", "_cal_sum": "cal_sum", "_cal_n": "cal_n"}
+
+
+def _continuous(law: laws.ControlLaw) -> dict:
+    return {"continuous": int(law.mode == "continuous")}
+
+
+#: Law class -> (C kind, the struct fields of its options).
+_LAWS: dict[type, tuple[int, Callable[[laws.ControlLaw], dict]]] = {
+    laws.PassiveLaw: (0, lambda law: {"c": law.c}),
+    laws.SkyhookLaw: (1, lambda law: {**_continuous(law), "gain": law.c_sky}),
+    laws.GroundhookLaw: (2, lambda law: {**_continuous(law), "gain": law.c_gnd}),
+    laws.HybridLaw: (3, lambda law: {**_continuous(law), "gain": law.gain,
+                                     "weight": law.weight}),
+    laws.AddLaw: (4, lambda law: {}),
+    laws.ShAddLaw: (5, lambda law: {"alpha2": law._alpha2}),
+    laws.WeakVoltageLaw: (6, lambda law: {}),
+    laws.WeakCurrentLaw: (7, lambda law: {}),
+    laws.MixedLaw: (8, lambda law: {}),
+}
+
+
+def compiled_form(core: EcuCore) -> str | None:
+    """None when ``core`` has a compiled form, else why not (one line)."""
+    if type(core.estimator) is not ComplementaryEstimator:
+        return f"the {core.estimator.kind} estimator has no compiled form"
+    if type(core.law) not in _LAWS:
+        return f"the law {core.law.name!r} has no compiled form"
+    if core.inverse_model is not None and type(core.inverse_model) is not MRInverseModel:
+        return "the inverse model has no compiled form"
+    return None
+
+
+def _law_struct(law: laws.ControlLaw) -> LawStruct:
+    kind, options = _LAWS[type(law)]
+    fixed = law.fixed_current
+    return LawStruct(kind=kind, c_min=law._c_min, c_max=law._c_max, ks=law.params.ks,
+                     has_fixed_current=int(fixed is not None),
+                     fixed_current=0.0 if fixed is None else fixed, **options(law))
+
+
+def _mr_struct(model: MRInverseModel) -> MrStruct:
+    mr = MrStruct(i_max=model.i_max, has_v_range=int(model.v_range is not None))
+    if model.v_range is not None:
+        mr.v_lo, mr.v_hi = model.v_range
+    for j, loop in enumerate((model.upper, model.lower)):
+        for r, row in enumerate((loop.b, loop.c, loop.d)):
+            mr.coef[j][r][:] = row
+    return mr
+
+
+_library: ctypes.CDLL | None = None
+
+
+def library() -> ctypes.CDLL:
+    """The compiled core, built on first use (raises native_lib.NativeBuildError)."""
+    global _library
+    if _library is None:
+        lib = load_library("ecu_core", SOURCES, (C_DIR,))
+        lib.ecu_core_step.argtypes = [ctypes.POINTER(EcuCoreStruct),
+                                      ctypes.POINTER(_c_double), _c_double,
+                                      ctypes.POINTER(_c_double)]
+        lib.ecu_core_step.restype = None
+        _library = lib
+    return _library
+
+
+class CompiledCore:
+    """The compiled form of ``core`` (check :func:`compiled_form` first), its estimator
+    state copied from ``core`` as it is now."""
+
+    def __init__(self, core: EcuCore):
+        why = compiled_form(core)
+        if why is not None:
+            raise ValueError(why)
+        est: ComplementaryEstimator = core.estimator
+        self.core = core
+        self.struct = EcuCoreStruct(law=_law_struct(core.law),
+                                    has_mr=int(core.inverse_model is not None))
+        self.struct.est = EstimatorStruct(l1=est._l1, l2=est._l2, l3=est._l3, h1=est._h1,
+                                          h2=est._h2, calibration_s=est.calibration_s)
+        if core.inverse_model is not None:
+            self.struct.mr = _mr_struct(core.inverse_model)
+        self.load_state()
+        self._meas = (_c_double * 3)()
+        self._cmd = (_c_double * 3)()
+
+    def load_state(self) -> None:
+        """Copy the Python estimator's state into the compiled one."""
+        est, s = self.core.estimator, self.struct.est
+        for attr, field in _STATE.items():
+            setattr(s, field, getattr(est, attr))
+        s.started = int(est._started)
+        s.has_offset = int(est._offset is not None)
+        s.offset = 0.0 if est._offset is None else est._offset
+
+    def store_state(self, last: Sequence[float] | None = None) -> None:
+        """Copy the compiled estimator's state back into the Python core (and its last
+        command (current [A], c_demand [N s/m], force [N]), if given)."""
+        est, s = self.core.estimator, self.struct.est
+        for attr, field in _STATE.items():
+            setattr(est, attr, getattr(s, field))
+        est._started = bool(s.started)
+        est._offset = s.offset if s.has_offset else None
+        if last is not None:
+            self.core.last = Command(*last)
+
+    def step(self, body_acc: float, wheel_acc: float, susp_defl: float, dt: float) -> Command:
+        """One tick (m/s2, m/s2, m; dt [s]); finite inputs only (the caller checks)."""
+        self._meas[:] = (body_acc, wheel_acc, susp_defl)
+        library().ecu_core_step(ctypes.byref(self.struct), self._meas, dt, self._cmd)
+        return Command(*self._cmd)
+

@@ -1,0 +1,134 @@
+/* The offline closed loop compiled: ticks of hil/loop/tick.py (PlantLoop.tick) with the
+ * in-process link of hil/ecu_link/in_process.py (event-driven ECU, no compute delay, the
+ * DBC's scaling of every frame), for an FMI 2.0 plant bound by name, perfect sensors.
+ *
+ * The FMU is called through the function pointers fmpy loaded; the ECU is ecu_core.c.
+ * Each tick does what the Python tick does, in the same order and with the same doubles,
+ * so the recorded rows are the Python loop's bit for bit (tests/hil/test_compiled_loop.py).
+ * SI units throughout.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "ecu_core.h"
+
+typedef int (*fmi2_set_real_fn)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real_fn)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step_fn)(void *, double, double, int);
+
+enum { HIL_N_IN = 4, HIL_MAX_OUT = 16, HIL_MAX_REQ = 8 };
+/* What stopped a block of ticks early (hil_loop_stop.call). */
+enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE };
+enum { FMI2_WARNING = 1 };
+
+/* One DBC signal's scaling (can_protocol.codec.FrameCodec._raw and _scaled). */
+typedef struct {
+    double scale, offset, raw_min, raw_max;
+    int32_t integer, pad;
+} hil_signal;
+
+typedef struct {
+    void *component;
+    fmi2_set_real_fn set_real;
+    fmi2_do_step_fn do_step;
+    fmi2_get_real_fn get_real;
+    unsigned int vr_in[HIL_N_IN], vr_out[HIL_MAX_OUT];
+    int32_t n_out, n_req;
+    int32_t req_slot[HIL_MAX_REQ];        /* place in y of each recorded measured channel */
+    int32_t meas_slot[ECU_N_MEAS];        /* place in y of what the ECU measures */
+    int32_t with_ecu, with_scaling;       /* 0, 0: a constant command (no ECU) */
+    hil_signal sensors[ECU_N_MEAS];       /* Sensors frame, in the ECU's measurement order */
+    hil_signal command[2];                /* CurrentCommand: current, c_demand */
+    double h;
+} hil_loop;
+
+/* The command a tick applies (hil.ecu_link.command.ActuatorCommand). */
+typedef struct {
+    double current, c_demand, age_s, failsafe;
+} hil_command;
+
+typedef struct {
+    int32_t call, status;
+    double y[HIL_MAX_OUT];               /* the outputs of the tick that stopped, if read */
+    int64_t saturated[ECU_N_MEAS + 2];    /* Sensors signals, then current, c_demand */
+} hil_loop_stop;
+
+/* FrameCodec.quantize of one signal (strict=False, a finite or infinite value). */
+static double quantize(const hil_signal *sig, double value, int64_t *saturated)
+{
+    double raw = nearbyint((value - sig->offset) / sig->scale);
+    if (isinf(raw)) {
+        *saturated += 1;
+        raw = value > 0 ? sig->raw_max : sig->raw_min;
+    } else if (raw < sig->raw_min || raw > sig->raw_max) {
+        *saturated += 1;
+        raw = raw < sig->raw_min ? sig->raw_min : sig->raw_max;
+    }
+    return sig->integer ? raw : raw * sig->scale + sig->offset;
+}
+
+/* InProcessLink.send: the ECU's command from the outputs y, held for the next tick. */
+static void ecu_answer(const hil_loop *L, ecu_core *core, const double *y, hil_command *held,
+                       hil_loop_stop *stop)
+{
+    double meas[ECU_N_MEAS], cmd[ECU_N_CMD];
+    for (int i = 0; i < ECU_N_MEAS; i++) {
+        const double v = y[L->meas_slot[i]];
+        meas[i] = L->with_scaling ? quantize(&L->sensors[i], v, &stop->saturated[i]) : v;
+    }
+    ecu_core_step(core, meas, L->h, cmd);
+    double current = cmd[CMD_CURRENT], c_demand = cmd[CMD_C_DEMAND];
+    if (L->with_scaling) {
+        current = quantize(&L->command[0], current, &stop->saturated[ECU_N_MEAS]);
+        c_demand = quantize(&L->command[1], c_demand, &stop->saturated[ECU_N_MEAS + 1]);
+    }
+    held->current = current;
+    held->c_demand = c_demand;
+    held->age_s = L->h;
+    held->failsafe = 0.0;
+}
+
+/* Ticks k0 .. k1-1; road[k] is the road height [m] at the start of tick k (k1 + 1 values
+ * needed). Rows go to rows[(k - k0) * n_cols ...]; held is the command the next tick applies.
+ * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set). */
+int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int64_t k0,
+                      int64_t k1, double *rows, hil_command *held, hil_loop_stop *stop)
+{
+    const double h = L->h;
+    const int n_out = L->n_out, n_cols = 2 + n_out + 4 + L->n_req;
+    double in[HIL_N_IN], y[HIL_MAX_OUT];
+    for (int64_t k = k0; k < k1; k++) {
+        const double t = (double)k * h;
+        const hil_command cmd = *held;
+        const double zr = road[k], zr_end = road[k + 1];
+        in[0] = zr;
+        in[1] = (zr_end - zr) / h;
+        in[2] = cmd.current;
+        in[3] = cmd.c_demand;
+        int status = L->set_real(L->component, L->vr_in, HIL_N_IN, in);
+        if (status > FMI2_WARNING) { stop->call = STOP_SET_REAL; stop->status = status; return k - k0; }
+        status = L->do_step(L->component, t, h, 1);
+        if (status > FMI2_WARNING) { stop->call = STOP_DO_STEP; stop->status = status; return k - k0; }
+        status = L->get_real(L->component, L->vr_out, (size_t)n_out, y);
+        if (status > FMI2_WARNING) { stop->call = STOP_GET_REAL; stop->status = status; return k - k0; }
+        for (int i = 0; i < n_out; i++) {
+            if (!isfinite(y[i])) {
+                for (int j = 0; j < n_out; j++) stop->y[j] = y[j];
+                stop->call = STOP_NOT_FINITE;
+                return k - k0;
+            }
+        }
+        if (L->with_ecu) ecu_answer(L, core, y, held, stop);
+        double *row = rows + (k - k0) * n_cols;
+        row[0] = (double)(k + 1) * h;
+        row[1] = zr_end;
+        for (int i = 0; i < n_out; i++) row[2 + i] = y[i];
+        row[2 + n_out] = cmd.current;
+        row[3 + n_out] = cmd.c_demand;
+        row[4 + n_out] = cmd.age_s;
+        row[5 + n_out] = cmd.failsafe;
+        for (int i = 0; i < L->n_req; i++) row[6 + n_out + i] = y[L->req_slot[i]];
+    }
+    return k1 - k0;
+}

@@ -1,0 +1,229 @@
+"""The offline loop compiled (``hil/loop/c/closed_loop.c``): the ticks of
+:class:`hil.loop.tick.PlantLoop` with the in-process ECU, in C, the same rows bit for bit.
+
+It runs where it gives exactly what the Python loop gives: an FMI 2.0 plant whose inputs and
+outputs are bound by name, perfect sensors, and either a constant command (the passive
+baseline) or the in-process ECU answering each frame with no compute delay, its core one
+that :mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
+The run goes block by block (Ctrl-C is seen between blocks); an FMI error, a stop of the FMU
+or a diverging output ends it with the error the Python tick raises, after the same rows.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+from fmpy.fmi1 import FMICallException
+
+from ecu import compiled as ecu_compiled
+from hil.ecu_link.command import ActuatorCommand
+from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
+from hil.errors import FmuError
+from hil.loop.tick import PlantLoop
+from hil.plant.binding import REQUIRED_OUTPUTS
+from hil.plant.fmu import check_finite
+from native_lib import NativeBuildError, load_library
+
+__all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
+
+SOURCE = Path(__file__).resolve().parent / "c" / "closed_loop.c"
+#: Ticks per call into C (a Ctrl-C waits for at most one block).
+BLOCK_TICKS = 8192
+_N_OUT_MAX, _N_REQ_MAX = 16, 8
+_STOP_CALLS = {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"}
+_d, _i32, _i64, _u32, _p = (ctypes.c_double, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint,
+                            ctypes.c_void_p)
+
+
+class _Signal(ctypes.Structure):
+    _fields_ = [("scale", _d), ("offset", _d), ("raw_min", _d), ("raw_max", _d),
+                ("integer", _i32), ("pad", _i32)]
+
+
+class _Loop(ctypes.Structure):
+    _fields_ = [("component", _p), ("set_real", _p), ("do_step", _p), ("get_real", _p),
+                ("vr_in", _u32 * 4), ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32),
+                ("n_req", _i32), ("req_slot", _i32 * _N_REQ_MAX), ("meas_slot", _i32 * 3),
+                ("with_ecu", _i32), ("with_scaling", _i32), ("sensors", _Signal * 3),
+                ("command", _Signal * 2), ("h", _d)]
+
+
+class _Command(ctypes.Structure):
+    _fields_ = [("current", _d), ("c_demand", _d), ("age_s", _d), ("failsafe", _d)]
+
+
+class _Stop(ctypes.Structure):
+    _fields_ = [("call", _i32), ("status", _i32), ("y", _d * _N_OUT_MAX),
+                ("saturated", _i64 * 5)]
+
+
+_library: ctypes.CDLL | None = None
+
+
+def _lib() -> ctypes.CDLL:
+    global _library
+    if _library is None:
+        lib = load_library("hil_closed_loop", (SOURCE, *ecu_compiled.SOURCES),
+                           (ecu_compiled.C_DIR,))
+        lib.hil_run_ticks.argtypes = [ctypes.POINTER(_Loop),
+                                      ctypes.POINTER(ecu_compiled.EcuCoreStruct),
+                                      ctypes.POINTER(_d), _i64, _i64, ctypes.POINTER(_d),
+                                      ctypes.POINTER(_Command), ctypes.POINTER(_Stop)]
+        lib.hil_run_ticks.restype = _i64
+        _library = lib
+    return _library
+
+
+def _why_not_link(link: object) -> str | None:
+    if isinstance(link, ConstantLink):
+        return None
+    if type(link) is not InProcessLink:
+        return f"the link {type(link).__name__} has no compiled form"
+    if not link.timing.event_driven or link.timing.compute_delay != 0.0:
+        return "the ECU has its own period or a compute delay"
+    if link.ideal_sensors:
+        return "the ideal estimator reads the true velocities"
+    if link.scaling is not None and not link._frame_is_names:
+        return "the DBC's Sensors frame is not the ECU's measurement"
+    return ecu_compiled.compiled_form(link.core)
+
+
+def why_python(loop: PlantLoop, link: object) -> str | None:
+    """None when :class:`CompiledLoop` can run ``loop`` with ``link``, else why not."""
+    if loop.plant.fmi_version != 2:
+        return "the plant is an FMI 3.0 FMU"
+    if not (loop._all_driven and loop._every_output):
+        return "the plant's inputs or outputs are mapped"
+    if loop.sensors is not None:
+        return "the sensor model is not perfect"
+    if len(loop.output_names) > _N_OUT_MAX:
+        return "the plant has too many outputs"
+    return _why_not_link(link)
+
+
+def _signal(codec: object, frame: str, name: str) -> _Signal:
+    sig = next(s for s in codec.layout(frame).signals if s.name == name)
+    return _Signal(sig.scale, sig.offset, float(sig.raw_min), float(sig.raw_max),
+                   int(sig.integer))
+
+
+def _function(handle: object, name: str) -> int:
+    return ctypes.cast(getattr(handle.dll, name), _p).value
+
+
+class CompiledLoop:
+    """``loop`` with ``link`` stepped in C from tick 0 (after the standstill readings have
+    gone to the link); check :func:`why_python` first. The core's estimator state goes in
+    at the start and back at the end, the frames' saturations are added to the codec's."""
+
+    def __init__(self, loop: PlantLoop, link: InProcessLink | ConstantLink):
+        self.loop, self.link = loop, link
+        plant, handle = loop.plant, loop.plant.handle
+        component = handle.component
+        self.struct = _Loop(component=getattr(component, "value", component),
+                            set_real=_function(handle, "fmi2SetReal"),
+                            do_step=_function(handle, "fmi2DoStep"),
+                            get_real=_function(handle, "fmi2GetReal"), h=loop.h)
+        names = loop.output_names
+        self.struct.vr_in[:] = [plant.variable(n).value_reference for n in loop.input_variables]
+        self.struct.n_out = len(names)
+        self.struct.vr_out[: len(names)] = [plant.variable(n).value_reference
+                                            for n in loop.output_variables]
+        self.struct.n_req = len(REQUIRED_OUTPUTS)
+        self.struct.req_slot[: len(REQUIRED_OUTPUTS)] = [names.index(n) for n in REQUIRED_OUTPUTS]
+        self.struct.meas_slot[:] = [names.index(n) for n in ecu_compiled.MEASUREMENT]
+        self.core = None
+        if isinstance(link, InProcessLink):
+            self.core = ecu_compiled.CompiledCore(link.core)
+            self.struct.with_ecu = 1
+            self._scaling_in(link)
+        self.held = _Command(*_as_tuple(link.command(0.0)))  # what tick 0 applies
+        self.stop = _Stop()
+
+    def _scaling_in(self, link: InProcessLink) -> None:
+        if link.scaling is None:
+            return
+        codec = link.scaling.codec
+        self.struct.with_scaling = 1
+        for i, name in enumerate(ecu_compiled.MEASUREMENT):
+            self.struct.sensors[i] = _signal(codec, "Sensors", name)
+        for i, name in enumerate(_COMMAND_SIGNALS):
+            self.struct.command[i] = _signal(codec, "CurrentCommand", name)
+
+    def road(self, n_ticks: int) -> np.ndarray:
+        """Road heights [m] at the start of ticks 0 .. n_ticks, as the Python tick asks."""
+        height, h = self.loop.road_height, self.loop.h
+        return np.array([height(k * h) for k in range(n_ticks + 1)], dtype=np.float64)
+
+    def run(self, n_ticks: int) -> None:
+        """Ticks 0 .. n_ticks - 1 into the loop's recorder; raises what the Python tick
+        raises (FmuError, PlantStopped, PlantDiverged) after the rows before it."""
+        recorder, loop = self.loop.recorder, self.loop
+        if recorder.data.shape[1] != 6 + self.struct.n_out + self.struct.n_req:
+            raise ValueError("the recorder's channels are not the tick's row")
+        road = self.road(n_ticks)
+        core = ctypes.byref(self.core.struct) if self.core else None
+        try:
+            for k0 in range(0, n_ticks, BLOCK_TICKS):
+                k1 = min(n_ticks, k0 + BLOCK_TICKS)
+                rows = recorder.data[recorder.rows: recorder.rows + (k1 - k0)]
+                done = _lib().hil_run_ticks(
+                    ctypes.byref(self.struct), core, road.ctypes.data_as(ctypes.POINTER(_d)),
+                    k0, k1, rows.ctypes.data_as(ctypes.POINTER(_d)), ctypes.byref(self.held),
+                    ctypes.byref(self.stop))
+                recorder.rows += done
+                if k0 + done > 0:
+                    loop.last_t = (k0 + done) * loop.h
+                if self.stop.call:
+                    self._raise(k0 + done)
+        finally:
+            self._hand_back()
+
+    def _raise(self, k: int) -> None:
+        plant, call = self.loop.plant, self.stop.call
+        if call in _STOP_CALLS:
+            exc = FMICallException(_STOP_CALLS[call], self.stop.status)
+            raise (plant.step_error(exc) if call == 2 else plant.error(exc)) from exc
+        n = self.struct.n_out
+        check_finite(self.loop.output_names, list(self.stop.y[:n]), (k + 1) * self.loop.h)
+        raise FmuError(f"the compiled loop stopped at tick {k} (code {call})")
+
+    def _hand_back(self) -> None:
+        """The estimator's state back into the Python core; the saturations counted."""
+        if self.core is None:
+            return
+        self.core.store_state()
+        if self.link.scaling is not None:
+            saturated = self.link.scaling.codec.saturated
+            keys = [f"Sensors.{n}" for n in ecu_compiled.MEASUREMENT] + [
+                f"CurrentCommand.{n}" for n in _COMMAND_SIGNALS]
+            for key, count in zip(keys, self.stop.saturated, strict=True):
+                if count:
+                    saturated[key] = saturated.get(key, 0) + int(count)
+            self.stop.saturated[:] = [0] * len(keys)
+
+
+#: The CurrentCommand signals the plant applies, in the order of the C command.
+_COMMAND_SIGNALS = ("current", "c_demand")
+assert set(_COMMAND_SIGNALS) == _APPLIED
+
+
+def _as_tuple(cmd: ActuatorCommand) -> tuple[float, float, float, float]:
+    return (cmd.current, cmd.c_demand, cmd.age_s, 1.0 if cmd.failsafe else 0.0)
+
+
+def compiled_loop(loop: PlantLoop, link: object, wanted: str) -> tuple[CompiledLoop | None, str]:
+    """The compiled loop of ``loop`` (None: the Python loop runs) and what ran, for the
+    summary: ``wanted`` is the run's ``offline_loop`` ('auto' or 'python')."""
+    if wanted == "python":
+        return None, "python (asked for)"
+    why = why_python(loop, link)
+    if why is None:
+        try:
+            _lib()
+            return CompiledLoop(loop, link), "compiled"
+        except NativeBuildError as exc:
+            why = str(exc)
+    return None, f"python ({why})"

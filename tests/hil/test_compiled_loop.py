@@ -1,0 +1,112 @@
+"""The compiled offline loop (hil/loop/c/closed_loop.c) records the Python loop's rows bit
+for bit: the mixed law on an MR damper over a class C road, other laws, plain floats, an
+ideal damper, the passive baseline, saturated frames (the same counts), a plant that
+fails mid-run (the same rows before it, the same stop); where it cannot run, the Python loop
+does and the run says why."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hil.config import RunConfig
+from hil.ecu_link.offline_ecu import build_offline_core, offline_link
+from hil.loop.offline import run_plant_offline
+from hil.run import plan_run, run_baseline
+
+
+def offline(tmp_path, loop: str, **options):
+    """One offline run as hil-run makes it, the loop chosen; its result and its link."""
+    config = RunConfig(offline=True, offline_loop=loop, compare=None, plots=False,
+                       **{"duration": 3.0, **options})
+    plan = replace(plan_run(config), folder=tmp_path / loop)
+    core = build_offline_core(config, plan.fmu_params)
+    links = []
+
+    def make_link(plant):
+        links.append(offline_link(config, core, plan.h))
+        return links[0]
+
+    return run_plant_offline(plan, make_link, core.needs), links[0]
+
+
+def assert_same_rows(a: dict, b: dict) -> None:
+    names = [n for n in a if not n.startswith("_")]
+    assert names and a["t"].size > 0
+    differ = [n for n in names if not np.array_equal(a[n], b[n], equal_nan=True)]
+    assert differ == [], f"channels differ: {differ}"
+
+
+CASES = {
+    "mixed-mr-class-C": {"road": "iso8608", "road_options": {"road_class": "C"}},
+    "sh-add-bump-plain-floats": {"road": "bump", "controller": "sh-add",
+                                 "frame_scaling": False},
+    "skyhook-continuous-ideal-damper": {"road": "iso8608", "damper": "ideal",
+                                        "controller": "skyhook",
+                                        "law_options": {"mode": "continuous"}},
+    "wc-sine": {"road": "sine", "controller": "wc"},
+}
+
+
+@pytest.mark.parametrize("options", CASES.values(), ids=CASES.keys())
+def test_the_compiled_loop_records_the_python_rows_bit_for_bit(tmp_path, options):
+    ref, _ = offline(tmp_path, "python", **options)
+    got, _ = offline(tmp_path, "auto", **options)
+    assert ref["_loop"] == "python (asked for)" and got["_loop"] == "compiled"
+    assert ref["_stop"] is None and got["_stop"] is None
+    assert_same_rows(ref, got)
+    assert np.ptp(got["current" if options.get("damper") != "ideal" else "c_demand"]) > 0
+
+
+def test_the_passive_baseline_runs_compiled_and_equal(tmp_path):
+    config = RunConfig(offline=True, road="bump", duration=2.0)
+    plan = plan_run(config)
+    ref = run_baseline(replace(plan, folder=tmp_path / "a",
+                               config=replace(config, offline_loop="python")))
+    got = run_baseline(replace(plan, folder=tmp_path / "b"))
+    assert got["_loop"] == "compiled"
+    assert_same_rows(ref, got)
+
+
+def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path):
+    # a 0.8 m bump at 30 m/s: deflection and both accelerations leave the Sensors frame's
+    # range (+-0.328 m, +-65.5 and +-655 m/s2)
+    options = {"road": "bump", "road_options": {"height": 0.8}, "speed": 30.0}
+    ref, ref_link = offline(tmp_path, "python", **options)
+    got, got_link = offline(tmp_path, "auto", **options)
+    assert got["_loop"] == "compiled"
+    assert_same_rows(ref, got)
+    counts = ref_link.scaling.codec.saturated
+    assert set(counts) == {"Sensors.body_acc", "Sensors.wheel_acc", "Sensors.susp_defl"}
+    assert got_link.scaling.codec.saturated == counts
+
+
+def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path):
+    # the plant's RK4 at 50 ms steps on a 20 Hz run: its states run away and doStep
+    # returns Error a few ticks in (what the FMU logged is in the reason)
+    options = {"road": "bump", "rate_hz": 20.0, "set_values": {"h_int": 0.05},
+               "duration": 10.0}
+    ref, _ = offline(tmp_path, "python", **options)
+    got, _ = offline(tmp_path, "auto", **options)
+    assert got["_loop"] == "compiled"
+    assert ref["_stop"] is not None and ref["_stop"]["by"] == "plant"
+    assert got["_stop"] == ref["_stop"]
+    assert "fmi2DoStep returned Error" in got["_stop"]["reason"]
+    assert "non-finite" in got["_stop"]["reason"]  # the FMU's own log line
+    assert 0 < got["t"].size < 200
+    assert_same_rows(ref, got)
+
+
+@pytest.mark.parametrize("options,why", [
+    ({"sensor_model": "typical"}, "sensor model"),
+    ({"fmi_version": 3}, "FMI 3.0"),
+    ({"ecu_period_s": 0.002}, "own period"),
+    ({"ecu_compute_delay_s": 0.0005}, "compute delay"),
+    ({"sensors": "ideal"}, "ideal estimator"),
+])
+def test_where_it_cannot_run_the_python_loop_does_and_says_why(tmp_path, options, why):
+    got, _ = offline(tmp_path, "auto", road="bump", duration=0.5, **options)
+    assert got["_loop"].startswith("python (") and why in got["_loop"]
+    assert got["_stop"] is None and got["t"].size == 500
