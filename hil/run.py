@@ -137,13 +137,15 @@ def run_offline(plan: RunPlan, summary: dict, say: Say) -> dict:
     say(f"offline: {config.controller} on {config.damper} damper, {plan.n_ticks} steps of "
         f"{plan.h * 1e3:g} ms")
     summary["phase"] = "run"
+    link = offline_link(config, core, plan.h)
     t_wall = time.perf_counter()
-    data = run_plant_offline(plan, lambda plant: offline_link(config, core, plan.h),
-                             core.needs)
+    data = run_plant_offline(plan, lambda plant: link, core.needs)
     wall = time.perf_counter() - t_wall
     summary["offline"] = {"wall_s": round(wall, 3),
                           "steps_per_s": round(plan.n_ticks / wall, 1) if wall > 0 else None,
                           "loop": data["_loop"]}
+    if link.scaling is not None:  # the frames' DBC scaling saturates as on the bus
+        summary["can"] = {"saturated": dict(link.scaling.codec.saturated)}
     if data["_stop"]:
         summary["stop"] = data["_stop"]
     if data["_notes"]:

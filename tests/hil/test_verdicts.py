@@ -328,3 +328,20 @@ def test_failsafe_ticks_name_an_ecu_that_was_held_up():
         "does not count those spans)")
     s["can"] = {}  # no failsafe on the bench's side: nothing degraded, nothing to explain
     assert degradation_reasons(s, 100) == []
+
+
+@pytest.mark.parametrize("loop", ["auto", "python"])
+def test_an_offline_run_whose_frames_saturate_is_degraded_with_the_counts(tmp_path, loop):
+    """Offline, every frame goes through the DBC's scaling as on the bus: a value beyond a
+    signal's range is saturated there, and the run says so, counted, as a real-time run
+    does (a 0.8 m bump at 30 m/s: the deflection leaves the frame's +-0.328 m)."""
+    out = tmp_path / loop
+    res = hil(["--offline", "--road", "bump", "--height", "0.8", "--speed", "30",
+               "--duration", "2", "--offline-loop", loop, *QUICK, "--out", out])
+    assert res.returncode == 3, res.stderr[-2000:]
+    s = summary(out)
+    defl = load_channels(out)["susp_defl"]
+    assert s["can"]["saturated"]["Sensors.susp_defl"] == int(np.sum(np.abs(defl) > 0.32767))
+    assert s["status"] == "degraded"
+    assert any("Sensors.susp_defl" in r for r in s["verdict"]["reasons"])
+    assert s["offline"]["loop"] == ("compiled" if loop == "auto" else "python (asked for)")
