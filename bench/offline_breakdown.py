@@ -5,8 +5,11 @@
 Parts, each timed alone in this process (best of 3 blocks): fmpy's FMU2Slave set/doStep/get
 with no logger (what ``simulate_fmu`` pays per step, roughly); the same through hil's
 ``FmuPlant`` adapter (which instantiates with ``loggingOn`` and a Python logger callback);
-the ECU core (complementary estimation + mixed law + inverse MR model) alone; and the whole
-``PlantLoop.tick`` with the in-process ECU, as ``hil-run --offline`` runs it.
+the ECU core (complementary estimation + mixed law + inverse MR model) alone, in Python and
+compiled (``ecu.compiled``, called one step at a time through ctypes); the whole
+``PlantLoop.tick`` with the in-process ECU (``hil-run --offline --offline-loop python``); and
+the same ticks compiled (``hil.loop.compiled``, hil-run's default where it applies: the road's
+heights at the tick starts included).
 """
 
 from __future__ import annotations
@@ -21,10 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from bench.peer_workers import DAMPER_MR, OUTPUTS, _fmpy_slave, _fmu, _road
+from ecu.compiled import CompiledCore
 from hil.cli import build_parser
 from hil.cli.run import config_from_args
 from hil.ecu_link.offline_ecu import build_offline_core as build_core
 from hil.ecu_link.offline_ecu import offline_link
+from hil.loop.compiled import CompiledLoop
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import plant_parameters
 from hil.plant.fmu import FmuPlant
@@ -99,19 +104,56 @@ def _time_ecu_core(core, h: float, steps: int) -> float:
     return _best_us(ecu, steps)
 
 
+def _time_compiled_core(core, h: float, steps: int) -> float:
+    """us per compiled ECU core step (ctypes call included), the same inputs as
+    :func:`_time_ecu_core`."""
+    rng = np.random.default_rng(0)
+    meas = [tuple(float(x) for x in row) for row in rng.normal(0, [1.0, 20.0, 0.01], (steps, 3))]
+    compiled = CompiledCore(core)
+
+    def ecu(k0: int, n: int) -> None:
+        for k in range(n):
+            compiled.step(*meas[k], h)
+
+    return _best_us(ecu, steps)
+
+
+def _closed_loop(path: Path, zr: np.ndarray, h: float, capacity: int, config, params,
+                 tmp: Path) -> tuple[PlantLoop, FmuPlant, ChannelRecorder]:
+    """A PlantLoop with the in-process ECU (DBC scaling on), its link started."""
+    names, units = channel_layout()
+    recorder = ChannelRecorder(tmp, names, units, capacity)
+    plant = FmuPlant(path)
+    plant.initialize(0.0, {"damper_mode": DAMPER_MR})
+    link = offline_link(config, build_core(config, params), h)
+    loop = PlantLoop(plant, lambda t: float(zr[int(round(t / h))]), link, recorder, h)
+    link.start(loop.initial_outputs(), 0.0)
+    return loop, plant, recorder
+
+
+def _time_compiled_loop(path: Path, zr: np.ndarray, h: float, steps: int, config,
+                        params) -> float:
+    """us per step of the compiled ticks (best of 3 runs of ``steps`` from tick 0)."""
+    best = float("inf")
+    for _ in range(3):
+        with tempfile.TemporaryDirectory() as tmp:
+            loop, plant, recorder = _closed_loop(path, zr, h, steps, config, params, Path(tmp))
+            compiled = CompiledLoop(loop, loop.link)
+            t = time.perf_counter()
+            compiled.run(steps)
+            best = min(best, time.perf_counter() - t)
+            recorder.flush()
+            plant.close()
+    return round(best / steps * 1e6, 2)
+
+
 def _time_plant_loop(path: Path, zr: np.ndarray, h: float, steps: int, config,
                      params) -> tuple[float, float, float]:
     """us per step of PlantLoop.tick with the in-process ECU, of writing channels.mf4 at
     the end (the default) and of writing channels.csv (--csv), spread over the 3 * steps
     recorded steps."""
     with tempfile.TemporaryDirectory() as tmp:
-        names, units = channel_layout()
-        recorder = ChannelRecorder(Path(tmp), names, units, 3 * steps)
-        plant = FmuPlant(path)
-        plant.initialize(0.0, {"damper_mode": DAMPER_MR})
-        link = offline_link(config, build_core(config, params), h)  # DBC scaling on
-        loop = PlantLoop(plant, lambda t: float(zr[int(round(t / h))]), link, recorder, h)
-        link.start(loop.initial_outputs(), 0.0)
+        loop, plant, recorder = _closed_loop(path, zr, h, 3 * steps, config, params, Path(tmp))
 
         def whole(k0: int, n: int) -> None:
             for k in range(k0, k0 + n):
@@ -143,8 +185,13 @@ def measure(steps: int = 20_000) -> dict:
     params = plant_parameters(path, {})
     res["ECU core step (estimation + mixed + inverse MR)"] = _time_ecu_core(
         build_core(config, params), h, steps)
+    res["ECU core step compiled (ecu.compiled, one ctypes call a step)"] = _time_compiled_core(
+        build_core(config, params), h, steps)
     tick_us, mdf_us, csv_us = _time_plant_loop(path, zr, h, steps, config, params)
-    res["PlantLoop.tick with the in-process ECU (hil-run --offline)"] = tick_us
+    res["PlantLoop.tick with the in-process ECU (hil-run --offline --offline-loop python)"] = (
+        tick_us)
+    res["the same ticks compiled (hil-run --offline)"] = _time_compiled_loop(
+        path, zr, h, 3 * steps, config, params)
     res["channels.mf4 written at the end, per step"] = mdf_us
     res["channels.csv written at the end (--csv), per step"] = csv_us
     return res

@@ -2,12 +2,14 @@
 
     python -m bench.offline_process [--duration 60] [--repeats 3]
 
-Two processes, one after the other, best of ``--repeats`` wall times each (start-up, imports,
+Three processes, one after the other, best of ``--repeats`` wall times each (start-up, imports,
 FMU loading and the run folder included, as a user waits for them):
 
 - ``hil-run --offline``: plant + estimation + mixed law + inverse MR model, a class C
   ISO 8608 road, 1 ms steps, the run folder written, no plots, no passive baseline;
-- ``fmpy.simulate_fmu`` of the same FMU open loop (MR damper), an output every step.
+- ``fmpy.simulate_fmu`` of the same FMU open loop (MR damper), an output every step;
+- ``hil-run --offline --offline-loop python``: the same run with the Python ticks (the
+  compiled ticks are hil-run's default where they apply).
 
 The ratio is simulate_fmu's wall time over ours (>= 1: the goal of issue 15 met). Both are
 measured back to back in this session, with the load averages before each; so is a third
@@ -41,11 +43,12 @@ SIMULATE_FMU_SCRIPT = (
 )
 
 
-def hil_command(duration: float, out: Path) -> list[str]:
-    """The ``hil-run --offline`` command line of one run of duration [s] into ``out``."""
+def hil_command(duration: float, out: Path, loop: str = "auto") -> list[str]:
+    """The ``hil-run --offline`` command line of one run of duration [s] into ``out``, its
+    ticks compiled where they apply (``loop`` auto, hil-run's default) or in Python."""
     return [sys.executable, "-m", "hil.cli", "--offline", "--road", "iso8608",
             "--road-class", "C", "--duration", f"{duration:g}", "--no-plots",
-            "--compare", "none", "--quiet", "--out", str(out)]
+            "--compare", "none", "--quiet", "--offline-loop", loop, "--out", str(out)]
 
 
 #: What every offline run imports before it steps (the road and the comfort metrics need
@@ -109,10 +112,13 @@ def measure(duration: float = 60.0, repeats: int = 3, say=print) -> dict:
         ours = best_wall(lambda i: hil_command(duration, Path(tmp) / f"run{i}"), repeats,
                          timeout_s, env)
         theirs = best_wall(lambda i: simulate_fmu_command(duration), repeats, timeout_s, env)
+        python = best_wall(lambda i: hil_command(duration, Path(tmp) / f"py{i}", "python"),
+                           repeats, timeout_s, env)
         floor = best_wall(lambda i: import_floor_command(), repeats, timeout_s, env)
-    for r in (ours, theirs):
+    for r in (ours, theirs, python):
         r["steps_per_s"] = round(steps / r["wall_s"], 1)
     res["hil-run --offline (closed loop, whole process)"] = ours
+    res["hil-run --offline --offline-loop python (the reference ticks)"] = python
     res["fmpy.simulate_fmu (open loop, whole process)"] = theirs
     res[f"imports only: python -c '{IMPORT_FLOOR_CODE}'"] = floor
     res["ours minus imports, per step [us]"] = round(

@@ -55,7 +55,7 @@ class _Command(ctypes.Structure):
 
 
 class _Stop(ctypes.Structure):
-    _fields_ = [("call", _i32), ("status", _i32), ("y", _d * _N_OUT_MAX),
+    _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("y", _d * _N_OUT_MAX),
                 ("saturated", _i64 * 5)]
 
 
@@ -165,21 +165,24 @@ class CompiledLoop:
             raise ValueError("the recorder's channels are not the tick's row")
         road = self.road(n_ticks)
         core = ctypes.byref(self.core.struct) if self.core else None
+        first_row, self.stop.done = recorder.rows, 0
         try:
             for k0 in range(0, n_ticks, BLOCK_TICKS):
                 k1 = min(n_ticks, k0 + BLOCK_TICKS)
-                rows = recorder.data[recorder.rows: recorder.rows + (k1 - k0)]
-                done = _lib().hil_run_ticks(
+                rows = recorder.data[first_row + k0: first_row + k1]
+                _lib().hil_run_ticks(
                     ctypes.byref(self.struct), core, road.ctypes.data_as(ctypes.POINTER(_d)),
                     k0, k1, rows.ctypes.data_as(ctypes.POINTER(_d)), ctypes.byref(self.held),
                     ctypes.byref(self.stop))
-                recorder.rows += done
-                if k0 + done > 0:
-                    loop.last_t = (k0 + done) * loop.h
                 if self.stop.call:
-                    self._raise(k0 + done)
-        finally:
+                    break
+        finally:  # the rows C wrote are kept, whatever ended the run (Ctrl-C included)
+            recorder.rows = first_row + self.stop.done
+            if self.stop.done:
+                loop.last_t = self.stop.done * loop.h
             self._hand_back()
+        if self.stop.call:
+            self._raise(self.stop.done)
 
     def _raise(self, k: int) -> None:
         plant, call = self.loop.plant, self.stop.call

@@ -166,9 +166,11 @@ def test_fmu_cost_tiny():
 
 def test_offline_breakdown_parts_are_cheaper_than_the_whole_tick():
     res = offline_breakdown.measure(steps=300)
-    whole = res["PlantLoop.tick with the in-process ECU (hil-run --offline)"]
+    whole = res["PlantLoop.tick with the in-process ECU (hil-run --offline --offline-loop python)"]
     assert 0 < res["ECU core step (estimation + mixed + inverse MR)"] < whole
     assert 0 < res["hil FmuPlant write/do_step/read, FMU logging off"] < whole
+    assert 0 < res["ECU core step compiled (ecu.compiled, one ctypes call a step)"] < whole
+    assert 0 < res["the same ticks compiled (hil-run --offline)"] < whole
     RESULTS["offline_breakdown"] = res
 
 

@@ -50,6 +50,7 @@ typedef struct {
 
 typedef struct {
     int32_t call, status;
+    int64_t done;                         /* ticks completed by all calls so far */
     double y[HIL_MAX_OUT];               /* the outputs of the tick that stopped, if read */
     int64_t saturated[ECU_N_MEAS + 2];    /* Sensors signals, then current, c_demand */
 } hil_loop_stop;
@@ -89,9 +90,19 @@ static void ecu_answer(const hil_loop *L, ecu_core *core, const double *y, hil_c
     held->failsafe = 0.0;
 }
 
+/* What stopped a call after n ticks: the call and its status, counted in stop->done. */
+static int64_t stopped(hil_loop_stop *stop, int32_t call, int32_t status, int64_t n)
+{
+    stop->call = call;
+    stop->status = status;
+    stop->done += n;
+    return n;
+}
+
 /* Ticks k0 .. k1-1; road[k] is the road height [m] at the start of tick k (k1 + 1 values
  * needed). Rows go to rows[(k - k0) * n_cols ...]; held is the command the next tick applies.
- * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set). */
+ * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set), also
+ * added to stop->done. */
 int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int64_t k0,
                       int64_t k1, double *rows, hil_command *held, hil_loop_stop *stop)
 {
@@ -107,16 +118,15 @@ int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int
         in[2] = cmd.current;
         in[3] = cmd.c_demand;
         int status = L->set_real(L->component, L->vr_in, HIL_N_IN, in);
-        if (status > FMI2_WARNING) { stop->call = STOP_SET_REAL; stop->status = status; return k - k0; }
+        if (status > FMI2_WARNING) return stopped(stop, STOP_SET_REAL, status, k - k0);
         status = L->do_step(L->component, t, h, 1);
-        if (status > FMI2_WARNING) { stop->call = STOP_DO_STEP; stop->status = status; return k - k0; }
+        if (status > FMI2_WARNING) return stopped(stop, STOP_DO_STEP, status, k - k0);
         status = L->get_real(L->component, L->vr_out, (size_t)n_out, y);
-        if (status > FMI2_WARNING) { stop->call = STOP_GET_REAL; stop->status = status; return k - k0; }
+        if (status > FMI2_WARNING) return stopped(stop, STOP_GET_REAL, status, k - k0);
         for (int i = 0; i < n_out; i++) {
             if (!isfinite(y[i])) {
                 for (int j = 0; j < n_out; j++) stop->y[j] = y[j];
-                stop->call = STOP_NOT_FINITE;
-                return k - k0;
+                return stopped(stop, STOP_NOT_FINITE, 0, k - k0);
             }
         }
         if (L->with_ecu) ecu_answer(L, core, y, held, stop);
@@ -130,5 +140,6 @@ int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int
         row[5 + n_out] = cmd.failsafe;
         for (int i = 0; i < L->n_req; i++) row[6 + n_out + i] = y[L->req_slot[i]];
     }
+    stop->done += k1 - k0;
     return k1 - k0;
 }
