@@ -352,7 +352,10 @@ def _print_timing(summary: dict) -> None:
         if rt.get("floor"):
             _print_floor(rt["floor"], rt)
     elif summary.get("offline"):
-        print(f"\noffline: {summary['offline']['steps_per_s']} steps/s")
+        off = summary["offline"]
+        loop = off.get("loop", "python")
+        ticks = "compiled ticks" if loop == "compiled" else "Python ticks" + loop[len("python"):]
+        print(f"\noffline: {off['steps_per_s']} steps/s, {ticks}")
 
 
 def _print_ecu_failsafe(summary: dict) -> None:

@@ -345,3 +345,4 @@ def test_an_offline_run_whose_frames_saturate_is_degraded_with_the_counts(tmp_pa
     assert s["status"] == "degraded"
     assert any("Sensors.susp_defl" in r for r in s["verdict"]["reasons"])
     assert s["offline"]["loop"] == ("compiled" if loop == "auto" else "python (asked for)")
+    assert ("compiled ticks" if loop == "auto" else "Python ticks (asked for)") in res.stdout
