@@ -1,10 +1,10 @@
 """The offline loop compiled (``hil/loop/c/closed_loop.c``): the ticks of
 :class:`hil.loop.tick.PlantLoop` with the in-process ECU, in C, the same rows bit for bit.
 
-It runs where it gives exactly what the Python loop gives: an FMI 2.0 plant whose inputs and
-outputs are bound by name, perfect sensors, and either a constant command (the passive
-baseline) or the in-process ECU answering each frame with no compute delay, its core one
-that :mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
+It runs where it gives exactly what the Python loop gives: an FMI 2.0 or 3.0 plant whose
+inputs and outputs are bound by name, perfect sensors, and either a constant command (the
+passive baseline) or the in-process ECU answering each frame with no compute delay, its core
+one that :mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
 The run goes block by block (Ctrl-C is seen between blocks); an FMI error, a stop of the FMU
 or a diverging output ends it with the error the Python tick raises, after the same rows.
 """
@@ -23,7 +23,7 @@ from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
 from hil.errors import FmuError
 from hil.loop.tick import PlantLoop
 from hil.plant.binding import REQUIRED_OUTPUTS
-from hil.plant.fmu import check_finite
+from hil.plant.fmu import check_finite, fmi3_step_end
 from native_lib import NativeBuildError, load_library
 
 __all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
@@ -32,7 +32,10 @@ SOURCE = Path(__file__).resolve().parent / "c" / "closed_loop.c"
 #: Ticks per call into C (a Ctrl-C waits for at most one block).
 BLOCK_TICKS = 8192
 _N_OUT_MAX, _N_REQ_MAX = 16, 8
-_STOP_CALLS = {1: "fmi2SetReal", 2: "fmi2DoStep", 3: "fmi2GetReal"}
+#: The FMI functions the loop calls, by FMI version (closed_loop.c: STOP_SET_REAL ...).
+_CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
+          3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
+_STOP_DO_STEP, _STOP_NOT_FINITE, _STOP_TERMINATE, _STOP_EARLY = 2, 4, 5, 6
 _d, _i32, _i64, _u32, _p = (ctypes.c_double, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint,
                             ctypes.c_void_p)
 
@@ -44,7 +47,8 @@ class _Signal(ctypes.Structure):
 
 class _Loop(ctypes.Structure):
     _fields_ = [("component", _p), ("set_real", _p), ("do_step", _p), ("get_real", _p),
-                ("vr_in", _u32 * 4), ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32),
+                ("fmi_version", _i32), ("pad", _i32), ("vr_in", _u32 * 4),
+                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32),
                 ("n_req", _i32), ("req_slot", _i32 * _N_REQ_MAX), ("meas_slot", _i32 * 3),
                 ("with_ecu", _i32), ("with_scaling", _i32), ("sensors", _Signal * 3),
                 ("command", _Signal * 2), ("h", _d)]
@@ -55,7 +59,8 @@ class _Command(ctypes.Structure):
 
 
 class _Stop(ctypes.Structure):
-    _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("y", _d * _N_OUT_MAX),
+    _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("last_time", _d),
+                ("y", _d * _N_OUT_MAX),
                 ("saturated", _i64 * 5)]
 
 
@@ -92,8 +97,8 @@ def _why_not_link(link: object) -> str | None:
 
 def why_python(loop: PlantLoop, link: object) -> str | None:
     """None when :class:`CompiledLoop` can run ``loop`` with ``link``, else why not."""
-    if loop.plant.fmi_version != 2:
-        return "the plant is an FMI 3.0 FMU"
+    if loop.plant.fmi_version not in _CALLS:
+        return f"the plant is an FMI {loop.plant.fmi_version} FMU"
     if not (loop._all_driven and loop._every_output):
         return "the plant's inputs or outputs are mapped"
     if loop.sensors is not None:
@@ -122,10 +127,10 @@ class CompiledLoop:
         self.loop, self.link = loop, link
         plant, handle = loop.plant, loop.plant.handle
         component = handle.component
+        set_real, do_step, get_real = (_function(handle, f) for f in _CALLS[plant.fmi_version])
         self.struct = _Loop(component=getattr(component, "value", component),
-                            set_real=_function(handle, "fmi2SetReal"),
-                            do_step=_function(handle, "fmi2DoStep"),
-                            get_real=_function(handle, "fmi2GetReal"), h=loop.h)
+                            set_real=set_real, do_step=do_step, get_real=get_real,
+                            fmi_version=plant.fmi_version, h=loop.h)
         names = loop.output_names
         self.struct.vr_in[:] = [plant.variable(n).value_reference for n in loop.input_variables]
         self.struct.n_out = len(names)
@@ -185,13 +190,17 @@ class CompiledLoop:
             self._raise(self.stop.done)
 
     def _raise(self, k: int) -> None:
+        """The error the Python tick raises where the C loop stopped, at tick ``k``."""
         plant, call = self.loop.plant, self.stop.call
-        if call in _STOP_CALLS:
-            exc = FMICallException(_STOP_CALLS[call], self.stop.status)
-            raise (plant.step_error(exc) if call == 2 else plant.error(exc)) from exc
+        if call in (_STOP_TERMINATE, _STOP_EARLY):
+            raise fmi3_step_end(call == _STOP_TERMINATE, call == _STOP_EARLY,
+                                self.stop.last_time)
+        if call != _STOP_NOT_FINITE:
+            exc = FMICallException(_CALLS[plant.fmi_version][call - 1], self.stop.status)
+            raise (plant.step_error(exc) if call == _STOP_DO_STEP else plant.error(exc)) from exc
         n = self.struct.n_out
         check_finite(self.loop.output_names, list(self.stop.y[:n]), (k + 1) * self.loop.h)
-        raise FmuError(f"the compiled loop stopped at tick {k} (code {call})")
+        raise FmuError(f"the compiled loop stopped at tick {k} on finite outputs")
 
     def _hand_back(self) -> None:
         """The estimator's state back into the Python core; the saturations counted."""

@@ -303,10 +303,9 @@ class FmuPlant(FmuInstance):
             _event, terminate, early, last = self._fmu.doStep(t, h)
         except FMICallException as exc:
             raise self.step_error(exc) from exc
-        if terminate:
-            raise PlantStopped(f"the FMU asked to terminate the simulation at t = {last:.6g} s")
-        if early:
-            raise FmuError(f"the FMU returned early from doStep at t = {last:.6g} s")
+        stop = fmi3_step_end(terminate, early, last)
+        if stop is not None:
+            raise stop
 
     def step_error(self, exc: FMICallException) -> FmuError:
         """The error of a failed doStep: PlantStopped when an FMI 2.0 FMU has ended the
@@ -320,6 +319,16 @@ class FmuPlant(FmuInstance):
             return self._fmu.getBooleanStatus(fmi2.fmi2Terminated)
         except FMICallException:
             return True
+
+
+def fmi3_step_end(terminate: bool, early: bool, last: float) -> FmuError | None:
+    """The error of an FMI 3.0 doStep that asked to terminate or returned early at ``last``
+    [s] (PlantStopped, FmuError), None when it did neither."""
+    if terminate:
+        return PlantStopped(f"the FMU asked to terminate the simulation at t = {last:.6g} s")
+    if early:
+        return FmuError(f"the FMU returned early from doStep at t = {last:.6g} s")
+    return None
 
 
 def check_finite(names: Sequence[str], values: Sequence[float], t: float) -> None:

@@ -47,6 +47,7 @@ CASES = {
                                         "controller": "skyhook",
                                         "law_options": {"mode": "continuous"}},
     "wc-sine": {"road": "sine", "controller": "wc"},
+    "mixed-mr-fmi3": {"road": "iso8608", "fmi_version": 3},
 }
 
 
@@ -83,17 +84,18 @@ def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path):
     assert got_link.scaling.codec.saturated == counts
 
 
-def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path):
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path, fmi):
     # the plant's RK4 at 50 ms steps on a 20 Hz run: its states run away and doStep
     # returns Error a few ticks in (what the FMU logged is in the reason)
     options = {"road": "bump", "rate_hz": 20.0, "set_values": {"h_int": 0.05},
-               "duration": 10.0}
+               "duration": 10.0, "fmi_version": fmi}
     ref, _ = offline(tmp_path, "python", **options)
     got, _ = offline(tmp_path, "auto", **options)
     assert got["_loop"] == "compiled"
     assert ref["_stop"] is not None and ref["_stop"]["by"] == "plant"
     assert got["_stop"] == ref["_stop"]
-    assert "fmi2DoStep returned Error" in got["_stop"]["reason"]
+    assert f"fmi{fmi}DoStep returned Error" in got["_stop"]["reason"]
     assert "non-finite" in got["_stop"]["reason"]  # the FMU's own log line
     assert 0 < got["t"].size < 200
     assert_same_rows(ref, got)
@@ -101,7 +103,6 @@ def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path):
 
 @pytest.mark.parametrize("options,why", [
     ({"sensor_model": "typical"}, "sensor model"),
-    ({"fmi_version": 3}, "FMI 3.0"),
     ({"ecu_period_s": 0.002}, "own period"),
     ({"ecu_compute_delay_s": 0.0005}, "compute delay"),
     ({"sensors": "ideal"}, "ideal estimator"),

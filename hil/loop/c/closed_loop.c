@@ -1,6 +1,6 @@
 /* The offline closed loop compiled: ticks of hil/loop/tick.py (PlantLoop.tick) with the
  * in-process link of hil/ecu_link/in_process.py (event-driven ECU, no compute delay, the
- * DBC's scaling of every frame), for an FMI 2.0 plant bound by name, perfect sensors.
+ * DBC's scaling of every frame), for an FMI 2.0 or 3.0 plant bound by name, perfect sensors.
  *
  * The FMU is called through the function pointers fmpy loaded; the ECU is ecu_core.c.
  * Each tick does what the Python tick does, in the same order and with the same doubles,
@@ -13,14 +13,20 @@
 
 #include "ecu_core.h"
 
+#include <stdbool.h>
+
 typedef int (*fmi2_set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*fmi2_get_real_fn)(void *, const unsigned int *, size_t, double *);
 typedef int (*fmi2_do_step_fn)(void *, double, double, int);
+typedef int (*fmi3_set_float64_fn)(void *, const uint32_t *, size_t, const double *, size_t);
+typedef int (*fmi3_get_float64_fn)(void *, const uint32_t *, size_t, double *, size_t);
+typedef int (*fmi3_do_step_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
 enum { HIL_N_IN = 4, HIL_MAX_OUT = 16, HIL_MAX_REQ = 8 };
 /* What stopped a block of ticks early (hil_loop_stop.call). */
-enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE };
-enum { FMI2_WARNING = 1 };
+enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE,
+       STOP_TERMINATE, STOP_EARLY_RETURN };
+enum { FMI_WARNING = 1 };  /* fmi2Warning = fmi3Warning: worse ends the run (as fmpy) */
 
 /* One DBC signal's scaling (can_protocol.codec.FrameCodec._raw and _scaled). */
 typedef struct {
@@ -30,9 +36,8 @@ typedef struct {
 
 typedef struct {
     void *component;
-    fmi2_set_real_fn set_real;
-    fmi2_do_step_fn do_step;
-    fmi2_get_real_fn get_real;
+    void *set_real, *do_step, *get_real;  /* fmi2SetReal ... or fmi3SetFloat64 ... */
+    int32_t fmi_version, pad;
     unsigned int vr_in[HIL_N_IN], vr_out[HIL_MAX_OUT];
     int32_t n_out, n_req;
     int32_t req_slot[HIL_MAX_REQ];        /* place in y of each recorded measured channel */
@@ -51,6 +56,7 @@ typedef struct {
 typedef struct {
     int32_t call, status;
     int64_t done;                         /* ticks completed by all calls so far */
+    double last_time;                     /* FMI 3.0 terminate or early return: its time */
     double y[HIL_MAX_OUT];               /* the outputs of the tick that stopped, if read */
     int64_t saturated[ECU_N_MEAS + 2];    /* Sensors signals, then current, c_demand */
 } hil_loop_stop;
@@ -90,13 +96,39 @@ static void ecu_answer(const hil_loop *L, ecu_core *core, const double *y, hil_c
     held->failsafe = 0.0;
 }
 
-/* What stopped a call after n ticks: the call and its status, counted in stop->done. */
-static int64_t stopped(hil_loop_stop *stop, int32_t call, int32_t status, int64_t n)
+/* What stopped a call after n ticks (its status is in stop), counted in stop->done. */
+static int64_t stopped(hil_loop_stop *stop, int32_t call, int64_t n)
 {
     stop->call = call;
-    stop->status = status;
     stop->done += n;
     return n;
+}
+
+/* One FMU step: inputs in, doStep(t, h), outputs into y; STOP_NONE or what stopped it
+ * (FmuPlant.real_writer, do_step, real_reader). */
+static int32_t plant_step(const hil_loop *L, const double *in, double t, double h, double *y,
+                          hil_loop_stop *stop)
+{
+    const size_t n_out = (size_t)L->n_out;
+    int status;
+    if (L->fmi_version == 2) {
+        status = ((fmi2_set_real_fn)L->set_real)(L->component, L->vr_in, HIL_N_IN, in);
+        if (status > FMI_WARNING) return stop->status = status, STOP_SET_REAL;
+        status = ((fmi2_do_step_fn)L->do_step)(L->component, t, h, 1);
+        if (status > FMI_WARNING) return stop->status = status, STOP_DO_STEP;
+        status = ((fmi2_get_real_fn)L->get_real)(L->component, L->vr_out, n_out, y);
+        return status > FMI_WARNING ? (stop->status = status, STOP_GET_REAL) : STOP_NONE;
+    }
+    bool event = false, terminate = false, early = false;
+    status = ((fmi3_set_float64_fn)L->set_real)(L->component, L->vr_in, HIL_N_IN, in, HIL_N_IN);
+    if (status > FMI_WARNING) return stop->status = status, STOP_SET_REAL;
+    status = ((fmi3_do_step_fn)L->do_step)(L->component, t, h, true, &event, &terminate, &early,
+                                           &stop->last_time);
+    if (status > FMI_WARNING) return stop->status = status, STOP_DO_STEP;
+    if (terminate) return STOP_TERMINATE;
+    if (early) return STOP_EARLY_RETURN;
+    status = ((fmi3_get_float64_fn)L->get_real)(L->component, L->vr_out, n_out, y, n_out);
+    return status > FMI_WARNING ? (stop->status = status, STOP_GET_REAL) : STOP_NONE;
 }
 
 /* Ticks k0 .. k1-1; road[k] is the road height [m] at the start of tick k (k1 + 1 values
@@ -117,16 +149,12 @@ int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int
         in[1] = (zr_end - zr) / h;
         in[2] = cmd.current;
         in[3] = cmd.c_demand;
-        int status = L->set_real(L->component, L->vr_in, HIL_N_IN, in);
-        if (status > FMI2_WARNING) return stopped(stop, STOP_SET_REAL, status, k - k0);
-        status = L->do_step(L->component, t, h, 1);
-        if (status > FMI2_WARNING) return stopped(stop, STOP_DO_STEP, status, k - k0);
-        status = L->get_real(L->component, L->vr_out, (size_t)n_out, y);
-        if (status > FMI2_WARNING) return stopped(stop, STOP_GET_REAL, status, k - k0);
+        const int32_t call = plant_step(L, in, t, h, y, stop);
+        if (call != STOP_NONE) return stopped(stop, call, k - k0);
         for (int i = 0; i < n_out; i++) {
             if (!isfinite(y[i])) {
                 for (int j = 0; j < n_out; j++) stop->y[j] = y[j];
-                return stopped(stop, STOP_NOT_FINITE, 0, k - k0);
+                return stopped(stop, STOP_NOT_FINITE, k - k0);
             }
         }
         if (L->with_ecu) ecu_answer(L, core, y, held, stop);
