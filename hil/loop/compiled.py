@@ -23,7 +23,7 @@ from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
 from hil.errors import FmuError
 from hil.loop.tick import PlantLoop
 from hil.plant.binding import REQUIRED_OUTPUTS
-from hil.plant.fmu import check_finite, fmi3_step_end
+from hil.plant.fmu import FmuPlant, check_finite, fmi3_step_end
 from native_lib import NativeBuildError, load_library
 
 __all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
@@ -97,6 +97,8 @@ def _why_not_link(link: object) -> str | None:
 
 def why_python(loop: PlantLoop, link: object) -> str | None:
     """None when :class:`CompiledLoop` can run ``loop`` with ``link``, else why not."""
+    if type(loop.plant) is not FmuPlant:  # model exchange, a system of FMUs
+        return f"the plant is a {type(loop.plant).__name__}, not one co-simulation FMU"
     if loop.plant.fmi_version not in _CALLS:
         return f"the plant is an FMI {loop.plant.fmi_version} FMU"
     if not (loop._all_driven and loop._every_output):

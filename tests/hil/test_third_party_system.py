@@ -167,6 +167,7 @@ def test_split_plant_runs_the_mr_controller_like_the_monolithic_plant(tmp_path):
     mono = execute(RunConfig(out=tmp_path / "mono", **common), say=lambda _: None)
     split = execute(RunConfig(out=tmp_path / "sys", fmu=path, **common), say=lambda _: None)
     assert split["status"] == "completed", split.get("stop_reason")
+    assert split["offline"]["loop"].startswith("python (the plant is a SystemPlant")
     errs = _errors(mono["metrics"], split["metrics"])
     assert max(errs.values()) < 0.02, errs
 
@@ -213,6 +214,7 @@ def test_model_exchange_plant_matches_builtin_passive(tmp_path, me_fmu):
     assert isinstance(plant, MePlant)
     plant.close()
     data = _offline(me_fmu, tmp_path / "me", {}, 0.0)
+    assert data["_loop"].startswith("python (the plant is a MePlant")
     errs = _errors(summarize(ref), summarize(data))
     assert max(errs.values()) < 0.01, errs
     # same solver (RK4, 0.1 ms) on the same equations: the time series agree closely
