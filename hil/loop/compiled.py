@@ -1,10 +1,11 @@
 """The offline loop compiled (``hil/loop/c/closed_loop.c``): the ticks of
 :class:`hil.loop.tick.PlantLoop` with the in-process ECU, in C, the same rows bit for bit.
 
-It runs where it gives exactly what the Python loop gives: an FMI 2.0 or 3.0 plant whose
-inputs and outputs are bound by name, perfect sensors, and either a constant command (the
-passive baseline) or the in-process ECU answering each frame with no compute delay, its core
-one that :mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
+It runs where it gives exactly what the Python loop gives: one FMI 2.0 or 3.0
+co-simulation plant whose inputs and outputs are bound by name, any sensor model
+(:mod:`hil.sensors.compiled`), and either a constant command (the passive baseline) or the
+in-process ECU answering each frame with no compute delay, its core one that
+:mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
 The run goes block by block (Ctrl-C is seen between blocks); an FMI error, a stop of the FMU
 or a diverging output ends it with the error the Python tick raises, after the same rows.
 """
@@ -24,6 +25,9 @@ from hil.errors import FmuError
 from hil.loop.tick import PlantLoop
 from hil.plant.binding import REQUIRED_OUTPUTS
 from hil.plant.fmu import FmuPlant, check_finite, fmi3_step_end
+from hil.sensors import compiled as sensors_compiled
+from hil.sensors.channel import SensorChannel
+from hil.sensors.compiled import CompiledSensor, SensorStruct
 from native_lib import NativeBuildError, load_library
 
 __all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
@@ -31,7 +35,7 @@ __all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
 SOURCE = Path(__file__).resolve().parent / "c" / "closed_loop.c"
 #: Ticks per call into C (a Ctrl-C waits for at most one block).
 BLOCK_TICKS = 8192
-_N_OUT_MAX, _N_REQ_MAX = 16, 8
+_N_OUT_MAX = 16
 #: The FMI functions the loop calls, by FMI version (closed_loop.c: STOP_SET_REAL ...).
 _CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
           3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
@@ -48,10 +52,9 @@ class _Signal(ctypes.Structure):
 class _Loop(ctypes.Structure):
     _fields_ = [("component", _p), ("set_real", _p), ("do_step", _p), ("get_real", _p),
                 ("fmi_version", _i32), ("pad", _i32), ("vr_in", _u32 * 4),
-                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32),
-                ("n_req", _i32), ("req_slot", _i32 * _N_REQ_MAX), ("meas_slot", _i32 * 3),
-                ("with_ecu", _i32), ("with_scaling", _i32), ("sensors", _Signal * 3),
-                ("command", _Signal * 2), ("h", _d)]
+                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32), ("meas_slot", _i32 * 3),
+                ("with_ecu", _i32), ("with_scaling", _i32), ("sensor", SensorStruct * 3),
+                ("frame", _Signal * 3), ("command", _Signal * 2), ("h", _d)]
 
 
 class _Command(ctypes.Structure):
@@ -70,8 +73,9 @@ _library: ctypes.CDLL | None = None
 def _lib() -> ctypes.CDLL:
     global _library
     if _library is None:
-        lib = load_library("hil_closed_loop", (SOURCE, *ecu_compiled.SOURCES),
-                           (ecu_compiled.C_DIR,))
+        lib = load_library("hil_closed_loop",
+                           (SOURCE, *ecu_compiled.SOURCES, *sensors_compiled.SOURCES),
+                           (ecu_compiled.C_DIR, sensors_compiled.C_DIR))
         lib.hil_run_ticks.argtypes = [ctypes.POINTER(_Loop),
                                       ctypes.POINTER(ecu_compiled.EcuCoreStruct),
                                       ctypes.POINTER(_d), _i64, _i64, ctypes.POINTER(_d),
@@ -103,8 +107,9 @@ def why_python(loop: PlantLoop, link: object) -> str | None:
         return f"the plant is an FMI {loop.plant.fmi_version} FMU"
     if not (loop._all_driven and loop._every_output):
         return "the plant's inputs or outputs are mapped"
-    if loop.sensors is not None:
-        return "the sensor model is not perfect"
+    if loop.sensors is not None and any(type(c) is not SensorChannel
+                                        for c in loop.sensors.channels.values()):
+        return "a sensor has no compiled form"
     if len(loop.output_names) > _N_OUT_MAX:
         return "the plant has too many outputs"
     return _why_not_link(link)
@@ -138,8 +143,6 @@ class CompiledLoop:
         self.struct.n_out = len(names)
         self.struct.vr_out[: len(names)] = [plant.variable(n).value_reference
                                             for n in loop.output_variables]
-        self.struct.n_req = len(REQUIRED_OUTPUTS)
-        self.struct.req_slot[: len(REQUIRED_OUTPUTS)] = [names.index(n) for n in REQUIRED_OUTPUTS]
         self.struct.meas_slot[:] = [names.index(n) for n in ecu_compiled.MEASUREMENT]
         self.core = None
         if isinstance(link, InProcessLink):
@@ -155,7 +158,7 @@ class CompiledLoop:
         codec = link.scaling.codec
         self.struct.with_scaling = 1
         for i, name in enumerate(ecu_compiled.MEASUREMENT):
-            self.struct.sensors[i] = _signal(codec, "Sensors", name)
+            self.struct.frame[i] = _signal(codec, "Sensors", name)
         for i, name in enumerate(_COMMAND_SIGNALS):
             self.struct.command[i] = _signal(codec, "CurrentCommand", name)
 
@@ -168,9 +171,13 @@ class CompiledLoop:
         """Ticks 0 .. n_ticks - 1 into the loop's recorder; raises what the Python tick
         raises (FmuError, PlantStopped, PlantDiverged) after the rows before it."""
         recorder, loop = self.loop.recorder, self.loop
-        if recorder.data.shape[1] != 6 + self.struct.n_out + self.struct.n_req:
+        if recorder.data.shape[1] != 6 + self.struct.n_out + len(REQUIRED_OUTPUTS):
             raise ValueError("the recorder's channels are not the tick's row")
         road = self.road(n_ticks)
+        front_end = self.loop.sensors
+        sensors = [CompiledSensor(front_end.channels.get(name) if front_end else None,
+                                  n_ticks, self.struct.sensor[i])
+                   for i, name in enumerate(ecu_compiled.MEASUREMENT)]
         core = ctypes.byref(self.core.struct) if self.core else None
         first_row, self.stop.done = recorder.rows, 0
         try:
@@ -187,6 +194,8 @@ class CompiledLoop:
             recorder.rows = first_row + self.stop.done
             if self.stop.done:
                 loop.last_t = self.stop.done * loop.h
+            for sensor in sensors:
+                sensor.hand_back()
             self._hand_back()
         if self.stop.call:
             self._raise(self.stop.done)
@@ -222,6 +231,8 @@ class CompiledLoop:
 #: The CurrentCommand signals the plant applies, in the order of the C command.
 _COMMAND_SIGNALS = ("current", "c_demand")
 assert set(_COMMAND_SIGNALS) == _APPLIED
+#: The C row writes the measured channels in the ECU's measurement order.
+assert tuple(REQUIRED_OUTPUTS) == tuple(ecu_compiled.MEASUREMENT)
 
 
 def _as_tuple(cmd: ActuatorCommand) -> tuple[float, float, float, float]:

@@ -33,9 +33,11 @@ def offline(tmp_path, loop: str, **options):
 
 
 def assert_same_rows(a: dict, b: dict) -> None:
+    """The same doubles, bit for bit (0.0 and -0.0 told apart)."""
     names = [n for n in a if not n.startswith("_")]
     assert names and a["t"].size > 0
-    differ = [n for n in names if not np.array_equal(a[n], b[n], equal_nan=True)]
+    differ = [n for n in names if a[n].shape != b[n].shape
+              or not np.array_equal(a[n].view(np.uint64), b[n].view(np.uint64))]
     assert differ == [], f"channels differ: {differ}"
 
 
@@ -48,6 +50,9 @@ CASES = {
                                         "law_options": {"mode": "continuous"}},
     "wc-sine": {"road": "sine", "controller": "wc"},
     "mixed-mr-fmi3": {"road": "iso8608", "fmi_version": 3},
+    "mixed-typical-sensors": {"road": "iso8608", "sensor_model": "typical"},
+    "sh-add-worst-sensors-bump": {"road": "bump", "controller": "sh-add",
+                                  "sensor_model": "worst"},
 }
 
 
@@ -59,6 +64,39 @@ def test_the_compiled_loop_records_the_python_rows_bit_for_bit(tmp_path, options
     assert ref["_stop"] is None and got["_stop"] is None
     assert_same_rows(ref, got)
     assert np.ptp(got["current" if options.get("damper") != "ideal" else "c_demand"]) > 0
+
+
+#: Every effect of a sensor at once: a random walk of the bias, dropouts of both kinds (one
+#: that ends, one that does not), a range the bump exceeds, a converter without steps.
+SENSOR_FILE = """
+base = "typical"
+seed = 7
+[body_acc]
+bias_walk = 0.002
+dropout = { at_s = 0.8, for_s = 0.3, mode = "stuck" }
+[wheel_acc]
+range = 10.0
+jitter_s = 0.0002
+[susp_defl]
+resolution = 0.0
+dropout = { at_s = 1.5, mode = "zero" }
+"""
+
+
+def test_every_sensor_effect_reads_the_same_compiled(tmp_path):
+    path = tmp_path / "sensors.toml"
+    path.write_text(SENSOR_FILE)
+    options = {"road": "bump", "sensor_model": str(path)}
+    ref, _ = offline(tmp_path, "python", **options)
+    got, _ = offline(tmp_path, "auto", **options)
+    assert got["_loop"] == "compiled"
+    assert_same_rows(ref, got)
+    meas = got["wheel_acc_meas"]
+    assert 10.0 < np.max(np.abs(meas)) < 10.1  # held at its range (then rounded to its step)
+    assert np.sum(np.abs(meas) > 10.0) > 5
+    assert np.all(got["susp_defl_meas"][got["t"] >= 1.5] == 0.0)
+    stuck = (got["t"] > 0.8) & (got["t"] < 1.1)
+    assert np.ptp(got["body_acc_meas"][stuck]) == 0.0
 
 
 def test_the_passive_baseline_runs_compiled_and_equal(tmp_path):
@@ -102,7 +140,6 @@ def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path, fmi):
 
 
 @pytest.mark.parametrize("options,why", [
-    ({"sensor_model": "typical"}, "sensor model"),
     ({"ecu_period_s": 0.002}, "own period"),
     ({"ecu_compute_delay_s": 0.0005}, "compute delay"),
     ({"sensors": "ideal"}, "ideal estimator"),

@@ -1,6 +1,7 @@
 /* The offline closed loop compiled: ticks of hil/loop/tick.py (PlantLoop.tick) with the
  * in-process link of hil/ecu_link/in_process.py (event-driven ECU, no compute delay, the
- * DBC's scaling of every frame), for an FMI 2.0 or 3.0 plant bound by name, perfect sensors.
+ * DBC's scaling of every frame) and the sensors of hil/sensors (sensor_channel.c), for one
+ * FMI 2.0 or 3.0 co-simulation plant bound by name.
  *
  * The FMU is called through the function pointers fmpy loaded; the ECU is ecu_core.c.
  * Each tick does what the Python tick does, in the same order and with the same doubles,
@@ -12,6 +13,7 @@
 #include <stdint.h>
 
 #include "ecu_core.h"
+#include "sensor_channel.h"
 
 #include <stdbool.h>
 
@@ -22,7 +24,7 @@ typedef int (*fmi3_set_float64_fn)(void *, const uint32_t *, size_t, const doubl
 typedef int (*fmi3_get_float64_fn)(void *, const uint32_t *, size_t, double *, size_t);
 typedef int (*fmi3_do_step_fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
-enum { HIL_N_IN = 4, HIL_MAX_OUT = 16, HIL_MAX_REQ = 8 };
+enum { HIL_N_IN = 4, HIL_MAX_OUT = 16 };
 /* What stopped a block of ticks early (hil_loop_stop.call). */
 enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE,
        STOP_TERMINATE, STOP_EARLY_RETURN };
@@ -39,11 +41,11 @@ typedef struct {
     void *set_real, *do_step, *get_real;  /* fmi2SetReal ... or fmi3SetFloat64 ... */
     int32_t fmi_version, pad;
     unsigned int vr_in[HIL_N_IN], vr_out[HIL_MAX_OUT];
-    int32_t n_out, n_req;
-    int32_t req_slot[HIL_MAX_REQ];        /* place in y of each recorded measured channel */
-    int32_t meas_slot[ECU_N_MEAS];        /* place in y of what the ECU measures */
+    int32_t n_out;
+    int32_t meas_slot[ECU_N_MEAS];        /* place in y of what the sensors measure */
     int32_t with_ecu, with_scaling;       /* 0, 0: a constant command (no ECU) */
-    hil_signal sensors[ECU_N_MEAS];       /* Sensors frame, in the ECU's measurement order */
+    hil_sensor sensor[ECU_N_MEAS];        /* the sensors, in the ECU's measurement order */
+    hil_signal frame[ECU_N_MEAS];         /* their signals in the Sensors frame */
     hil_signal command[2];                /* CurrentCommand: current, c_demand */
     double h;
 } hil_loop;
@@ -65,6 +67,7 @@ typedef struct {
 static double quantize(const hil_signal *sig, double value, int64_t *saturated)
 {
     double raw = nearbyint((value - sig->offset) / sig->scale);
+    if (raw == 0.0) raw = 0.0;  /* Python's round gives the int 0, never -0 */
     if (isinf(raw)) {
         *saturated += 1;
         raw = value > 0 ? sig->raw_max : sig->raw_min;
@@ -75,14 +78,15 @@ static double quantize(const hil_signal *sig, double value, int64_t *saturated)
     return sig->integer ? raw : raw * sig->scale + sig->offset;
 }
 
-/* InProcessLink.send: the ECU's command from the outputs y, held for the next tick. */
-static void ecu_answer(const hil_loop *L, ecu_core *core, const double *y, hil_command *held,
-                       hil_loop_stop *stop)
+/* InProcessLink.send: the ECU's command from what the sensors measured, held for the
+ * next tick. */
+static void ecu_answer(const hil_loop *L, ecu_core *core, const double *measured,
+                       hil_command *held, hil_loop_stop *stop)
 {
     double meas[ECU_N_MEAS], cmd[ECU_N_CMD];
     for (int i = 0; i < ECU_N_MEAS; i++) {
-        const double v = y[L->meas_slot[i]];
-        meas[i] = L->with_scaling ? quantize(&L->sensors[i], v, &stop->saturated[i]) : v;
+        const double v = measured[i];
+        meas[i] = L->with_scaling ? quantize(&L->frame[i], v, &stop->saturated[i]) : v;
     }
     ecu_core_step(core, meas, L->h, cmd);
     double current = cmd[CMD_CURRENT], c_demand = cmd[CMD_C_DEMAND];
@@ -135,12 +139,12 @@ static int32_t plant_step(const hil_loop *L, const double *in, double t, double 
  * needed). Rows go to rows[(k - k0) * n_cols ...]; held is the command the next tick applies.
  * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set), also
  * added to stop->done. */
-int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int64_t k0,
+int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k0,
                       int64_t k1, double *rows, hil_command *held, hil_loop_stop *stop)
 {
     const double h = L->h;
-    const int n_out = L->n_out, n_cols = 2 + n_out + 4 + L->n_req;
-    double in[HIL_N_IN], y[HIL_MAX_OUT];
+    const int n_out = L->n_out, n_cols = 2 + n_out + 4 + ECU_N_MEAS;
+    double in[HIL_N_IN], y[HIL_MAX_OUT], measured[ECU_N_MEAS];
     for (int64_t k = k0; k < k1; k++) {
         const double t = (double)k * h;
         const hil_command cmd = *held;
@@ -157,16 +161,21 @@ int64_t hil_run_ticks(const hil_loop *L, ecu_core *core, const double *road, int
                 return stopped(stop, STOP_NOT_FINITE, k - k0);
             }
         }
-        if (L->with_ecu) ecu_answer(L, core, y, held, stop);
+        const double t_next = (double)(k + 1) * h;
+        for (int i = 0; i < ECU_N_MEAS; i++) {  /* SensorFrontEnd.measure */
+            const double v = y[L->meas_slot[i]];
+            measured[i] = L->sensor[i].active ? hil_sensor_read(&L->sensor[i], v, t_next) : v;
+        }
+        if (L->with_ecu) ecu_answer(L, core, measured, held, stop);
         double *row = rows + (k - k0) * n_cols;
-        row[0] = (double)(k + 1) * h;
+        row[0] = t_next;
         row[1] = zr_end;
         for (int i = 0; i < n_out; i++) row[2 + i] = y[i];
         row[2 + n_out] = cmd.current;
         row[3 + n_out] = cmd.c_demand;
         row[4 + n_out] = cmd.age_s;
         row[5 + n_out] = cmd.failsafe;
-        for (int i = 0; i < L->n_req; i++) row[6 + n_out + i] = y[L->req_slot[i]];
+        for (int i = 0; i < ECU_N_MEAS; i++) row[6 + n_out + i] = measured[i];
     }
     stop->done += k1 - k0;
     return k1 - k0;
