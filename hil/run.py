@@ -34,7 +34,7 @@ from hil.record.spectra import spectra_summary
 from hil.record.summary import write_summary
 from hil.record.verdict import Verdict, failed, stopped, verdict_of
 from hil.road import Road, make_road
-from hil.sensors import sensor_model
+from hil.sensors import report_sensors, sensor_model
 
 Say = Callable[[str], None]
 
@@ -146,6 +146,7 @@ def run_offline(plan: RunPlan, summary: dict, say: Say) -> dict:
                           "loop": data["_loop"]}
     if link.scaling is not None:  # the frames' DBC scaling saturates as on the bus
         summary["can"] = {"saturated": dict(link.scaling.codec.saturated)}
+    report_sensors(summary, data.get("_sensors"), say)
     if data["_stop"]:
         summary["stop"] = data["_stop"]
     if data["_notes"]:

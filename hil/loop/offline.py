@@ -16,14 +16,15 @@ from hil.loop.plan import RunPlan
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import opened_plant, start_values_for
 from hil.record.channels import ChannelRecorder, run_metadata
-from hil.sensors import front_end_for
+from hil.sensors import front_end_for, sensors_part
 
 
 def run_plant_offline(plan: RunPlan, link_factory: Callable[[object], EcuLink],
                       needs: frozenset[str] = frozenset()) -> dict:
     """Run ``plan`` with the link ``link_factory(plant)`` gives; return the channel arrays,
     plus ``_stop`` (None when the run reached its end, else who stopped it, why and when),
-    ``_notes`` and ``_loop``. The channels recorded up to a stop or an error are written."""
+    ``_notes``, ``_loop`` and ``_sensors`` (:func:`hil.sensors.sensors_part`). The channels
+    recorded up to a stop or an error are written."""
     names, units = channel_layout()
     plan.folder.mkdir(parents=True, exist_ok=True)
     recorder = ChannelRecorder(plan.folder, names, units, plan.n_ticks,
@@ -64,4 +65,5 @@ def _step_all(plan: RunPlan, recorder: ChannelRecorder,
             out["_stop"] = {"by": "plant", "reason": str(exc), "at_s": loop.last_t}
         except KeyboardInterrupt:
             out["_stop"] = {"by": "user", "reason": "interrupted (Ctrl-C)", "at_s": loop.last_t}
+        out["_sensors"] = sensors_part(loop.sensors)
     return out

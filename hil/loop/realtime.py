@@ -46,7 +46,7 @@ from hil.record.bus_monitor import BusMonitor
 from hil.record.channels import ChannelRecorder, run_metadata
 from hil.record.realtime_summary import fill_realtime_summary
 from hil.record.trace import TraceRecorder, trace_channel_name
-from hil.sensors import front_end_for
+from hil.sensors import front_end_for, report_sensors, sensors_part
 from rt_process import prepare_realtime, release_realtime
 
 Say = Callable[[str], None]
@@ -163,6 +163,7 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
             summary["realtime"]["platform_s"] = state["cpu_times"].figures()
         if state.get("floor") and "realtime" in summary:
             summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
+        report_sensors(summary, sensors_part(state.get("sensors")), say)
         rec = sched.record
         if rec is not None:
             np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
@@ -194,6 +195,7 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
         loop = PlantLoop(plant, plan.road.height, link, session.recorder, plan.h,
                          binding=binding, needs=needs,
                          sensors=front_end_for(plan.sensor_model, plan.h))
+        state["sensors"] = loop.sensors
         progress = None if config.quiet else ProgressLine(loop, link, sched, plan.duration, say)
         if progress is not None:
             progress.start()  # before the real-time set-up: it stays an ordinary thread

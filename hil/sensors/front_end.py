@@ -3,7 +3,7 @@ what the sensors measure out (the true velocities of ``--sensors ideal`` pass un
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -41,3 +41,22 @@ def front_end_for(model: SensorModel | None, h: float) -> SensorFrontEnd | None:
     if model is None or model.perfect:
         return None
     return SensorFrontEnd(model, h)
+
+
+def sensors_part(front_end: SensorFrontEnd | None) -> dict | None:
+    """The sensors' entry of summary.json: the model and how many readings each sensor held
+    at its range (a real sensor's clipping, not a fault of the bench); None when perfect."""
+    if front_end is None:
+        return None
+    return {"model": front_end.model.name, "saturated": front_end.saturated()}
+
+
+def report_sensors(summary: dict, part: dict | None, say: Callable[[str], None]) -> None:
+    """Put :func:`sensors_part`'s ``part`` into ``summary`` (``sensors``) and say when a
+    sensor held readings at its range."""
+    if part is None:
+        return
+    summary["sensors"] = part
+    if part["saturated"]:
+        say("note: sensors held readings at their range: " + ", ".join(
+            f"{name} {n}x" for name, n in part["saturated"].items()))

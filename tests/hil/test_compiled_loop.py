@@ -94,6 +94,9 @@ def test_every_sensor_effect_reads_the_same_compiled(tmp_path):
     meas = got["wheel_acc_meas"]
     assert 10.0 < np.max(np.abs(meas)) < 10.1  # held at its range (then rounded to its step)
     assert np.sum(np.abs(meas) > 10.0) > 5
+    assert got["_sensors"] == ref["_sensors"]
+    # each held reading is recorded one step above the range (so are the few just below it)
+    assert 0 < got["_sensors"]["saturated"]["wheel_acc"] <= np.sum(np.abs(meas) > 10.0)
     assert np.all(got["susp_defl_meas"][got["t"] >= 1.5] == 0.0)
     stuck = (got["t"] > 0.8) & (got["t"] < 1.1)
     assert np.ptp(got["body_acc_meas"][stuck]) == 0.0

@@ -68,6 +68,9 @@ def test_offline_and_realtime_agree_to_the_last_digit(tmp_path, sensor_model):
     rt = realtime_in_lockstep(common, tmp_path)
     s = json.loads((rt / "summary.json").read_text())
     assert s["can"]["failsafe_ticks"] == 0
+    s_off = json.loads((tmp_path / "off" / "summary.json").read_text())
+    assert s_off["offline"]["loop"] == "compiled"  # against the real-time run's Python ticks
+    assert s_off.get("sensors") == s.get("sensors")  # the same sensors, the same counts
     a, b = load_channels(tmp_path / "off"), load_channels(rt)
     assert set(a) == set(b)
     for name in sorted(set(a) - WALL_CLOCK):
