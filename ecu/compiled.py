@@ -3,9 +3,9 @@ bit for bit, at a fraction of the cost a tick.
 
 The Python classes stay the definition of every law; the C form is written operation for
 operation after them and tested against them (tests/ecu/test_compiled_core.py). What it
-covers: the complementary estimator, every law of :mod:`ecu.laws`, the inverse MR model or
-none. :func:`compiled_form` says why a core has no compiled form (the ideal estimator, a law
-it does not know); :class:`CompiledCore` copies the state of a Python core in and out, so a
+covers: the complementary and the ideal estimator, every law of :mod:`ecu.laws`, the inverse
+MR model or none. :func:`compiled_form` says why a core has no compiled form (an estimator
+or a law it does not know); :class:`CompiledCore` copies the state of a Python core in and out, so a
 run can start in Python and go on compiled.
 """
 
@@ -15,20 +15,22 @@ import ctypes
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from can_protocol.signals import SENSOR_SIGNALS
+from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu import laws
 from ecu.core import Command, EcuCore
-from ecu.estimation import ComplementaryEstimator
+from ecu.estimation import ComplementaryEstimator, IdealEstimator
 from ecu.mr_model import MRInverseModel
 from native_lib import load_library
 
-__all__ = ["C_DIR", "MEASUREMENT", "SOURCES", "CompiledCore", "EcuCoreStruct", "compiled_form",
-           "library"]
+__all__ = ["C_DIR", "MEASUREMENT", "MEASUREMENT_IDEAL", "SOURCES", "CompiledCore",
+           "EcuCoreStruct", "compiled_form", "library"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 SOURCES = (C_DIR / "ecu_core.c",)
-#: The measurement the compiled core takes, in its order (ecu_core.h: ECU_BODY_ACC ...).
+#: The measurement the compiled core takes, in its order (ecu_core.h: ECU_BODY_ACC ...);
+#: an ideal core takes the true velocities after it.
 MEASUREMENT = SENSOR_SIGNALS
+MEASUREMENT_IDEAL = SENSOR_SIGNALS + TRUE_VEL_SIGNALS
 _c_double, _c_int32, _c_int64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64
 
 
@@ -58,7 +60,7 @@ class MrStruct(ctypes.Structure):
 class EcuCoreStruct(ctypes.Structure):
     """``ecu_core``."""
     _fields_ = [("est", EstimatorStruct), ("law", LawStruct), ("has_mr", _c_int32),
-                ("pad", _c_int32), ("mr", MrStruct)]
+                ("ideal", _c_int32), ("mr", MrStruct)]
 
 
 #: Python estimator attribute -> struct field (the state a run hands over).
@@ -87,7 +89,7 @@ _LAWS: dict[type, tuple[int, Callable[[laws.ControlLaw], dict]]] = {
 
 def compiled_form(core: EcuCore) -> str | None:
     """None when ``core`` has a compiled form, else why not (one line)."""
-    if type(core.estimator) is not ComplementaryEstimator:
+    if type(core.estimator) not in (ComplementaryEstimator, IdealEstimator):
         return f"the {core.estimator.kind} estimator has no compiled form"
     if type(core.law) not in _LAWS:
         return f"the law {core.law.name!r} has no compiled form"
@@ -138,20 +140,26 @@ class CompiledCore:
         why = compiled_form(core)
         if why is not None:
             raise ValueError(why)
-        est: ComplementaryEstimator = core.estimator
+        est = core.estimator
         self.core = core
-        self.struct = EcuCoreStruct(law=_law_struct(core.law),
+        self.ideal = type(est) is IdealEstimator
+        #: the measurement :meth:`step` takes, in its order
+        self.names = MEASUREMENT_IDEAL if self.ideal else MEASUREMENT
+        self.struct = EcuCoreStruct(law=_law_struct(core.law), ideal=int(self.ideal),
                                     has_mr=int(core.inverse_model is not None))
-        self.struct.est = EstimatorStruct(l1=est._l1, l2=est._l2, l3=est._l3, h1=est._h1,
-                                          h2=est._h2, calibration_s=est.calibration_s)
+        if not self.ideal:
+            self.struct.est = EstimatorStruct(l1=est._l1, l2=est._l2, l3=est._l3, h1=est._h1,
+                                              h2=est._h2, calibration_s=est.calibration_s)
         if core.inverse_model is not None:
             self.struct.mr = _mr_struct(core.inverse_model)
         self.load_state()
-        self._meas = (_c_double * 3)()
+        self._meas = (_c_double * len(self.names))()
         self._cmd = (_c_double * 3)()
 
     def load_state(self) -> None:
-        """Copy the Python estimator's state into the compiled one."""
+        """Copy the Python estimator's state into the compiled one (the ideal one has none)."""
+        if self.ideal:
+            return
         est, s = self.core.estimator, self.struct.est
         for attr, field in _STATE.items():
             setattr(s, field, getattr(est, attr))
@@ -162,17 +170,20 @@ class CompiledCore:
     def store_state(self, last: Sequence[float] | None = None) -> None:
         """Copy the compiled estimator's state back into the Python core (and its last
         command (current [A], c_demand [N s/m], force [N]), if given)."""
+        if last is not None:
+            self.core.last = Command(*last)
+        if self.ideal:
+            return
         est, s = self.core.estimator, self.struct.est
         for attr, field in _STATE.items():
             setattr(est, attr, getattr(s, field))
         est._started = bool(s.started)
         est._offset = s.offset if s.has_offset else None
-        if last is not None:
-            self.core.last = Command(*last)
 
-    def step(self, body_acc: float, wheel_acc: float, susp_defl: float, dt: float) -> Command:
-        """One tick (m/s2, m/s2, m; dt [s]); finite inputs only (the caller checks)."""
-        self._meas[:] = (body_acc, wheel_acc, susp_defl)
+    def step(self, measurement: Sequence[float], dt: float) -> Command:
+        """One tick: ``measurement`` in the order of :attr:`names` (m/s2, m/s2, m, then m/s
+        for an ideal core), dt [s]; finite values only (the caller checks)."""
+        self._meas[:] = measurement
         library().ecu_core_step(ctypes.byref(self.struct), self._meas, dt, self._cmd)
         return Command(*self._cmd)
 

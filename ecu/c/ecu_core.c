@@ -190,12 +190,25 @@ double ecu_mr_current(const ecu_mr_model *mr, double f, double v, double acc)
     return best;
 }
 
+/* IdealEstimator.update */
+static void pass_true_velocities(const double *meas, double s[ECU_N_SIGNALS])
+{
+    s[SIG_BODY_VEL] = meas[ECU_BODY_VEL];
+    s[SIG_WHEEL_VEL] = meas[ECU_WHEEL_VEL];
+    s[SIG_DEFL_VEL] = meas[ECU_DEFL_VEL];
+    s[SIG_SUSP_DEFL] = meas[ECU_SUSP_DEFL];
+    s[SIG_BODY_ACC] = meas[ECU_BODY_ACC];
+    s[SIG_WHEEL_ACC] = meas[ECU_WHEEL_ACC];
+}
+
 /* EcuCore.step */
-void ecu_core_step(ecu_core *core, const double meas[ECU_N_MEAS], double dt,
-                   double cmd[ECU_N_CMD])
+void ecu_core_step(ecu_core *core, const double *meas, double dt, double cmd[ECU_N_CMD])
 {
     double s[ECU_N_SIGNALS];
-    ecu_estimate(&core->est, meas, dt, s);
+    if (core->ideal)
+        pass_true_velocities(meas, s);
+    else
+        ecu_estimate(&core->est, meas, dt, s);
     const double c = ecu_law_demand(&core->law, s);
     const double v = s[SIG_DEFL_VEL];
     const double force = c * v;

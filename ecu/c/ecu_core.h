@@ -10,8 +10,10 @@
 
 #include <stdint.h>
 
-/* Measurement order, and the six signals the estimator gives the laws. */
-enum { ECU_BODY_ACC, ECU_WHEEL_ACC, ECU_SUSP_DEFL, ECU_N_MEAS };
+/* Measurement order (the true velocities only for the ideal estimator), and the six
+ * signals the estimator gives the laws. */
+enum { ECU_BODY_ACC, ECU_WHEEL_ACC, ECU_SUSP_DEFL, ECU_N_MEAS,
+       ECU_BODY_VEL = ECU_N_MEAS, ECU_WHEEL_VEL, ECU_DEFL_VEL, ECU_N_MEAS_IDEAL };
 enum { SIG_BODY_VEL, SIG_WHEEL_VEL, SIG_DEFL_VEL, SIG_SUSP_DEFL, SIG_BODY_ACC, SIG_WHEEL_ACC,
        ECU_N_SIGNALS };
 
@@ -43,7 +45,7 @@ typedef struct {
 typedef struct {
     ecu_estimator est;
     ecu_law law;
-    int32_t has_mr, pad;
+    int32_t has_mr, ideal;  /* ideal: IdealEstimator (the true velocities pass), est unused */
     ecu_mr_model mr;
 } ecu_core;
 
@@ -54,7 +56,7 @@ void ecu_estimate(ecu_estimator *est, const double meas[ECU_N_MEAS], double dt,
                   double signals[ECU_N_SIGNALS]);
 double ecu_law_demand(const ecu_law *law, const double signals[ECU_N_SIGNALS]);
 double ecu_mr_current(const ecu_mr_model *mr, double force_demand, double v, double acc);
-void ecu_core_step(ecu_core *core, const double meas[ECU_N_MEAS], double dt,
-                   double cmd[ECU_N_CMD]);
+/* meas: ECU_N_MEAS values, ECU_N_MEAS_IDEAL for an ideal core. */
+void ecu_core_step(ecu_core *core, const double *meas, double dt, double cmd[ECU_N_CMD]);
 
 #endif

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from fmpy.fmi1 import FMICallException
 
+from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu import compiled as ecu_compiled
 from hil.ecu_link.command import ActuatorCommand
 from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
@@ -52,9 +53,10 @@ class _Signal(ctypes.Structure):
 class _Loop(ctypes.Structure):
     _fields_ = [("component", _p), ("set_real", _p), ("do_step", _p), ("get_real", _p),
                 ("fmi_version", _i32), ("pad", _i32), ("vr_in", _u32 * 4),
-                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32), ("meas_slot", _i32 * 3),
-                ("with_ecu", _i32), ("with_scaling", _i32), ("sensor", SensorStruct * 3),
-                ("frame", _Signal * 3), ("command", _Signal * 2), ("h", _d)]
+                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32), ("n_meas", _i32),
+                ("meas_slot", _i32 * 6), ("with_ecu", _i32), ("with_scaling", _i32),
+                ("sensor", SensorStruct * 3), ("frame", _Signal * 6), ("command", _Signal * 2),
+                ("h", _d)]
 
 
 class _Command(ctypes.Structure):
@@ -63,8 +65,7 @@ class _Command(ctypes.Structure):
 
 class _Stop(ctypes.Structure):
     _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("last_time", _d),
-                ("y", _d * _N_OUT_MAX),
-                ("saturated", _i64 * 5)]
+                ("y", _d * _N_OUT_MAX), ("saturated", _i64 * 8)]
 
 
 _library: ctypes.CDLL | None = None
@@ -92,11 +93,22 @@ def _why_not_link(link: object) -> str | None:
         return f"the link {type(link).__name__} has no compiled form"
     if not link.timing.event_driven or link.timing.compute_delay != 0.0:
         return "the ECU has its own period or a compute delay"
-    if link.ideal_sensors:
-        return "the ideal estimator reads the true velocities"
-    if link.scaling is not None and not link._frame_is_names:
-        return "the DBC's Sensors frame is not the ECU's measurement"
+    if link.scaling is not None and any(
+            codec_names(link.scaling.codec, frame) != names for frame, names in
+            _frames_read(link.ideal_sensors)):
+        return "the DBC's Sensors frames are not the ECU's measurement"
     return ecu_compiled.compiled_form(link.core)
+
+
+def _frames_read(ideal: bool) -> list[tuple[str, tuple[str, ...]]]:
+    """The frames the ECU reads and their signals, in the compiled core's order."""
+    frames = [("Sensors", SENSOR_SIGNALS)]
+    return frames + [("SensorsTrueVel", TRUE_VEL_SIGNALS)] if ideal else frames
+
+
+def codec_names(codec: object, frame: str) -> tuple[str, ...]:
+    """The data signals of ``frame`` in the DBC, in their order."""
+    return tuple(codec.layout(frame).signal_names)
 
 
 def why_python(loop: PlantLoop, link: object) -> str | None:
@@ -143,11 +155,14 @@ class CompiledLoop:
         self.struct.n_out = len(names)
         self.struct.vr_out[: len(names)] = [plant.variable(n).value_reference
                                             for n in loop.output_variables]
-        self.struct.meas_slot[:] = [names.index(n) for n in ecu_compiled.MEASUREMENT]
+        self.struct.meas_slot[:3] = [names.index(n) for n in ecu_compiled.MEASUREMENT]
         self.core = None
+        self._read: list[tuple[str, str]] = []  # (frame, signal) the ECU reads, in order
         if isinstance(link, InProcessLink):
             self.core = ecu_compiled.CompiledCore(link.core)
-            self.struct.with_ecu = 1
+            self._read = [(f, n) for f, sigs in _frames_read(self.core.ideal) for n in sigs]
+            self.struct.with_ecu, self.struct.n_meas = 1, len(self._read)
+            self.struct.meas_slot[: len(self._read)] = [names.index(n) for _, n in self._read]
             self._scaling_in(link)
         self.held = _Command(*_as_tuple(link.command(0.0)))  # what tick 0 applies
         self.stop = _Stop()
@@ -157,8 +172,8 @@ class CompiledLoop:
             return
         codec = link.scaling.codec
         self.struct.with_scaling = 1
-        for i, name in enumerate(ecu_compiled.MEASUREMENT):
-            self.struct.frame[i] = _signal(codec, "Sensors", name)
+        for i, (frame, name) in enumerate(self._read):
+            self.struct.frame[i] = _signal(codec, frame, name)
         for i, name in enumerate(_COMMAND_SIGNALS):
             self.struct.command[i] = _signal(codec, "CurrentCommand", name)
 
@@ -220,12 +235,13 @@ class CompiledLoop:
         self.core.store_state()
         if self.link.scaling is not None:
             saturated = self.link.scaling.codec.saturated
-            keys = [f"Sensors.{n}" for n in ecu_compiled.MEASUREMENT] + [
-                f"CurrentCommand.{n}" for n in _COMMAND_SIGNALS]
-            for key, count in zip(keys, self.stop.saturated, strict=True):
+            counts = list(self.stop.saturated)  # the frame signals read, then the command
+            keys = [(f"{frame}.{name}", counts[i]) for i, (frame, name) in enumerate(self._read)]
+            keys += [(f"CurrentCommand.{n}", counts[6 + i]) for i, n in enumerate(_COMMAND_SIGNALS)]
+            for key, count in keys:
                 if count:
                     saturated[key] = saturated.get(key, 0) + int(count)
-            self.stop.saturated[:] = [0] * len(keys)
+            self.stop.saturated[:] = [0] * len(counts)
 
 
 #: The CurrentCommand signals the plant applies, in the order of the C command.

@@ -50,7 +50,7 @@ def run_both(core: EcuCore, m: np.ndarray, dt: float = DT):
     fast = CompiledCore(core)
     for row in m:
         want = ref.step(dict(zip(("body_acc", "wheel_acc", "susp_defl"), row, strict=True)), dt)
-        got = fast.step(*row, dt)
+        got = fast.step(row, dt)
         yield want, got
 
 
@@ -100,14 +100,31 @@ def test_the_state_handed_over_mid_run_continues_exactly():
     want = [ref.step(dict(zip(keys, r, strict=True)), DT) for r in m]
     got = [run.step(dict(zip(keys, r, strict=True)), DT) for r in m[:1200]]
     fast = CompiledCore(run)
-    got += [fast.step(*r, DT) for r in m[1200:2000]]
+    got += [fast.step(r, DT) for r in m[1200:2000]]
     fast.store_state()
     got += [run.step(dict(zip(keys, r, strict=True)), DT) for r in m[2000:]]
     assert [bits(w) for w in want] == [bits(g) for g in got]
 
 
+@pytest.mark.parametrize("name,options", LAWS[::3], ids=[n for n, _ in LAWS[::3]])
+def test_the_ideal_estimator_passes_the_true_velocities_in_c_as_in_python(name, options):
+    core = build_core(name, "ideal", law_options=options)
+    keys = ("body_acc", "wheel_acc", "susp_defl", "body_vel", "wheel_vel", "defl_vel")
+    m = np.column_stack([measurements(5, 3000), measurements(6, 3000) * [0.1, 0.05, 20.0]])
+    ref, fast = copy.deepcopy(core), CompiledCore(core)
+    assert fast.names == keys
+    want = [ref.step(dict(zip(keys, r, strict=True)), DT) for r in m]
+    got = [fast.step(r, DT) for r in m]
+    assert [bits(w) for w in want] == [bits(g) for g in got]
+
+
+class _OwnEstimator(ComplementaryEstimator):
+    kind = "own"
+
+
 def test_a_core_without_a_compiled_form_says_why():
-    ideal = build_core("mixed", "ideal")
-    assert "ideal estimator" in compiled_form(ideal)
-    with pytest.raises(ValueError, match="ideal estimator"):
-        CompiledCore(ideal)
+    core = build_core("mixed")
+    core.estimator = _OwnEstimator()
+    assert "own estimator" in compiled_form(core)
+    with pytest.raises(ValueError, match="own estimator"):
+        CompiledCore(core)

@@ -53,6 +53,9 @@ CASES = {
     "mixed-typical-sensors": {"road": "iso8608", "sensor_model": "typical"},
     "sh-add-worst-sensors-bump": {"road": "bump", "controller": "sh-add",
                                   "sensor_model": "worst"},
+    "skyhook-ideal-sensors": {"road": "iso8608", "controller": "skyhook", "sensors": "ideal"},
+    "mixed-ideal-sensors-typical-model": {"road": "bump", "sensors": "ideal",
+                                          "sensor_model": "typical"},
 }
 
 
@@ -112,16 +115,22 @@ def test_the_passive_baseline_runs_compiled_and_equal(tmp_path):
     assert_same_rows(ref, got)
 
 
-def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path):
+@pytest.mark.parametrize("sensors", ["estimated", "ideal"])
+def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path, sensors):
     # a 0.8 m bump at 30 m/s: deflection and both accelerations leave the Sensors frame's
-    # range (+-0.328 m, +-65.5 and +-655 m/s2)
-    options = {"road": "bump", "road_options": {"height": 0.8}, "speed": 30.0}
+    # range (+-0.328 m, +-65.5 and +-655 m/s2), the wheel's and the deflection's velocity
+    # SensorsTrueVel's (+-6.55 m/s)
+    options = {"road": "bump", "road_options": {"height": 0.8}, "speed": 30.0,
+               "sensors": sensors}
     ref, ref_link = offline(tmp_path, "python", **options)
     got, got_link = offline(tmp_path, "auto", **options)
     assert got["_loop"] == "compiled"
     assert_same_rows(ref, got)
     counts = ref_link.scaling.codec.saturated
-    assert set(counts) == {"Sensors.body_acc", "Sensors.wheel_acc", "Sensors.susp_defl"}
+    expected = {"Sensors.body_acc", "Sensors.wheel_acc", "Sensors.susp_defl"}
+    if sensors == "ideal":
+        expected |= {"SensorsTrueVel.wheel_vel", "SensorsTrueVel.defl_vel"}
+    assert set(counts) == expected
     assert got_link.scaling.codec.saturated == counts
 
 
@@ -145,7 +154,6 @@ def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path, fmi):
 @pytest.mark.parametrize("options,why", [
     ({"ecu_period_s": 0.002}, "own period"),
     ({"ecu_compute_delay_s": 0.0005}, "compute delay"),
-    ({"sensors": "ideal"}, "ideal estimator"),
 ])
 def test_where_it_cannot_run_the_python_loop_does_and_says_why(tmp_path, options, why):
     got, _ = offline(tmp_path, "auto", road="bump", duration=0.5, **options)

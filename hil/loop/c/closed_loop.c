@@ -41,11 +41,12 @@ typedef struct {
     void *set_real, *do_step, *get_real;  /* fmi2SetReal ... or fmi3SetFloat64 ... */
     int32_t fmi_version, pad;
     unsigned int vr_in[HIL_N_IN], vr_out[HIL_MAX_OUT];
-    int32_t n_out;
-    int32_t meas_slot[ECU_N_MEAS];        /* place in y of what the sensors measure */
+    int32_t n_out, n_meas;                /* n_meas: ECU_N_MEAS, or ECU_N_MEAS_IDEAL */
+    int32_t meas_slot[ECU_N_MEAS_IDEAL];  /* place in y of what the ECU reads */
     int32_t with_ecu, with_scaling;       /* 0, 0: a constant command (no ECU) */
     hil_sensor sensor[ECU_N_MEAS];        /* the sensors, in the ECU's measurement order */
-    hil_signal frame[ECU_N_MEAS];         /* their signals in the Sensors frame */
+    hil_signal frame[ECU_N_MEAS_IDEAL];   /* what the ECU reads, in the Sensors frame (and
+                                             the true velocities in SensorsTrueVel) */
     hil_signal command[2];                /* CurrentCommand: current, c_demand */
     double h;
 } hil_loop;
@@ -60,7 +61,7 @@ typedef struct {
     int64_t done;                         /* ticks completed by all calls so far */
     double last_time;                     /* FMI 3.0 terminate or early return: its time */
     double y[HIL_MAX_OUT];               /* the outputs of the tick that stopped, if read */
-    int64_t saturated[ECU_N_MEAS + 2];    /* Sensors signals, then current, c_demand */
+    int64_t saturated[ECU_N_MEAS_IDEAL + 2];  /* the frame signals, then current, c_demand */
 } hil_loop_stop;
 
 /* FrameCodec.quantize of one signal (strict=False, a finite or infinite value). */
@@ -78,21 +79,22 @@ static double quantize(const hil_signal *sig, double value, int64_t *saturated)
     return sig->integer ? raw : raw * sig->scale + sig->offset;
 }
 
-/* InProcessLink.send: the ECU's command from what the sensors measured, held for the
- * next tick. */
+/* InProcessLink.send: the ECU's command from what the sensors measured (and the true
+ * velocities in y, for an ideal ECU), held for the next tick. */
 static void ecu_answer(const hil_loop *L, ecu_core *core, const double *measured,
-                       hil_command *held, hil_loop_stop *stop)
+                       const double *y, hil_command *held, hil_loop_stop *stop)
 {
-    double meas[ECU_N_MEAS], cmd[ECU_N_CMD];
-    for (int i = 0; i < ECU_N_MEAS; i++) {
-        const double v = measured[i];
+    double meas[ECU_N_MEAS_IDEAL], cmd[ECU_N_CMD];
+    for (int i = 0; i < L->n_meas; i++) {
+        const double v = i < ECU_N_MEAS ? measured[i] : y[L->meas_slot[i]];
         meas[i] = L->with_scaling ? quantize(&L->frame[i], v, &stop->saturated[i]) : v;
     }
     ecu_core_step(core, meas, L->h, cmd);
     double current = cmd[CMD_CURRENT], c_demand = cmd[CMD_C_DEMAND];
     if (L->with_scaling) {
-        current = quantize(&L->command[0], current, &stop->saturated[ECU_N_MEAS]);
-        c_demand = quantize(&L->command[1], c_demand, &stop->saturated[ECU_N_MEAS + 1]);
+        int64_t *sat = stop->saturated + ECU_N_MEAS_IDEAL;
+        current = quantize(&L->command[0], current, &sat[0]);
+        c_demand = quantize(&L->command[1], c_demand, &sat[1]);
     }
     held->current = current;
     held->c_demand = c_demand;
@@ -166,7 +168,7 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
             const double v = y[L->meas_slot[i]];
             measured[i] = L->sensor[i].active ? hil_sensor_read(&L->sensor[i], v, t_next) : v;
         }
-        if (L->with_ecu) ecu_answer(L, core, measured, held, stop);
+        if (L->with_ecu) ecu_answer(L, core, measured, y, held, stop);
         double *row = rows + (k - k0) * n_cols;
         row[0] = t_next;
         row[1] = zr_end;
