@@ -167,11 +167,8 @@ class CompiledCore:
         s.has_offset = int(est._offset is not None)
         s.offset = 0.0 if est._offset is None else est._offset
 
-    def store_state(self, last: Sequence[float] | None = None) -> None:
-        """Copy the compiled estimator's state back into the Python core (and its last
-        command (current [A], c_demand [N s/m], force [N]), if given)."""
-        if last is not None:
-            self.core.last = Command(*last)
+    def store_state(self) -> None:
+        """Copy the compiled estimator's state back into the Python core."""
         if self.ideal:
             return
         est, s = self.core.estimator, self.struct.est
