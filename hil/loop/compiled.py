@@ -40,7 +40,7 @@ _N_OUT_MAX = 16
 #: The FMI functions the loop calls, by FMI version (closed_loop.c: STOP_SET_REAL ...).
 _CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
           3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
-_STOP_DO_STEP, _STOP_NOT_FINITE, _STOP_TERMINATE, _STOP_EARLY = 2, 4, 5, 6
+_STOP_DO_STEP, _STOP_NOT_FINITE, _STOP_TERMINATE, _STOP_EARLY, _STOP_QUEUE_FULL = 2, 4, 5, 6, 7
 _d, _i32, _i64, _u32, _p = (ctypes.c_double, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint,
                             ctypes.c_void_p)
 
@@ -63,6 +63,16 @@ class _Command(ctypes.Structure):
     _fields_ = [("current", _d), ("c_demand", _d), ("age_s", _d), ("failsafe", _d)]
 
 
+_QUEUE = 64  # closed_loop.c: HIL_QUEUE
+
+
+class _Timing(ctypes.Structure):
+    _fields_ = [("own_period", _i32), ("has_latest", _i32), ("compute_delay", _d),
+                ("period", _d), ("origin", _d), ("j", _i64), ("latest", _d * 6),
+                ("head", _i32), ("count", _i32), ("release", _d * _QUEUE),
+                ("queued", _Command * _QUEUE), ("applied", _Command)]
+
+
 class _Stop(ctypes.Structure):
     _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("last_time", _d),
                 ("y", _d * _N_OUT_MAX), ("saturated", _i64 * 8)]
@@ -80,7 +90,7 @@ def _lib() -> ctypes.CDLL:
         lib.hil_run_ticks.argtypes = [ctypes.POINTER(_Loop),
                                       ctypes.POINTER(ecu_compiled.EcuCoreStruct),
                                       ctypes.POINTER(_d), _i64, _i64, ctypes.POINTER(_d),
-                                      ctypes.POINTER(_Command), ctypes.POINTER(_Stop)]
+                                      ctypes.POINTER(_Timing), ctypes.POINTER(_Stop)]
         lib.hil_run_ticks.restype = _i64
         _library = lib
     return _library
@@ -91,8 +101,9 @@ def _why_not_link(link: object) -> str | None:
         return None
     if type(link) is not InProcessLink:
         return f"the link {type(link).__name__} has no compiled form"
-    if not link.timing.event_driven or link.timing.compute_delay != 0.0:
-        return "the ECU has its own period or a compute delay"
+    timing = link.timing
+    if timing.compute_delay / min(link.dt, timing.period or link.dt) > _QUEUE - 8:
+        return "the ECU's compute delay holds more commands than the compiled queue"
     if link.scaling is not None and any(
             codec_names(link.scaling.codec, frame) != names for frame, names in
             _frames_read(link.ideal_sensors)):
@@ -164,8 +175,38 @@ class CompiledLoop:
             self.struct.with_ecu, self.struct.n_meas = 1, len(self._read)
             self.struct.meas_slot[: len(self._read)] = [names.index(n) for _, n in self._read]
             self._scaling_in(link)
-        self.held = _Command(*_as_tuple(link.command(0.0)))  # what tick 0 applies
+        self.timing = _Timing(applied=_Command(*_as_tuple(link._cmd)))
+        if self.core is not None:
+            self._timing_in(link)
         self.stop = _Stop()
+
+    def _timing_in(self, link: InProcessLink) -> None:
+        """The link's timing, its pending commands and its newest sample into C."""
+        t, timing = self.timing, link.timing
+        t.compute_delay = timing.compute_delay
+        if link._tasks is not None:
+            t.own_period, t.period = 1, link._tasks.period
+            t.origin, t.j = link._tasks.origin, link._tasks.j
+        if link._latest is not None:
+            t.has_latest = 1
+            t.latest[: len(self._read)] = [link._latest[n] for _, n in self._read]
+        pending = _pending_at_tick_0(list(link._queue._items))
+        for i, (release, cmd) in enumerate(pending):
+            t.release[i], t.queued[i] = release, _Command(*_as_tuple(cmd))
+        t.count = len(pending)
+
+    def _timing_out(self, link: InProcessLink) -> None:
+        """The command applied, the pending ones and the task clock back into the link."""
+        t = self.timing
+        link._cmd = _command(t.applied)
+        link._queue._items.clear()
+        for i in range(t.count):
+            slot = (t.head + i) % _QUEUE
+            link._queue.hold(t.release[slot], _command(t.queued[slot]))
+        if link._tasks is not None:
+            link._tasks.j = int(t.j)
+        if t.has_latest:
+            link._latest = {n: t.latest[i] for i, (_, n) in enumerate(self._read)}
 
     def _scaling_in(self, link: InProcessLink) -> None:
         if link.scaling is None:
@@ -201,7 +242,7 @@ class CompiledLoop:
                 rows = recorder.data[first_row + k0: first_row + k1]
                 _lib().hil_run_ticks(
                     ctypes.byref(self.struct), core, road.ctypes.data_as(ctypes.POINTER(_d)),
-                    k0, k1, rows.ctypes.data_as(ctypes.POINTER(_d)), ctypes.byref(self.held),
+                    k0, k1, rows.ctypes.data_as(ctypes.POINTER(_d)), ctypes.byref(self.timing),
                     ctypes.byref(self.stop))
                 if self.stop.call:
                     break
@@ -218,6 +259,8 @@ class CompiledLoop:
     def _raise(self, k: int) -> None:
         """The error the Python tick raises where the C loop stopped, at tick ``k``."""
         plant, call = self.loop.plant, self.stop.call
+        if call == _STOP_QUEUE_FULL:  # why_python keeps such runs in Python
+            raise RuntimeError(f"the compiled loop's command queue overflowed at tick {k}")
         if call in (_STOP_TERMINATE, _STOP_EARLY):
             raise fmi3_step_end(call == _STOP_TERMINATE, call == _STOP_EARLY,
                                 self.stop.last_time)
@@ -229,10 +272,12 @@ class CompiledLoop:
         raise FmuError(f"the compiled loop stopped at tick {k} on finite outputs")
 
     def _hand_back(self) -> None:
-        """The estimator's state back into the Python core; the saturations counted."""
+        """The estimator's state and the link's timing back into Python; the saturations
+        counted."""
         if self.core is None:
             return
         self.core.store_state()
+        self._timing_out(self.link)
         if self.link.scaling is not None:
             saturated = self.link.scaling.codec.saturated
             counts = list(self.stop.saturated)  # the frame signals read, then the command
@@ -253,6 +298,19 @@ assert tuple(REQUIRED_OUTPUTS) == tuple(ecu_compiled.MEASUREMENT)
 
 def _as_tuple(cmd: ActuatorCommand) -> tuple[float, float, float, float]:
     return (cmd.current, cmd.c_demand, cmd.age_s, 1.0 if cmd.failsafe else 0.0)
+
+
+def _pending_at_tick_0(items: list[tuple[float, ActuatorCommand]]
+                       ) -> list[tuple[float, ActuatorCommand]]:
+    """The link's queue as tick 0 sees it: the standstill's answers released by t = 0 are
+    applied one after the other there, so only the last of them counts (the queue is in
+    the order of release)."""
+    due = sum(1 for release, _ in items if release <= 0.0)
+    return items[max(0, due - 1):]
+
+
+def _command(c: _Command) -> ActuatorCommand:
+    return ActuatorCommand(c.current, c.c_demand, c.age_s, c.failsafe != 0.0)
 
 
 def compiled_loop(loop: PlantLoop, link: object, wanted: str) -> tuple[CompiledLoop | None, str]:

@@ -56,6 +56,13 @@ CASES = {
     "skyhook-ideal-sensors": {"road": "iso8608", "controller": "skyhook", "sensors": "ideal"},
     "mixed-ideal-sensors-typical-model": {"road": "bump", "sensors": "ideal",
                                           "sensor_model": "typical"},
+    # the ECU's timing of docs/hil-error.md: a compute delay, an own period, both
+    "mixed-ecu-delay": {"road": "iso8608", "ecu_compute_delay_s": 1.5e-3},
+    "mixed-ecu-period": {"road": "iso8608", "ecu_period_s": 2e-3},
+    "sh-add-ecu-period-and-delay-typical": {"road": "bump", "controller": "sh-add",
+                                            "ecu_period_s": 2e-3, "ecu_compute_delay_s": 1.5e-3,
+                                            "sensor_model": "typical"},
+    "mixed-ecu-period-shorter-than-a-tick": {"road": "bump", "ecu_period_s": 0.4e-3},
 }
 
 
@@ -152,8 +159,7 @@ def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path, fmi):
 
 
 @pytest.mark.parametrize("options,why", [
-    ({"ecu_period_s": 0.002}, "own period"),
-    ({"ecu_compute_delay_s": 0.0005}, "compute delay"),
+    ({"ecu_compute_delay_s": 0.015, "ecu_period_s": 0.0002}, "compute delay holds more"),
 ])
 def test_where_it_cannot_run_the_python_loop_does_and_says_why(tmp_path, options, why):
     got, _ = offline(tmp_path, "auto", road="bump", duration=0.5, **options)

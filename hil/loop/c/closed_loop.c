@@ -1,5 +1,5 @@
 /* The offline closed loop compiled: ticks of hil/loop/tick.py (PlantLoop.tick) with the
- * in-process link of hil/ecu_link/in_process.py (event-driven ECU, no compute delay, the
+ * in-process link of hil/ecu_link/in_process.py (the ECU's timing of ecu/timing.py, the
  * DBC's scaling of every frame) and the sensors of hil/sensors (sensor_channel.c), for one
  * FMI 2.0 or 3.0 co-simulation plant bound by name.
  *
@@ -27,7 +27,7 @@ typedef int (*fmi3_do_step_fn)(void *, double, double, bool, bool *, bool *, boo
 enum { HIL_N_IN = 4, HIL_MAX_OUT = 16 };
 /* What stopped a block of ticks early (hil_loop_stop.call). */
 enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE,
-       STOP_TERMINATE, STOP_EARLY_RETURN };
+       STOP_TERMINATE, STOP_EARLY_RETURN, STOP_QUEUE_FULL };
 enum { FMI_WARNING = 1 };  /* fmi2Warning = fmi3Warning: worse ends the run (as fmpy) */
 
 /* One DBC signal's scaling (can_protocol.codec.FrameCodec._raw and _scaled). */
@@ -56,6 +56,21 @@ typedef struct {
     double current, c_demand, age_s, failsafe;
 } hil_command;
 
+enum { HIL_QUEUE = 64 };
+
+/* The ECU's timing of the in-process link (ecu.timing: CommandQueue, TaskClock), and the
+ * command the plant holds. */
+typedef struct {
+    int32_t own_period, has_latest;
+    double compute_delay, period, origin;  /* tasks at origin + j period [s] */
+    int64_t j;                             /* the next task */
+    double latest[ECU_N_MEAS_IDEAL];       /* the newest sample (own period) */
+    int32_t head, count;                   /* the commands computed, not yet released */
+    double release[HIL_QUEUE];
+    hil_command queued[HIL_QUEUE];
+    hil_command applied;                   /* what the plant applies */
+} hil_timing;
+
 typedef struct {
     int32_t call, status;
     int64_t done;                         /* ticks completed by all calls so far */
@@ -79,27 +94,76 @@ static double quantize(const hil_signal *sig, double value, int64_t *saturated)
     return sig->integer ? raw : raw * sig->scale + sig->offset;
 }
 
-/* InProcessLink.send: the ECU's command from what the sensors measured (and the true
- * velocities in y, for an ideal ECU), held for the next tick. */
-static void ecu_answer(const hil_loop *L, ecu_core *core, const double *measured,
-                       const double *y, hil_command *held, hil_loop_stop *stop)
+/* InProcessLink._received: what the ECU reads of the frames, from what the sensors
+ * measured (and the true velocities in y, for an ideal ECU). */
+static void received(const hil_loop *L, const double *measured, const double *y, double *meas,
+                     hil_loop_stop *stop)
 {
-    double meas[ECU_N_MEAS_IDEAL], cmd[ECU_N_CMD];
     for (int i = 0; i < L->n_meas; i++) {
         const double v = i < ECU_N_MEAS ? measured[i] : y[L->meas_slot[i]];
         meas[i] = L->with_scaling ? quantize(&L->frame[i], v, &stop->saturated[i]) : v;
     }
-    ecu_core_step(core, meas, L->h, cmd);
+}
+
+/* InProcessLink._compute: one computation started at `at` [s]; its command leaves after
+ * the compute delay. 0, or STOP_QUEUE_FULL. */
+static int32_t compute(const hil_loop *L, ecu_core *core, hil_timing *T, const double *meas,
+                       double at, double dt, hil_loop_stop *stop)
+{
+    double cmd[ECU_N_CMD];
+    ecu_core_step(core, meas, dt, cmd);
     double current = cmd[CMD_CURRENT], c_demand = cmd[CMD_C_DEMAND];
     if (L->with_scaling) {
         int64_t *sat = stop->saturated + ECU_N_MEAS_IDEAL;
         current = quantize(&L->command[0], current, &sat[0]);
         c_demand = quantize(&L->command[1], c_demand, &sat[1]);
     }
-    held->current = current;
-    held->c_demand = c_demand;
-    held->age_s = L->h;
-    held->failsafe = 0.0;
+    if (T->count == HIL_QUEUE) return STOP_QUEUE_FULL;
+    const int32_t tail = (T->head + T->count) % HIL_QUEUE;
+    T->release[tail] = at + T->compute_delay;
+    T->queued[tail] = (hil_command){current, c_demand, L->h, 0.0};
+    T->count += 1;
+    return STOP_NONE;
+}
+
+/* InProcessLink._run_tasks: the own-period tasks due by `until` [s], on the newest sample. */
+static int32_t run_tasks(const hil_loop *L, ecu_core *core, hil_timing *T, double until,
+                         hil_loop_stop *stop)
+{
+    if (!T->own_period || !T->has_latest) return STOP_NONE;
+    double tau;
+    while ((tau = T->origin + (double)T->j * T->period) <= until) {
+        T->j += 1;
+        const int32_t call = compute(L, core, T, T->latest, tau, T->period, stop);
+        if (call != STOP_NONE) return call;
+    }
+    return STOP_NONE;
+}
+
+/* InProcessLink.command: the command the tick starting at t [s] applies. */
+static int32_t link_command(const hil_loop *L, ecu_core *core, hil_timing *T, double t,
+                            hil_loop_stop *stop)
+{
+    const int32_t call = run_tasks(L, core, T, t, stop);
+    while (T->count > 0 && T->release[T->head] <= t) {
+        T->applied = T->queued[T->head];
+        T->head = (T->head + 1) % HIL_QUEUE;
+        T->count -= 1;
+    }
+    return call;
+}
+
+/* InProcessLink.send: the sample of time t [s] to the ECU. */
+static int32_t link_send(const hil_loop *L, ecu_core *core, hil_timing *T,
+                         const double *measured, const double *y, double t, hil_loop_stop *stop)
+{
+    double meas[ECU_N_MEAS_IDEAL];
+    received(L, measured, y, meas, stop);
+    if (!T->own_period) return compute(L, core, T, meas, t - L->h, L->h, stop);
+    const int32_t call = run_tasks(L, core, T, t - L->h, stop);
+    for (int i = 0; i < L->n_meas; i++) T->latest[i] = meas[i];
+    T->has_latest = 1;
+    return call;
 }
 
 /* What stopped a call after n ticks (its status is in stop), counted in stop->done. */
@@ -138,24 +202,27 @@ static int32_t plant_step(const hil_loop *L, const double *in, double t, double 
 }
 
 /* Ticks k0 .. k1-1; road[k] is the road height [m] at the start of tick k (k1 + 1 values
- * needed). Rows go to rows[(k - k0) * n_cols ...]; held is the command the next tick applies.
+ * needed). Rows go to rows[(k - k0) * n_cols ...]; T is the link's timing and the command
+ * the plant holds, in and out.
  * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set), also
  * added to stop->done. */
 int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k0,
-                      int64_t k1, double *rows, hil_command *held, hil_loop_stop *stop)
+                      int64_t k1, double *rows, hil_timing *T, hil_loop_stop *stop)
 {
     const double h = L->h;
     const int n_out = L->n_out, n_cols = 2 + n_out + 4 + ECU_N_MEAS;
     double in[HIL_N_IN], y[HIL_MAX_OUT], measured[ECU_N_MEAS];
     for (int64_t k = k0; k < k1; k++) {
         const double t = (double)k * h;
-        const hil_command cmd = *held;
+        int32_t call = L->with_ecu ? link_command(L, core, T, t, stop) : STOP_NONE;
+        if (call != STOP_NONE) return stopped(stop, call, k - k0);
+        const hil_command cmd = T->applied;
         const double zr = road[k], zr_end = road[k + 1];
         in[0] = zr;
         in[1] = (zr_end - zr) / h;
         in[2] = cmd.current;
         in[3] = cmd.c_demand;
-        const int32_t call = plant_step(L, in, t, h, y, stop);
+        call = plant_step(L, in, t, h, y, stop);
         if (call != STOP_NONE) return stopped(stop, call, k - k0);
         for (int i = 0; i < n_out; i++) {
             if (!isfinite(y[i])) {
@@ -168,7 +235,10 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
             const double v = y[L->meas_slot[i]];
             measured[i] = L->sensor[i].active ? hil_sensor_read(&L->sensor[i], v, t_next) : v;
         }
-        if (L->with_ecu) ecu_answer(L, core, measured, y, held, stop);
+        if (L->with_ecu) {
+            call = link_send(L, core, T, measured, y, t_next, stop);
+            if (call != STOP_NONE) return stopped(stop, call, k - k0);
+        }
         double *row = rows + (k - k0) * n_cols;
         row[0] = t_next;
         row[1] = zr_end;
