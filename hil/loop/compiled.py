@@ -1,10 +1,10 @@
 """The offline loop compiled (``hil/loop/c/closed_loop.c``): the ticks of
 :class:`hil.loop.tick.PlantLoop` with the in-process ECU, in C, the same rows bit for bit.
 
-It runs where it gives exactly what the Python loop gives: one FMI 2.0 or 3.0
-co-simulation plant whose inputs and outputs are bound by name, any sensor model
+It runs where it gives exactly what the Python loop gives: one FMI 2.0 or 3.0 co-simulation
+plant with its binding (a mapping's names and units, the roles it lacks), any sensor model
 (:mod:`hil.sensors.compiled`), and either a constant command (the passive baseline) or the
-in-process ECU answering each frame with no compute delay, its core one that
+in-process ECU with its timing (a compute delay, an own period), its core one that
 :mod:`ecu.compiled` covers. Elsewhere :func:`why_python` says why the Python loop runs.
 The run goes block by block (Ctrl-C is seen between blocks); an FMI error, a stop of the FMU
 or a diverging output ends it with the error the Python tick raises, after the same rows.
@@ -24,7 +24,7 @@ from hil.ecu_link.command import ActuatorCommand
 from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
 from hil.errors import FmuError
 from hil.loop.tick import PlantLoop
-from hil.plant.binding import REQUIRED_OUTPUTS
+from hil.plant.binding import OUTPUT_ROLES, REQUIRED_OUTPUTS
 from hil.plant.fmu import FmuPlant, check_finite, fmi3_step_end
 from hil.sensors import compiled as sensors_compiled
 from hil.sensors.channel import SensorChannel
@@ -53,8 +53,12 @@ class _Signal(ctypes.Structure):
 class _Loop(ctypes.Structure):
     _fields_ = [("component", _p), ("set_real", _p), ("do_step", _p), ("get_real", _p),
                 ("fmi_version", _i32), ("pad", _i32), ("vr_in", _u32 * 4),
-                ("vr_out", _u32 * _N_OUT_MAX), ("n_out", _i32), ("n_meas", _i32),
-                ("meas_slot", _i32 * 6), ("with_ecu", _i32), ("with_scaling", _i32),
+                ("vr_out", _u32 * _N_OUT_MAX), ("n_in", _i32), ("n_out", _i32),
+                ("n_roles", _i32), ("n_meas", _i32), ("in_slot", _i32 * 4),
+                ("role_slot", _i32 * _N_OUT_MAX), ("identity", _i32), ("with_rate", _i32),
+                ("in_scale", _d * 4), ("in_offset", _d * 4), ("out_scale", _d * _N_OUT_MAX),
+                ("out_offset", _d * _N_OUT_MAX), ("meas_slot", _i32 * 6), ("with_ecu", _i32),
+                ("with_scaling", _i32),
                 ("sensor", SensorStruct * 3), ("frame", _Signal * 6), ("command", _Signal * 2),
                 ("h", _d)]
 
@@ -128,13 +132,11 @@ def why_python(loop: PlantLoop, link: object) -> str | None:
         return f"the plant is a {type(loop.plant).__name__}, not one co-simulation FMU"
     if loop.plant.fmi_version not in _CALLS:
         return f"the plant is an FMI {loop.plant.fmi_version} FMU"
-    if not (loop._all_driven and loop._every_output):
-        return "the plant's inputs or outputs are mapped"
     if loop.sensors is not None and any(type(c) is not SensorChannel
                                         for c in loop.sensors.channels.values()):
         return "a sensor has no compiled form"
-    if len(loop.output_names) > _N_OUT_MAX:
-        return "the plant has too many outputs"
+    if len(OUTPUT_ROLES) > _N_OUT_MAX:
+        return "the bench has more output roles than the compiled loop"
     return _why_not_link(link)
 
 
@@ -161,11 +163,8 @@ class CompiledLoop:
         self.struct = _Loop(component=getattr(component, "value", component),
                             set_real=set_real, do_step=do_step, get_real=get_real,
                             fmi_version=plant.fmi_version, h=loop.h)
+        self._binding_in(loop)
         names = loop.output_names
-        self.struct.vr_in[:] = [plant.variable(n).value_reference for n in loop.input_variables]
-        self.struct.n_out = len(names)
-        self.struct.vr_out[: len(names)] = [plant.variable(n).value_reference
-                                            for n in loop.output_variables]
         self.struct.meas_slot[:3] = [names.index(n) for n in ecu_compiled.MEASUREMENT]
         self.core = None
         self._read: list[tuple[str, str]] = []  # (frame, signal) the ECU reads, in order
@@ -179,6 +178,21 @@ class CompiledLoop:
         if self.core is not None:
             self._timing_in(link)
         self.stop = _Stop()
+
+    def _binding_in(self, loop: PlantLoop) -> None:
+        """The plant's variables, the roles they play and their units (PlantLoop's)."""
+        s, plant = self.struct, loop.plant
+        n_in, n_out = len(loop.input_variables), len(loop.output_variables)
+        s.n_in, s.n_out, s.n_roles = n_in, n_out, len(OUTPUT_ROLES)
+        s.vr_in[:n_in] = [plant.variable(n).value_reference for n in loop.input_variables]
+        s.vr_out[:n_out] = [plant.variable(n).value_reference for n in loop.output_variables]
+        s.in_slot[:n_in] = loop._in_slots
+        s.in_scale[:n_in] = [c[0] for c in loop._in_conv]
+        s.in_offset[:n_in] = [c[1] for c in loop._in_conv]
+        s.out_scale[:n_out] = [c[0] for c in loop._out_conv]
+        s.out_offset[:n_out] = [c[1] for c in loop._out_conv]
+        s.role_slot[: len(OUTPUT_ROLES)] = loop._slots
+        s.identity, s.with_rate = int(loop._identity), int(loop._with_rate)
 
     def _timing_in(self, link: InProcessLink) -> None:
         """The link's timing, its pending commands and its newest sample into C."""
@@ -227,7 +241,7 @@ class CompiledLoop:
         """Ticks 0 .. n_ticks - 1 into the loop's recorder; raises what the Python tick
         raises (FmuError, PlantStopped, PlantDiverged) after the rows before it."""
         recorder, loop = self.loop.recorder, self.loop
-        if recorder.data.shape[1] != 6 + self.struct.n_out + len(REQUIRED_OUTPUTS):
+        if recorder.data.shape[1] != 6 + len(OUTPUT_ROLES) + len(REQUIRED_OUTPUTS):
             raise ValueError("the recorder's channels are not the tick's row")
         road = self.road(n_ticks)
         front_end = self.loop.sensors

@@ -6,7 +6,9 @@ does and the run says why."""
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +17,9 @@ from hil.config import RunConfig
 from hil.ecu_link.offline_ecu import build_offline_core, offline_link
 from hil.loop.offline import run_plant_offline
 from hil.run import plan_run, run_baseline
+
+sys.path.insert(0, str(Path(__file__).parent / "fmus"))
+import builders  # noqa: E402
 
 
 def offline(tmp_path, loop: str, **options):
@@ -156,6 +161,45 @@ def test_a_plant_that_fails_mid_run_stops_both_loops_alike(tmp_path, fmi):
     assert "non-finite" in got["_stop"]["reason"]  # the FMU's own log line
     assert 0 < got["t"].size < 200
     assert_same_rows(ref, got)
+
+
+@pytest.fixture(scope="module")
+def third_party(tmp_path_factory):
+    """A third party's car (PythonFMU), its variables in its own names and units."""
+    pytest.importorskip("pythonfmu")
+    from test_third_party import MAPPING
+
+    folder = tmp_path_factory.mktemp("tp")
+    (folder / "map.toml").write_text(MAPPING)
+    return builders.build_pythonfmu("ThirdPartyCar.py", folder), folder / "map.toml"
+
+
+@pytest.mark.parametrize("fail", [None, 1, 2], ids=["runs", "goes-nan", "discards"])
+def test_a_mapped_third_party_plant_runs_compiled_and_equal(tmp_path, third_party, fail):
+    # the mapping converts mm and flips a sign; the car takes only zr; FailMode 1 makes its
+    # body_acc NaN at 0.5 s, 2 its doStep return Discard
+    fmu, mapping = third_party
+    options = {"road": "bump", "fmu": fmu, "mapping": mapping, "damper": "passive",
+               "controller": "passive", "duration": 1.0,
+               "set_values": {"FailMode": fail, "FailAt": 0.5} if fail else {}}
+    ref, _ = offline(tmp_path, "python", **options)
+    got, _ = offline(tmp_path, "auto", **options)
+    assert got["_loop"] == "compiled"
+    assert got["_stop"] == ref["_stop"]
+    assert (got["_stop"] is None) == (fail is None)
+    assert_same_rows(ref, got)
+    assert np.all(np.isnan(got["body_pos"]))  # a role the mapping leaves out: NaN
+
+
+def test_a_plant_without_zr_rate_holds_the_road_over_the_step_compiled(tmp_path):
+    mapping = tmp_path / "held.toml"
+    mapping.write_text('[inputs]\nzr_rate = ""\n[outputs]\ntire_load = ""\n')
+    options = {"road": "bump", "mapping": mapping}
+    ref, _ = offline(tmp_path, "python", **options)
+    got, _ = offline(tmp_path, "auto", **options)
+    assert got["_loop"] == "compiled"
+    assert_same_rows(ref, got)
+    assert np.all(np.isnan(got["tire_load"]))
 
 
 @pytest.mark.parametrize("options,why", [

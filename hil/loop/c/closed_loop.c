@@ -1,7 +1,7 @@
 /* The offline closed loop compiled: ticks of hil/loop/tick.py (PlantLoop.tick) with the
  * in-process link of hil/ecu_link/in_process.py (the ECU's timing of ecu/timing.py, the
  * DBC's scaling of every frame) and the sensors of hil/sensors (sensor_channel.c), for one
- * FMI 2.0 or 3.0 co-simulation plant bound by name.
+ * FMI 2.0 or 3.0 co-simulation plant and its binding (units, roles it lacks).
  *
  * The FMU is called through the function pointers fmpy loaded; the ECU is ecu_core.c.
  * Each tick does what the Python tick does, in the same order and with the same doubles,
@@ -41,7 +41,13 @@ typedef struct {
     void *set_real, *do_step, *get_real;  /* fmi2SetReal ... or fmi3SetFloat64 ... */
     int32_t fmi_version, pad;
     unsigned int vr_in[HIL_N_IN], vr_out[HIL_MAX_OUT];
-    int32_t n_out, n_meas;                /* n_meas: ECU_N_MEAS, or ECU_N_MEAS_IDEAL */
+    int32_t n_in, n_out, n_roles, n_meas; /* n_meas: ECU_N_MEAS, or ECU_N_MEAS_IDEAL */
+    int32_t in_slot[HIL_N_IN];            /* the driven value (zr, zr_rate, current, c_cmd)
+                                             of each input the plant takes */
+    int32_t role_slot[HIL_MAX_OUT];       /* place in y of each output role, -1: none */
+    int32_t identity, with_rate;          /* no unit conversion; the plant takes zr_rate */
+    double in_scale[HIL_N_IN], in_offset[HIL_N_IN], out_scale[HIL_MAX_OUT],
+        out_offset[HIL_MAX_OUT];          /* bench = scale * fmu + offset */
     int32_t meas_slot[ECU_N_MEAS_IDEAL];  /* place in y of what the ECU reads */
     int32_t with_ecu, with_scaling;       /* 0, 0: a constant command (no ECU) */
     hil_sensor sensor[ECU_N_MEAS];        /* the sensors, in the ECU's measurement order */
@@ -182,7 +188,7 @@ static int32_t plant_step(const hil_loop *L, const double *in, double t, double 
     const size_t n_out = (size_t)L->n_out;
     int status;
     if (L->fmi_version == 2) {
-        status = ((fmi2_set_real_fn)L->set_real)(L->component, L->vr_in, HIL_N_IN, in);
+        status = ((fmi2_set_real_fn)L->set_real)(L->component, L->vr_in, (size_t)L->n_in, in);
         if (status > FMI_WARNING) return stop->status = status, STOP_SET_REAL;
         status = ((fmi2_do_step_fn)L->do_step)(L->component, t, h, 1);
         if (status > FMI_WARNING) return stop->status = status, STOP_DO_STEP;
@@ -190,7 +196,8 @@ static int32_t plant_step(const hil_loop *L, const double *in, double t, double 
         return status > FMI_WARNING ? (stop->status = status, STOP_GET_REAL) : STOP_NONE;
     }
     bool event = false, terminate = false, early = false;
-    status = ((fmi3_set_float64_fn)L->set_real)(L->component, L->vr_in, HIL_N_IN, in, HIL_N_IN);
+    const size_t n_in = (size_t)L->n_in;
+    status = ((fmi3_set_float64_fn)L->set_real)(L->component, L->vr_in, n_in, in, n_in);
     if (status > FMI_WARNING) return stop->status = status, STOP_SET_REAL;
     status = ((fmi3_do_step_fn)L->do_step)(L->component, t, h, true, &event, &terminate, &early,
                                            &stop->last_time);
@@ -199,6 +206,46 @@ static int32_t plant_step(const hil_loop *L, const double *in, double t, double 
     if (early) return STOP_EARLY_RETURN;
     status = ((fmi3_get_float64_fn)L->get_real)(L->component, L->vr_out, n_out, y, n_out);
     return status > FMI_WARNING ? (stop->status = status, STOP_GET_REAL) : STOP_NONE;
+}
+
+/* PlantLoop.tick: the driven values (zr, zr_rate, current, c_cmd) of the inputs the plant
+ * takes, in its units unless the binding is the identity. */
+static void plant_inputs(const hil_loop *L, const double driven[HIL_N_IN], double *in)
+{
+    for (int i = 0; i < L->n_in; i++) {
+        const double v = driven[L->in_slot[i]];
+        in[i] = L->identity ? v : (v - L->in_offset[i]) / L->in_scale[i];
+    }
+}
+
+/* PlantLoop._read: the outputs y in the bench's units; 0, or STOP_NOT_FINITE. */
+static int32_t plant_outputs(const hil_loop *L, double *y, hil_loop_stop *stop)
+{
+    for (int i = 0; i < L->n_out; i++) {
+        if (!L->identity) y[i] = L->out_scale[i] * y[i] + L->out_offset[i];
+    }
+    for (int i = 0; i < L->n_out; i++) {
+        if (!isfinite(y[i])) {
+            for (int j = 0; j < L->n_out; j++) stop->y[j] = y[j];
+            return STOP_NOT_FINITE;
+        }
+    }
+    return STOP_NONE;
+}
+
+/* The tick's row (hil.loop.tick.channel_layout). */
+static void record(const hil_loop *L, double *row, double t_next, double zr_end,
+                   const double *y, const hil_command *cmd, const double *measured)
+{
+    const int n = L->n_roles;
+    row[0] = t_next;
+    row[1] = zr_end;
+    for (int r = 0; r < n; r++) row[2 + r] = L->role_slot[r] >= 0 ? y[L->role_slot[r]] : NAN;
+    row[2 + n] = cmd->current;
+    row[3 + n] = cmd->c_demand;
+    row[4 + n] = cmd->age_s;
+    row[5 + n] = cmd->failsafe;
+    for (int i = 0; i < ECU_N_MEAS; i++) row[6 + n + i] = measured[i];
 }
 
 /* Ticks k0 .. k1-1; road[k] is the road height [m] at the start of tick k (k1 + 1 values
@@ -210,26 +257,20 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
                       int64_t k1, double *rows, hil_timing *T, hil_loop_stop *stop)
 {
     const double h = L->h;
-    const int n_out = L->n_out, n_cols = 2 + n_out + 4 + ECU_N_MEAS;
+    const int n_cols = 2 + L->n_roles + 4 + ECU_N_MEAS;
     double in[HIL_N_IN], y[HIL_MAX_OUT], measured[ECU_N_MEAS];
     for (int64_t k = k0; k < k1; k++) {
         const double t = (double)k * h;
         int32_t call = L->with_ecu ? link_command(L, core, T, t, stop) : STOP_NONE;
         if (call != STOP_NONE) return stopped(stop, call, k - k0);
         const hil_command cmd = T->applied;
-        const double zr = road[k], zr_end = road[k + 1];
-        in[0] = zr;
-        in[1] = (zr_end - zr) / h;
-        in[2] = cmd.current;
-        in[3] = cmd.c_demand;
+        const double zr = road[k], zr_end = L->with_rate ? road[k + 1] : zr;
+        const double driven[HIL_N_IN] = {zr, L->with_rate ? (zr_end - zr) / h : 0.0,
+                                         cmd.current, cmd.c_demand};
+        plant_inputs(L, driven, in);
         call = plant_step(L, in, t, h, y, stop);
+        if (call == STOP_NONE) call = plant_outputs(L, y, stop);
         if (call != STOP_NONE) return stopped(stop, call, k - k0);
-        for (int i = 0; i < n_out; i++) {
-            if (!isfinite(y[i])) {
-                for (int j = 0; j < n_out; j++) stop->y[j] = y[j];
-                return stopped(stop, STOP_NOT_FINITE, k - k0);
-            }
-        }
         const double t_next = (double)(k + 1) * h;
         for (int i = 0; i < ECU_N_MEAS; i++) {  /* SensorFrontEnd.measure */
             const double v = y[L->meas_slot[i]];
@@ -239,15 +280,7 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
             call = link_send(L, core, T, measured, y, t_next, stop);
             if (call != STOP_NONE) return stopped(stop, call, k - k0);
         }
-        double *row = rows + (k - k0) * n_cols;
-        row[0] = t_next;
-        row[1] = zr_end;
-        for (int i = 0; i < n_out; i++) row[2 + i] = y[i];
-        row[2 + n_out] = cmd.current;
-        row[3 + n_out] = cmd.c_demand;
-        row[4 + n_out] = cmd.age_s;
-        row[5 + n_out] = cmd.failsafe;
-        for (int i = 0; i < ECU_N_MEAS; i++) row[6 + n_out + i] = measured[i];
+        record(L, rows + (k - k0) * n_cols, t_next, zr_end, y, &cmd, measured);
     }
     stop->done += k1 - k0;
     return k1 - k0;
