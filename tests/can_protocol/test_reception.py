@@ -12,7 +12,13 @@ import pytest
 
 from can_protocol.busload import fd_frame_bits, frame_bits, loop_bus_load
 from can_protocol.reception import OwnEchoes, Reject, Rejections
-from can_protocol.transport import hears_own_frames, open_bus, set_receive_filter, socket_drops
+from can_protocol.transport import (
+    IP_MULTICAST_ALL,
+    hears_own_frames,
+    open_bus,
+    set_receive_filter,
+    socket_drops,
+)
 
 
 def _msg(can_id: int, data: bytes) -> can.Message:
@@ -110,8 +116,10 @@ def test_on_loopback_a_bus_gets_no_frame_of_its_own_but_every_other_one() -> Non
 
 
 def keep_on_loopback_only_membership(bus: can.BusABC, group: str) -> None:
-    """What :func:`keep_on_loopback` does without the own-frame block: send and join on lo."""
+    """What :func:`keep_on_loopback` does without the own-frame block: send and join on lo,
+    and hear only this group (not the frames of a bench on another group of this machine)."""
     sock = bus._multicast._socket
+    sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
     lo, g = socket.inet_aton("127.0.0.1"), socket.inet_aton(group)
     sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
     try:
