@@ -113,7 +113,7 @@ def _time_compiled_core(core, h: float, steps: int) -> float:
 
     def ecu(k0: int, n: int) -> None:
         for k in range(n):
-            compiled.step(*meas[k], h)
+            compiled.step(meas[k], h)
 
     return _best_us(ecu, steps)
 
