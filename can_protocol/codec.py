@@ -11,6 +11,7 @@ filled by :meth:`FrameCodec.encode` and checked by :meth:`FrameCodec.decode`.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
@@ -46,14 +47,22 @@ def database_path() -> Path:
     return Path(str(resources.files("can_protocol").joinpath("suspension.dbc")))
 
 
+@functools.lru_cache(maxsize=8)
+def _parsed_dbc(path: str, size: int, mtime_ns: int) -> cantools.database.can.Database:  # noqa: ARG001
+    return cantools.database.load_file(path, strict=True)
+
+
 def load_database(path: str | Path | None = None) -> cantools.database.can.Database:
     """Load the shipped DBC (or the one at ``path``) with cantools, strict checks on.
 
     A file that is missing or does not parse raises :class:`DatabaseLayoutError` naming it.
+    Parsed once per version of the file (its path, size and modification time); the
+    database is shared: read it, do not change it.
     """
     where = Path(path or database_path())
     try:
-        return cantools.database.load_file(str(where), strict=True)
+        stat = where.stat()
+        return _parsed_dbc(str(where.resolve()), stat.st_size, stat.st_mtime_ns)
     except OSError as exc:
         raise DatabaseLayoutError(f"cannot read DBC file '{where}': {exc.strerror}") from None
     except Exception as exc:  # cantools raises several parser error types

@@ -71,7 +71,8 @@ _QUEUE = 64  # closed_loop.c: HIL_QUEUE
 
 
 class _Timing(ctypes.Structure):
-    _fields_ = [("own_period", _i32), ("has_latest", _i32), ("compute_delay", _d),
+    _fields_ = [("own_period", _i32), ("has_latest", _i32), ("standstill", _i32),
+                ("pad", _i32), ("compute_delay", _d),
                 ("period", _d), ("origin", _d), ("j", _i64), ("latest", _d * 6),
                 ("head", _i32), ("count", _i32), ("release", _d * _QUEUE),
                 ("queued", _Command * _QUEUE), ("applied", _Command)]
@@ -96,6 +97,12 @@ def _lib() -> ctypes.CDLL:
                                       ctypes.POINTER(_d), _i64, _i64, ctypes.POINTER(_d),
                                       ctypes.POINTER(_Timing), ctypes.POINTER(_Stop)]
         lib.hil_run_ticks.restype = _i64
+        lib.hil_standstill.argtypes = [ctypes.POINTER(_Loop),
+                                       ctypes.POINTER(ecu_compiled.EcuCoreStruct),
+                                       ctypes.POINTER(_Timing), ctypes.POINTER(_d),
+                                       ctypes.POINTER(_d), ctypes.POINTER(_d), _i64,
+                                       ctypes.POINTER(_Stop)]
+        lib.hil_standstill.restype = _i32
         _library = lib
     return _library
 
@@ -231,6 +238,28 @@ class CompiledLoop:
             self.struct.frame[i] = _signal(codec, frame, name)
         for i, name in enumerate(_COMMAND_SIGNALS):
             self.struct.command[i] = _signal(codec, "CurrentCommand", name)
+
+    def standstill(self, readings: list[tuple[float, dict[str, float]]]) -> None:
+        """The readings of the car at rest after the first (``PlantLoop.start_readings``:
+        time [s], what the sensors measure) sent to the ECU in C, as ``link.send`` would."""
+        if self.core is None or not readings:
+            return
+        names = self.loop.output_names
+        times = np.array([t for t, _ in readings], dtype=np.float64)
+        measured = np.array([[r[n] for n in ecu_compiled.MEASUREMENT] for _, r in readings],
+                            dtype=np.float64)
+        outputs = np.array([[r[n] for n in names] for _, r in readings], dtype=np.float64)
+        as_p = ctypes.POINTER(_d)
+        try:
+            call = _lib().hil_standstill(
+                ctypes.byref(self.struct), ctypes.byref(self.core.struct),
+                ctypes.byref(self.timing), measured.ctypes.data_as(as_p),
+                outputs.ctypes.data_as(as_p), times.ctypes.data_as(as_p), len(readings),
+                ctypes.byref(self.stop))
+        finally:
+            self._hand_back()
+        if call:
+            raise RuntimeError("the compiled loop's command queue overflowed before tick 0")
 
     def road(self, n_ticks: int) -> np.ndarray:
         """Road heights [m] at the start of ticks 0 .. n_ticks, as the Python tick asks."""

@@ -51,14 +51,15 @@ def _step_all(plan: RunPlan, recorder: ChannelRecorder,
                          needs=needs, sensors=front_end_for(plan.sensor_model, plan.h))
         readings = loop.start_readings(plan.config.standstill_s)
         link.start(readings[0][1], readings[0][0])
-        for t, reading in readings[1:]:
-            link.send(reading, t)
         compiled, ran = compiled_loop(loop, link, plan.config.offline_loop)
         out = {"_stop": None, "_notes": binding.notes, "_loop": ran}
         try:
             if compiled is not None:
+                compiled.standstill(readings[1:])
                 compiled.run(plan.n_ticks)
             else:
+                for t, reading in readings[1:]:
+                    link.send(reading, t)
                 for k in range(plan.n_ticks):
                     loop.tick(k)
         except FmuError as exc:  # Discard, terminate, NaN or an FMI error status mid-run

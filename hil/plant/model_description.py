@@ -8,6 +8,7 @@ bench's variable table (:class:`VariableInfo` by name).
 
 from __future__ import annotations
 
+import functools
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,15 +68,25 @@ def fmu_file_problem(path: Path) -> str | None:
 
 
 def read_model_description(path: str | Path) -> object:
-    """fmpy's model description of the FMU at ``path``; ConfigError (one line) if unreadable."""
+    """fmpy's model description of the FMU at ``path``; ConfigError (one line) if unreadable.
+
+    Parsed once per version of the file (its path, size and modification time): a run reads
+    it about ten times (check, probe, binding, each instance), a sweep worker for every run.
+    The object is shared: read it, do not change it."""
     path = Path(path)
     problem = fmu_file_problem(path)
     if problem:
         raise ConfigError(f"'{path}' {problem}")
+    stat = path.stat()
     try:
-        return fmpy.read_model_description(str(path), validate=False)
+        return _parsed(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     except Exception as exc:  # fmpy raises bare exceptions for broken descriptions
         raise ConfigError(f"'{path}' has an unreadable model description: {exc}") from exc
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed(path: str, size: int, mtime_ns: int) -> object:  # noqa: ARG001 - the cache key
+    return fmpy.read_model_description(path, validate=False)
 
 
 def fmi_major(model_description: object) -> int:

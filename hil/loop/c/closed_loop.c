@@ -67,7 +67,7 @@ enum { HIL_QUEUE = 64 };
 /* The ECU's timing of the in-process link (ecu.timing: CommandQueue, TaskClock), and the
  * command the plant holds. */
 typedef struct {
-    int32_t own_period, has_latest;
+    int32_t own_period, has_latest, standstill, pad;  /* standstill: samples before tick 0 */
     double compute_delay, period, origin;  /* tasks at origin + j period [s] */
     int64_t j;                             /* the next task */
     double latest[ECU_N_MEAS_IDEAL];       /* the newest sample (own period) */
@@ -124,10 +124,20 @@ static int32_t compute(const hil_loop *L, ecu_core *core, hil_timing *T, const d
         current = quantize(&L->command[0], current, &sat[0]);
         c_demand = quantize(&L->command[1], c_demand, &sat[1]);
     }
+    const double release = at + T->compute_delay;
+    const hil_command command = {current, c_demand, L->h, 0.0};
+    if (T->count > 0) {  /* before tick 0: tick 0 applies all released by then, the last wins */
+        const int32_t last = (T->head + T->count - 1) % HIL_QUEUE;
+        if (T->standstill && release <= 0.0 && T->release[last] <= 0.0) {
+            T->release[last] = release;
+            T->queued[last] = command;
+            return STOP_NONE;
+        }
+    }
     if (T->count == HIL_QUEUE) return STOP_QUEUE_FULL;
     const int32_t tail = (T->head + T->count) % HIL_QUEUE;
-    T->release[tail] = at + T->compute_delay;
-    T->queued[tail] = (hil_command){current, c_demand, L->h, 0.0};
+    T->release[tail] = release;
+    T->queued[tail] = command;
     T->count += 1;
     return STOP_NONE;
 }
@@ -169,6 +179,21 @@ static int32_t link_send(const hil_loop *L, ecu_core *core, hil_timing *T,
     const int32_t call = run_tasks(L, core, T, t - L->h, stop);
     for (int i = 0; i < L->n_meas; i++) T->latest[i] = meas[i];
     T->has_latest = 1;
+    return call;
+}
+
+/* The standstill before tick 0 (hil.loop.offline: link.send of each reading): n samples,
+ * what the sensors measured (n x ECU_N_MEAS) and the plant's outputs (n x n_out, for the
+ * true velocities) at times[i] [s]. 0, or STOP_QUEUE_FULL. */
+int32_t hil_standstill(hil_loop *L, ecu_core *core, hil_timing *T, const double *measured,
+                       const double *y, const double *times, int64_t n, hil_loop_stop *stop)
+{
+    T->standstill = 1;
+    int32_t call = STOP_NONE;
+    for (int64_t i = 0; i < n && call == STOP_NONE; i++)
+        call = link_send(L, core, T, measured + i * ECU_N_MEAS, y + i * L->n_out, times[i],
+                         stop);
+    T->standstill = 0;
     return call;
 }
 
