@@ -158,9 +158,10 @@ def _function(handle: object, name: str) -> int:
 
 
 class CompiledLoop:
-    """``loop`` with ``link`` stepped in C from tick 0 (after the standstill readings have
-    gone to the link); check :func:`why_python` first. The core's estimator state goes in
-    at the start and back at the end, the frames' saturations are added to the codec's."""
+    """``loop`` with ``link`` stepped in C, made right after ``link.start``: the rest of the
+    standstill (:meth:`standstill`), then the ticks (:meth:`run`); check :func:`why_python`
+    first. The state of the core, the link's timing and the sensors goes in and back, the
+    frames' saturations are added to the codec's."""
 
     def __init__(self, loop: PlantLoop, link: InProcessLink | ConstantLink):
         self.loop, self.link = loop, link
