@@ -86,6 +86,14 @@ class CommandQueue:
     def next_release(self) -> float | None:
         return self._items[0][0] if self._items else None
 
+    def pending(self) -> list[tuple[float, Any]]:
+        """(release time [s], command) of every command held, oldest first."""
+        return list(self._items)
+
+    def replace(self, items: list[tuple[float, Any]]) -> None:
+        """Hold exactly ``items`` (release time [s], command), oldest first, instead."""
+        self._items = deque(items)
+
     def __len__(self) -> int:
         return len(self._items)
 

@@ -37,6 +37,10 @@ SOURCE = Path(__file__).resolve().parent / "c" / "closed_loop.c"
 #: Ticks per call into C (a Ctrl-C waits for at most one block).
 BLOCK_TICKS = 8192
 _N_OUT_MAX = 16
+#: What the ECU reads at most (closed_loop.c: ECU_N_MEAS_IDEAL): three sensed signals and,
+#: for the ideal estimator, the three true velocities; the command's signals follow them in
+#: the saturation counts.
+_N_READ = 6
 #: The FMI functions the loop calls, by FMI version (closed_loop.c: STOP_SET_REAL ...).
 _CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
           3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
@@ -57,9 +61,9 @@ class _Loop(ctypes.Structure):
                 ("n_roles", _i32), ("n_meas", _i32), ("in_slot", _i32 * 4),
                 ("role_slot", _i32 * _N_OUT_MAX), ("identity", _i32), ("with_rate", _i32),
                 ("in_scale", _d * 4), ("in_offset", _d * 4), ("out_scale", _d * _N_OUT_MAX),
-                ("out_offset", _d * _N_OUT_MAX), ("meas_slot", _i32 * 6), ("with_ecu", _i32),
-                ("with_scaling", _i32),
-                ("sensor", SensorStruct * 3), ("frame", _Signal * 6), ("command", _Signal * 2),
+                ("out_offset", _d * _N_OUT_MAX), ("meas_slot", _i32 * _N_READ),
+                ("with_ecu", _i32), ("with_scaling", _i32), ("sensor", SensorStruct * 3),
+                ("frame", _Signal * _N_READ), ("command", _Signal * 2),
                 ("h", _d)]
 
 
@@ -73,14 +77,14 @@ _QUEUE = 64  # closed_loop.c: HIL_QUEUE
 class _Timing(ctypes.Structure):
     _fields_ = [("own_period", _i32), ("has_latest", _i32), ("standstill", _i32),
                 ("pad", _i32), ("compute_delay", _d),
-                ("period", _d), ("origin", _d), ("j", _i64), ("latest", _d * 6),
+                ("period", _d), ("origin", _d), ("j", _i64), ("latest", _d * _N_READ),
                 ("head", _i32), ("count", _i32), ("release", _d * _QUEUE),
                 ("queued", _Command * _QUEUE), ("applied", _Command)]
 
 
 class _Stop(ctypes.Structure):
     _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("last_time", _d),
-                ("y", _d * _N_OUT_MAX), ("saturated", _i64 * 8)]
+                ("y", _d * _N_OUT_MAX), ("saturated", _i64 * (_N_READ + 2))]
 
 
 _library: ctypes.CDLL | None = None
@@ -116,7 +120,7 @@ def _why_not_link(link: object) -> str | None:
     if timing.compute_delay / min(link.dt, timing.period or link.dt) > _QUEUE - 8:
         return "the ECU's compute delay holds more commands than the compiled queue"
     if link.scaling is not None and any(
-            codec_names(link.scaling.codec, frame) != names for frame, names in
+            _codec_names(link.scaling.codec, frame) != names for frame, names in
             _frames_read(link.ideal_sensors)):
         return "the DBC's Sensors frames are not the ECU's measurement"
     return ecu_compiled.compiled_form(link.core)
@@ -128,7 +132,7 @@ def _frames_read(ideal: bool) -> list[tuple[str, tuple[str, ...]]]:
     return frames + [("SensorsTrueVel", TRUE_VEL_SIGNALS)] if ideal else frames
 
 
-def codec_names(codec: object, frame: str) -> tuple[str, ...]:
+def _codec_names(codec: object, frame: str) -> tuple[str, ...]:
     """The data signals of ``frame`` in the DBC, in their order."""
     return tuple(codec.layout(frame).signal_names)
 
@@ -142,8 +146,6 @@ def why_python(loop: PlantLoop, link: object) -> str | None:
     if loop.sensors is not None and any(type(c) is not SensorChannel
                                         for c in loop.sensors.channels.values()):
         return "a sensor has no compiled form"
-    if len(OUTPUT_ROLES) > _N_OUT_MAX:
-        return "the bench has more output roles than the compiled loop"
     return _why_not_link(link)
 
 
@@ -212,7 +214,7 @@ class CompiledLoop:
         if link._latest is not None:
             t.has_latest = 1
             t.latest[: len(self._read)] = [link._latest[n] for _, n in self._read]
-        pending = _pending_at_tick_0(list(link._queue._items))
+        pending = link._queue.pending()  # the first standstill sample's answer
         for i, (release, cmd) in enumerate(pending):
             t.release[i], t.queued[i] = release, _Command(*_as_tuple(cmd))
         t.count = len(pending)
@@ -221,10 +223,8 @@ class CompiledLoop:
         """The command applied, the pending ones and the task clock back into the link."""
         t = self.timing
         link._cmd = _command(t.applied)
-        link._queue._items.clear()
-        for i in range(t.count):
-            slot = (t.head + i) % _QUEUE
-            link._queue.hold(t.release[slot], _command(t.queued[slot]))
+        slots = [(t.head + i) % _QUEUE for i in range(t.count)]
+        link._queue.replace([(t.release[j], _command(t.queued[j])) for j in slots])
         if link._tasks is not None:
             link._tasks.j = int(t.j)
         if t.has_latest:
@@ -326,7 +326,8 @@ class CompiledLoop:
             saturated = self.link.scaling.codec.saturated
             counts = list(self.stop.saturated)  # the frame signals read, then the command
             keys = [(f"{frame}.{name}", counts[i]) for i, (frame, name) in enumerate(self._read)]
-            keys += [(f"CurrentCommand.{n}", counts[6 + i]) for i, n in enumerate(_COMMAND_SIGNALS)]
+            keys += [(f"CurrentCommand.{n}", counts[_N_READ + i])
+                     for i, n in enumerate(_COMMAND_SIGNALS)]
             for key, count in keys:
                 if count:
                     saturated[key] = saturated.get(key, 0) + int(count)
@@ -338,19 +339,11 @@ _COMMAND_SIGNALS = ("current", "c_demand")
 assert set(_COMMAND_SIGNALS) == _APPLIED
 #: The C row writes the measured channels in the ECU's measurement order.
 assert tuple(REQUIRED_OUTPUTS) == tuple(ecu_compiled.MEASUREMENT)
+assert len(OUTPUT_ROLES) <= _N_OUT_MAX and len(ecu_compiled.MEASUREMENT_IDEAL) == _N_READ
 
 
 def _as_tuple(cmd: ActuatorCommand) -> tuple[float, float, float, float]:
     return (cmd.current, cmd.c_demand, cmd.age_s, 1.0 if cmd.failsafe else 0.0)
-
-
-def _pending_at_tick_0(items: list[tuple[float, ActuatorCommand]]
-                       ) -> list[tuple[float, ActuatorCommand]]:
-    """The link's queue as tick 0 sees it: the standstill's answers released by t = 0 are
-    applied one after the other there, so only the last of them counts (the queue is in
-    the order of release)."""
-    due = sum(1 for release, _ in items if release <= 0.0)
-    return items[max(0, due - 1):]
 
 
 def _command(c: _Command) -> ActuatorCommand:
