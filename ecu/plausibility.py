@@ -26,13 +26,14 @@ class SensorLimits:
     susp_defl: float = 0.25
     velocity: float = 5.0
 
+    def limit(self, name: str) -> float:
+        """The largest magnitude accepted for the signal ``name`` (inf: not checked)."""
+        limit = getattr(self, name, None)
+        if isinstance(limit, float):
+            return limit
+        return self.velocity if name.endswith("_vel") else math.inf
+
     def implausible(self, values: Mapping[str, float]) -> list[str]:
         """The names of the values outside their range (empty: a measurement)."""
-        out = []
-        for name, value in values.items():
-            limit = getattr(self, name, None)
-            if limit is None:
-                limit = self.velocity if name.endswith("_vel") else math.inf
-            if not (math.isfinite(value) and abs(value) <= limit):
-                out.append(name)
-        return out
+        return [name for name, value in values.items()
+                if not (math.isfinite(value) and abs(value) <= self.limit(name))]

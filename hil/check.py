@@ -12,8 +12,8 @@ file and the fix; the exit code is 1 when there is an error, 0 otherwise.
 
 from __future__ import annotations
 
-import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import fmpy
@@ -23,34 +23,34 @@ from hil.errors import ConfigError, HilError
 from hil.plant.binding import Binding
 from hil.plant.factory import bench_start_values, is_system_file
 from hil.plant.mapping import Problem, default_binding, implicit_mapping, read_mapping, resolve
-from hil.plant.model_description import VariableInfo, fmu_file_problem, variables_of
-from hil.plant.probe import damper_warnings, probe_plant, road_warnings, sensor_range_warnings
+from hil.plant.model_description import (
+    VariableInfo,
+    binary_problem,
+    fmu_file_problem,
+    variables_of,
+)
+from hil.plant.probe import (
+    Probe,
+    damper_warnings,
+    probe_plant,
+    road_warnings,
+    sensor_range_warnings,
+)
 from hil.plant.roles import missing_role_pairs
 from hil.plant.system import SystemPlant, read_system
 from hil.plant.units import definitions_of
 
-__all__ = ["Problem", "check_fmu", "describe_variables", "inspect_fmu"]
+__all__ = ["PLANT_CHECKS", "PlantCheck", "Problem", "check_fmu", "describe_variables",
+           "inspect_fmu", "plant_checks", "require_plant"]
 
 
 def _binary_problems(path: Path, md: object) -> list[Problem]:
-    v3 = md.fmiVersion.startswith("3.")
-    platform = fmpy.platform_tuple if v3 else fmpy.platform
-    ext = {"darwin64": ".dylib", "win64": ".dll", "win32": ".dll"}.get(fmpy.platform, ".so")
-    with zipfile.ZipFile(path) as zf:
-        files = set(zf.namelist())
     problems = []
     for label, iface in (("co-simulation", md.coSimulation), ("model exchange",
                                                               md.modelExchange)):
-        if iface is None:
-            continue
-        want = f"binaries/{platform}/{iface.modelIdentifier}{ext}"
-        if want not in files:
-            have = sorted({f.split("/")[1] for f in files
-                           if f.startswith("binaries/") and f.count("/") >= 2})
-            problems.append(Problem(
-                f"'{path.name}'", f"has no binary for this platform ({want} is missing; it has "
-                f"{', '.join(have) or 'no binaries'}); re-export the FMU for {platform} "
-                f"({label})"))
+        problem = None if iface is None else binary_problem(path, md, iface)
+        if problem:
+            problems.append(Problem(f"'{path.name}'", f"{problem} ({label})"))
     return problems
 
 
@@ -144,48 +144,133 @@ def _role_problems(binding: Binding, named: set[str], controller: str | None, se
     return [Problem("roles", m) for m in lines]
 
 
-def _probe_problems(path: Path, mapping: Path | None, controller: str | None,
-                    damper: str | None) -> list[Problem]:
-    """Load the binary and initialise it as a run would; warnings of what it says first."""
+@dataclass
+class PlantCheck:
+    """The plant checks of a run or of ``hil-run check``, their findings and what they
+    learned (the variables, the binding, the probe of the first values)."""
+
+    path: Path
+    mapping: Path | None
+    controller: str | None
+    sensors: str
+    damper: str | None
+    start_values: dict
+    rate_hz: float
+    out: list[str] = field(default_factory=list)
+    problems: list[Problem] = field(default_factory=list)
+    variables: dict | None = None
+    unit_defs: dict = field(default_factory=dict)
+    binding: Binding | None = None
+    named: set[str] = field(default_factory=set)
+    probe: Probe | None = None
+
+    def first_error(self) -> Problem | None:
+        """The first error found (the one a run stops at), or None."""
+        return next((p for p in self.problems if p.severity == "error"), None)
+
+    @property
+    def warnings(self) -> list[str]:
+        """The warnings as the run prints them (without subject)."""
+        return [p.message for p in self.problems if p.severity == "warning"]
+
+
+def _check_file(c: PlantCheck) -> None:
+    """The file: a zip fmpy can extract, FMI 2.0 or 3.0, an interface, the binary, fmpy's
+    validation (a system file: each of its FMUs, then its wiring)."""
+    if is_system_file(c.path):
+        c.variables, c.unit_defs, found = _check_system(c.path, c.out)
+    else:
+        c.variables, c.unit_defs, found = _describe_fmu(c.path, c.out)
+    c.problems += found
+    if c.variables is not None and not _has_error(c.problems):
+        # a system lists its exposed variables and the parameters of its FMUs
+        c.out.append(describe_variables({n: v for n, v in c.variables.items()
+                                         if "." not in n or v.causality == "parameter"}))
+
+
+def _check_mapping(c: PlantCheck) -> None:
+    """Each mapped variable: present, its causality, type, variability and unit."""
+    c.binding, c.named, found = _binding_problems(c.variables, c.mapping, c.unit_defs)
+    c.problems += found
+    if c.binding is not None:
+        c.out += [f"note: {n}" for n in c.binding.notes]
+        c.out.append("binding: " + ", ".join(f"{r} <- {b.name}" for r, b in
+                                             {**c.binding.inputs,
+                                              **c.binding.outputs}.items()))
+
+
+def _check_roles(c: PlantCheck) -> None:
+    """The roles the bench, the controller and the damper need."""
+    c.problems += _role_problems(c.binding, c.named, c.controller, c.sensors, c.damper)
+
+
+def _check_start(c: PlantCheck) -> None:
+    """The binary loaded and initialised at the run's start values, one probe step; what it
+    says first against what the Sensors frame carries and the ECU accepts (warnings)."""
     try:
-        probe = probe_plant(path, mapping, bench_start_values(damper or "passive", {}))
+        c.probe = probe_plant(c.path, c.mapping, c.start_values, 1.0 / c.rate_hz)
     except HilError as exc:
-        return [Problem(f"'{path.name}'", f"cannot be loaded and initialised: {exc}")]
-    lines = (sensor_range_warnings(probe) + road_warnings(probe.binding)
-             + damper_warnings(probe, damper or "passive", controller or "passive"))
-    return [Problem("plant", line, "warning") for line in lines]
+        c.problems.append(Problem(f"'{c.path}'", f"cannot be loaded and initialised: {exc}"))
+        return
+    lines = (sensor_range_warnings(c.probe) + road_warnings(c.probe.binding)
+             + damper_warnings(c.probe, c.damper or "passive", c.controller or "passive"))
+    c.problems += [Problem("plant", line, "warning") for line in lines]
+
+
+#: The plant checks in the order a run meets them; ``hil-run check`` and the run
+#: (:func:`hil.run.plan_run`) walk the same list and stop after the first that finds an error.
+PLANT_CHECKS: tuple[tuple[str, Callable[[PlantCheck], None]], ...] = (
+    ("file", _check_file),
+    ("mapping", _check_mapping),
+    ("roles", _check_roles),
+    ("start", _check_start),
+)
+
+
+def plant_checks(path: str | Path, mapping: str | Path | None = None,
+                 controller: str | None = None, sensors: str = "estimated",
+                 damper: str | None = None, start_values: Mapping[str, object] | None = None,
+                 rate_hz: float = 1000.0) -> PlantCheck:
+    """Walk :data:`PLANT_CHECKS` for the plant at ``path`` (an FMU or a system file) and the
+    mapping, at ``start_values`` (default: the bench's for ``damper``) and the bench step
+    1/``rate_hz`` [s], up to the first check that finds an error."""
+    c = PlantCheck(Path(path), Path(mapping) if mapping else None, controller, sensors, damper,
+                   dict(start_values if start_values is not None
+                        else bench_start_values(damper or "passive", {})), rate_hz)
+    for _name, step in PLANT_CHECKS:
+        step(c)
+        if _has_error(c.problems):
+            break
+    return c
 
 
 def check_fmu(path: str | Path, mapping: str | Path | None = None,
               controller: str | None = None, sensors: str = "estimated",
               damper: str | None = None, out: list[str] | None = None) -> list[Problem]:
     """Every problem found with the plant at ``path`` (an FMU or a system file) and the
-    mapping, in the order a run meets them: the file, its FMI version and binary, the
-    mapping, the roles, then the binary loaded and initialised; ``out`` receives the
+    mapping, in the order a run meets them (:data:`PLANT_CHECKS`); ``out`` receives the
     variable listing and notes."""
-    path = Path(path)
-    mapping = Path(mapping) if mapping else None
-    out = out if out is not None else []
-    if is_system_file(path):
-        variables, unit_defs, problems = _check_system(path, out)
-    else:
-        variables, unit_defs, problems = _describe_fmu(path, out)
-    if variables is None or _has_error(problems):
-        return problems
-    # a system lists its exposed variables and the parameters of its FMUs
-    out.append(describe_variables({n: v for n, v in variables.items()
-                                   if "." not in n or v.causality == "parameter"}))
-    binding, named, found = _binding_problems(variables, mapping, unit_defs)
-    problems += found
-    if binding is None:
-        return problems
-    out += [f"note: {n}" for n in binding.notes]
-    out.append("binding: " + ", ".join(f"{r} <- {b.name}" for r, b in
-                                       {**binding.inputs, **binding.outputs}.items()))
-    problems += _role_problems(binding, named, controller, sensors, damper)
-    if not _has_error(problems):
-        problems += _probe_problems(path, mapping, controller, damper)
-    return problems
+    c = plant_checks(path, mapping, controller, sensors, damper)
+    if out is not None:
+        out += c.out
+    return c.problems
+
+
+#: Errors of the check that stops a run named in its one line (the first one first).
+_ERRORS_SAID = 3
+
+
+def require_plant(path: str | Path, mapping: str | Path | None, controller: str,
+                  sensors: str, damper: str, start_values: Mapping[str, object],
+                  rate_hz: float) -> PlantCheck:
+    """The checks of a run: :func:`plant_checks`, ConfigError (one line) at the first error."""
+    c = plant_checks(path, mapping, controller, sensors, damper, start_values, rate_hz)
+    errors = [f"{p.subject}: {p.message}" for p in c.problems if p.severity == "error"]
+    if errors:
+        more = (f" (and {len(errors) - _ERRORS_SAID} more: hil-run check {path} lists them)"
+                if len(errors) > _ERRORS_SAID else "")
+        raise ConfigError("; ".join(errors[:_ERRORS_SAID]) + more)
+    return c
 
 
 def _check_system(path: Path, out: list[str]):

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from hil.check import require_plant
 from hil.config import RunConfig
 from hil.ecu_link.bus_choice import choose_bus
 from hil.ecu_link.command import ActuatorCommand
@@ -24,9 +25,7 @@ from hil.errors import ConfigError
 from hil.loop.offline import run_plant_offline
 from hil.loop.plan import RunPlan
 from hil.loop.realtime import run_realtime
-from hil.plant.factory import bench_start_values, binding_for, default_fmu, plant_parameters
-from hil.plant.probe import damper_warnings, probe_plant, road_warnings, sensor_range_warnings
-from hil.plant.roles import require_roles
+from hil.plant.factory import bench_start_values, default_fmu, plant_parameters
 from hil.record.channels import load_channels
 from hil.record.metrics import compare_with_baseline, metrics_span, run_metrics
 from hil.record.plots import plot_run
@@ -67,9 +66,10 @@ def make_run_road(config: RunConfig) -> Road:
 
 
 def plan_run(config: RunConfig) -> RunPlan:
-    """The checks before a run, in order: the options, the road, the FMU file and its FMI
-    version, its binary and start values (one probe instance), the roles, the bus; the plan
-    of the run (no folder made yet). Raises ConfigError (one line) at the first problem."""
+    """The checks before a run, in order: the options, the road, the plant's checks
+    (:data:`hil.check.PLANT_CHECKS`: the file, the mapping, the roles, its start), the bus;
+    the plan of the run (no folder made yet). Raises ConfigError (one line) at the first
+    problem."""
     config.validate()
     road = make_run_road(config)
     duration = config.duration if config.duration is not None else road.default_duration
@@ -78,12 +78,10 @@ def plan_run(config: RunConfig) -> RunPlan:
         raise ConfigError(f"--duration {duration:g} s is shorter than one step at "
                           f"{config.rate_hz:g} Hz")
     fmu = Path(config.fmu) if config.fmu else default_fmu(config.fmi_version)
-    binding_for(fmu, config.mapping)  # the file, its FMI version and the mapping
     start_values = bench_start_values(config.damper, config.set_values)
-    probe = probe_plant(fmu, config.mapping, start_values)
-    require_roles(probe.binding, config.controller, config.sensors, config.damper)
-    notes = (sensor_range_warnings(probe) + road_warnings(probe.binding)
-             + damper_warnings(probe, config.damper, config.controller))
+    # the plant's checks, in the order and with the words of hil-run check
+    notes = require_plant(fmu, config.mapping, config.controller, config.sensors,
+                          config.damper, start_values, config.rate_hz).warnings
     bus = None if config.offline else choose_bus(config.interface, config.channel,
                                                  config.bitrate,
                                                  private_group=config.ecu == "spawn")

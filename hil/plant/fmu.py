@@ -26,6 +26,7 @@ from fmpy.fmi1 import FMICallException
 from hil.errors import ConfigError, FmuError, PlantDiverged, PlantStopped
 from hil.plant.model_description import (
     VariableInfo,
+    binary_problem,
     fmi_major,
     read_model_description,
     variables_of,
@@ -57,7 +58,10 @@ class FmuInstance:
         self.fmi_version = fmi_major(md)
         self.variables: dict[str, VariableInfo] = variables_of(md)
         self.messages: deque[str] = deque(maxlen=64)
-        self._unzip_dir = fmpy.extract(str(path))
+        try:
+            self._unzip_dir = fmpy.extract(str(path))
+        except Exception as exc:  # fmpy raises bare exceptions for archives it cannot take
+            raise ConfigError(f"'{path}' cannot be extracted: {exc}") from exc
         self._initialized = False
         self._terminated = False
         cwd = os.getcwd()
@@ -85,13 +89,10 @@ class FmuInstance:
                      interface: str) -> None:
         """Load the binary and instantiate it for ``interface`` "cs" or "me", with our logger."""
         md = self.model_description
-        platform_dir = Path(self._unzip_dir, "binaries", fmpy.platform_tuple if self.fmi_version
-                            == 3 else fmpy.platform)
-        if not platform_dir.is_dir():
-            raise ConfigError(
-                f"'{self.path}' has no binary for this platform ({platform_dir.name}); "
-                "rebuild or re-export the FMU for it"
-            )
+        problem = binary_problem(self.path, md, md.coSimulation if interface == "cs"
+                                 else md.modelExchange)
+        if problem:
+            raise ConfigError(f"'{self.path}' {problem}")
         kwargs = dict(
             guid=md.guid if self.fmi_version == 2 else md.instantiationToken,
             unzipDirectory=self._unzip_dir,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -46,13 +47,45 @@ def fmi_version_of(path: Path) -> str | None:
     return root.get("fmiVersion")
 
 
+def _archive_problem(path: Path) -> str | None:
+    """Why the zip archive at ``path`` cannot be extracted as fmpy extracts it, or None:
+    member names with backslashes (a zip packed on Windows by hand; fmpy refuses them) or a
+    damaged member (its CRC does not match)."""
+    stat = path.stat()
+    return _archive_problem_of(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=32)
+def _archive_problem_of(path: str, size: int, mtime_ns: int) -> str | None:  # noqa: ARG001
+    try:
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+            windows = [n for n in names if "\\" in n]
+            if windows:
+                return (f"has Windows paths in its archive ({len(windows)} of {len(names)} "
+                        f"names use backslashes, e.g. '{windows[0]}'), which fmpy refuses to "
+                        "extract; re-export the FMU, or repack it with forward slashes")
+            bad = zf.testzip()
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError) as exc:
+        return (f"is a damaged zip archive ({exc}); copy or export the FMU again")
+    if bad is not None:
+        return (f"is a damaged zip archive ('{bad}' fails its CRC check); copy or export the "
+                "FMU again")
+    return None
+
+
 def fmu_file_problem(path: Path) -> str | None:
     """Why ``path`` is not an FMU the bench runs (FMI 2.0 or 3.0), as a phrase that follows the
     file's name ("does not exist; ..."), or None."""
     if not path.exists():
         return "does not exist; give the path of a .fmu file"
+    if path.is_dir():
+        return "is a folder; give the path of a .fmu file (an extracted FMU is not run)"
     if not zipfile.is_zipfile(path):
         return "is not an FMU (not a zip archive); give a .fmu file exported by an FMI tool"
+    problem = _archive_problem(path)
+    if problem:
+        return problem
     try:
         version = fmi_version_of(path)
     except ElementTree.ParseError as exc:
@@ -65,6 +98,26 @@ def fmu_file_problem(path: Path) -> str | None:
     if version != "2.0" and not version.startswith("3."):
         return f"has fmiVersion '{version}'; the bench runs FMI 2.0 and 3.0"
     return None
+
+
+#: The ending of an FMU's shared library by fmpy's platform name (others: ``.so``).
+_LIBRARY_SUFFIX = {"darwin64": ".dylib", "win64": ".dll", "win32": ".dll"}
+
+
+def binary_problem(path: Path, model_description: object, interface: object) -> str | None:
+    """Why the FMU at ``path`` has no binary for this machine for ``interface`` (its
+    ``coSimulation`` or ``modelExchange``), as a phrase after the file's name, or None."""
+    platform = fmpy.platform_tuple if fmi_major(model_description) == 3 else fmpy.platform
+    want = (f"binaries/{platform}/{interface.modelIdentifier}"
+            f"{_LIBRARY_SUFFIX.get(fmpy.platform, '.so')}")
+    with zipfile.ZipFile(path) as zf:
+        files = set(zf.namelist())
+    if want in files:
+        return None
+    have = sorted({f.split("/")[1] for f in files if f.startswith("binaries/")
+                   and f.count("/") >= 2})
+    return (f"has no binary for this platform ({want} is missing; it has "
+            f"{', '.join(have) or 'no binaries'}); re-export the FMU for {platform}")
 
 
 def read_model_description(path: str | Path) -> object:

@@ -1,7 +1,9 @@
 """``hil-run check`` on good and broken plants: one line per problem, naming the variable or
 file and the fix, and a non-zero exit code."""
 
+import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import fmpy
@@ -10,6 +12,9 @@ import pytest
 import plant_fmu
 from hil.check import check_fmu
 from hil.cli import main as cli_main
+from hil.config import RunConfig
+from hil.errors import ConfigError
+from hil.run import plan_run
 
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
 import builders  # noqa: E402
@@ -146,3 +151,74 @@ susp_defl = "car.DeflectionMM"
     errors = _errors(check_fmu(bad))
     assert len(errors) == 1
     assert "car.SprungMass" in errors[0].message and "causality parameter" in errors[0].message
+
+
+def _copy(src, dst, rename=lambda n: n, drop=lambda n: False):
+    """A copy of the FMU ``src`` with its member names renamed and some dropped."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name in zin.namelist():
+            if not drop(name):
+                zout.writestr(rename(name), zin.read(name))
+    return dst
+
+
+def _damaged(src, dst):
+    """``src`` with bytes in the middle of its first compressed member zeroed."""
+    data = bytearray(Path(src).read_bytes())
+    with zipfile.ZipFile(src) as zf:
+        info = max(zf.infolist(), key=lambda i: i.compress_size)
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+    data[start + info.compress_size // 2: start + info.compress_size // 2 + 64] = bytes(64)
+    Path(dst).write_bytes(bytes(data))
+    return dst
+
+
+ARCHIVES = {  # name -> (make the FMU from ours, the words of its one line)
+    "windows-paths": (lambda src, dst: _copy(src, dst, lambda n: n.replace("/", "\\")),
+                      ("Windows paths", "binaries\\linux64", "forward slashes")),
+    "no-model-description": (lambda src, dst: _copy(src, dst,
+                                                   drop=lambda n: n == "modelDescription.xml"),
+                             ("holds no modelDescription.xml",)),
+    "no-binary": (lambda src, dst: _copy(src, dst, drop=lambda n: n.startswith("binaries/")),
+                  ("has no binary for this platform", f"binaries/{fmpy.platform}/")),
+    "damaged": (_damaged, ("damaged zip archive",)),
+    "truncated": (lambda src, dst: dst.write_bytes(src.read_bytes()[:300]) and dst,
+                  ("not a zip archive",)),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(ARCHIVES))
+def test_an_archive_fmpy_cannot_take_is_one_line_in_check_and_in_the_run(tmp_path, ours,
+                                                                       kind):
+    make, words = ARCHIVES[kind]
+    fmu = make(Path(ours), tmp_path / f"{kind}.fmu")
+    errors = _errors(check_fmu(fmu))
+    assert len(errors) == 1 and all(w in errors[0].message for w in words), errors
+    out = tmp_path / "never"
+    res = subprocess.run([sys.executable, "-m", "hil.cli", "--fmu", str(fmu), "--offline",
+                          "--duration", "0.1", "--out", str(out)], capture_output=True,
+                         text=True, timeout=180)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr[-3000:]
+    assert lines[0].startswith("hil-run: error:") and errors[0].message in lines[0]
+    assert not out.exists()
+
+
+def test_check_and_the_run_name_the_same_first_problem(tmp_path, tp_units):
+    # two problems: no binary (the file) and a unit the role cannot take (the mapping)
+    fmu = _copy(tp_units, tmp_path / "nobin.fmu", drop=lambda n: n.startswith("binaries/"))
+    m = tmp_path / "m.toml"
+    m.write_text('[outputs]\nsusp_defl = { name = "DeflectionMM", unit = "N" }\n')
+    for mapping, first in ((m, "has no binary for this platform"), (None, None)):
+        found = check_fmu(fmu, mapping, damper="passive")
+        error = _errors(found)[0]
+        assert first is None or first in error.message
+        with pytest.raises(ConfigError) as err:
+            plan_run(RunConfig(fmu=fmu, mapping=mapping, damper="passive", offline=True))
+        assert str(err.value).startswith(f"{error.subject}: {error.message}")
+    # with the binary back, both stop at the mapping's unit
+    error = _errors(check_fmu(tp_units, m, damper="passive"))[0]
+    assert "N (a force)" in error.message
+    with pytest.raises(ConfigError) as err:
+        plan_run(RunConfig(fmu=tp_units, mapping=m, damper="passive", offline=True))
+    assert str(err.value).startswith(f"{error.subject}: {error.message}")
