@@ -38,7 +38,7 @@ from hil.plant.probe import (
 )
 from hil.plant.roles import missing_role_pairs
 from hil.plant.system import SystemPlant, read_system
-from hil.plant.units import definitions_of
+from hil.units import definitions_of
 
 __all__ = ["PLANT_CHECKS", "PlantCheck", "Problem", "check_fmu", "describe_variables",
            "inspect_fmu", "plant_checks", "require_plant"]

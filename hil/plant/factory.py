@@ -20,8 +20,8 @@ from hil.plant.model_description import read_model_description, variables_of
 from hil.plant.model_exchange import MePlant
 from hil.plant.reuse import active_pool, pool_key
 from hil.plant.single import fmu_kind, open_fmu
-from hil.plant.system import SystemPlant, read_system
-from hil.plant.units import Unit, definitions_of
+from hil.plant.system import SystemPlant, parameters_in_fmu_units, read_system
+from hil.units import Unit, definitions_of
 
 #: The kinds of plant, by what the path names: how each is opened.
 PLANT_KINDS: dict[str, Callable[..., object]] = {
@@ -154,8 +154,12 @@ def parameter_values(path: str | Path, names: Iterable[str]) -> dict[str, float]
     if is_system_file(path):
         out: dict[str, float] = {}
         for comp in read_system(path).fmus:
-            for k, v in parameter_values(comp.path, [n for n in names if n not in out]).items():
-                out[k] = float(comp.parameters.get(k, v))
+            found = parameter_values(comp.path, [n for n in names if n not in out])
+            md = read_model_description(comp.path) if found else None
+            given = parameters_in_fmu_units(f"system file '{path}'", comp, variables_of(md),
+                                            definitions_of(md)) if found else {}
+            for k, v in found.items():
+                out[k] = float(given.get(k, v))
         return out
     by_name = variables_of(read_model_description(path))
     out = {}

@@ -12,11 +12,13 @@ A mapping file is TOML (format in docs/third-party-fmu.md)::
     tire_load = { name = "TireForce", scale = -1.0 }   # sign convention differs
 
     [parameters]                  # start values, applied before initialisation
-    BodyMass = 317.5
+    BodyMass = 317.5              # in the FMU's unit of the variable
+    SpringRate = "20 kN/m"        # or with a unit: converted to the FMU's declared unit
 
 The unit of a variable is the mapping's ``unit`` if given, else the unit the FMU declares;
-the value is converted to (or from) the role's SI unit with :mod:`hil.plant.units`, times
-``scale``, plus ``offset`` (in the role's unit): ``bench = scale * k_unit * fmu + offset``.
+the value is converted to (or from) the role's SI unit with :mod:`hil.units`, times
+``scale``, plus ``offset`` (in the role's unit, or with its own: ``offset = "2 mm"``):
+``bench = scale * k_unit * fmu + offset``.
 A role the file does not mention binds to the FMU variable of the role's name, if any; a
 role mapped to ``""`` stays unbound. Without a file every role binds by name
 (:func:`default_binding`) and the binding's notes list the roles left unbound.
@@ -39,7 +41,7 @@ from hil.plant.binding import (
     Binding,
     VarBinding,
 )
-from hil.plant.units import Unit, compatible, describe, parse_unit
+from hil.units import Unit, compatible, describe, parse_unit, quantity, split_quantity
 
 REAL_TYPES = ("Real", "Float64")
 
@@ -150,9 +152,10 @@ def _role_spec(role: str, value: object, where: str) -> RoleSpec | None:
                           "use name, unit, scale, offset")
     try:
         scale = float(value.get("scale", 1.0))
-        offset = float(value.get("offset", 0.0))
     except (TypeError, ValueError):
-        raise ConfigError(f"{where}: scale and offset must be numbers") from None
+        raise ConfigError(f"{where}: scale must be a number") from None
+    offset = quantity(value.get("offset", 0.0), {**INPUT_ROLES, **OUTPUT_ROLES}[role],
+                      f"{where}: offset")
     if scale == 0.0:
         raise ConfigError(f"{where}: scale must not be 0")
     unit = value.get("unit")
@@ -247,12 +250,37 @@ def _unit_factor(spec: RoleSpec, info: object, role_unit: str,
     return unit.factor / target.factor, problems
 
 
-def check_parameters(parameters: Mapping[str, object], variables: Mapping[str, object]
-                     ) -> list[Problem]:
-    """Parameter start values that name no settable variable."""
+def parameter_in_fmu_units(name: str, value: object, info: object,
+                     unit_defs: dict[str, Unit] | None) -> tuple[object, Problem | None]:
+    """A Real parameter's start value given as text with a unit (``"20 kN/m"``), in the
+    FMU's declared unit of the variable; other values as they are."""
+    if info.type not in REAL_TYPES or not isinstance(value, str):
+        return value, None
+    subject = f"'{name}'"
+    parts = split_quantity(value)
+    if parts is None:
+        return value, Problem(subject, f"is {info.type} but the value is text '{value}'")
+    if not parts[1]:
+        return float(parts[0]), None
+    if not info.unit:
+        return value, Problem(subject, f"declares no unit, so '{value}' cannot be converted; "
+                              "give a plain number in the FMU's own unit")
+    try:
+        return quantity(value, parse_unit(info.unit, unit_defs)), None
+    except ConfigError as exc:
+        return value, Problem(subject, str(exc))
+
+
+def parameter_values(parameters: Mapping[str, object], variables: Mapping[str, object],
+                     unit_defs: dict[str, Unit] | None = None
+                     ) -> tuple[dict[str, object], list[Problem]]:
+    """The start values in the FMU's units (text with a unit converted), and the values that
+    name no settable variable or cannot be converted."""
+    out: dict[str, object] = {}
     problems = []
     for name, value in parameters.items():
         info = variables.get(name)
+        out[name] = value
         if info is None:
             problems.append(_missing(name, variables, "[parameters]"))
         elif info.causality not in ("parameter", "input"):
@@ -260,16 +288,17 @@ def check_parameters(parameters: Mapping[str, object], variables: Mapping[str, o
                                     "parameters and inputs take start values"))
         elif info.variability == "constant":
             problems.append(Problem(f"'{name}'", "is a constant; it takes no start value"))
-        elif info.type in REAL_TYPES and isinstance(value, str):
-            problems.append(Problem(f"'{name}'", f"is {info.type} but the value is text "
-                                    f"'{value}'"))
-    return problems
+        else:
+            out[name], problem = parameter_in_fmu_units(name, value, info, unit_defs)
+            problems += [problem] if problem else []
+    return out, problems
 
 
 def resolve(mapping: MappingFile, variables: Mapping[str, object],
             unit_defs: dict[str, Unit] | None = None) -> tuple[Binding, list[Problem]]:
     """The Binding of a mapping against an FMU's variables, and every problem found."""
-    binding = Binding(parameters=dict(mapping.parameters))
+    params, param_problems = parameter_values(mapping.parameters, variables, unit_defs)
+    binding = Binding(parameters=params)
     problems: list[Problem] = []
     for kind, specs, target in (("input", mapping.inputs, binding.inputs),
                                 ("output", mapping.outputs, binding.outputs)):
@@ -285,7 +314,7 @@ def resolve(mapping: MappingFile, variables: Mapping[str, object],
             problems += found
             if vb is not None:
                 target[role] = vb
-    problems += check_parameters(mapping.parameters, variables)
+    problems += param_problems
     binding.notes += [str(p) for p in problems if p.severity != "error"]
     return binding, problems
 

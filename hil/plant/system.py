@@ -53,10 +53,10 @@ from pathlib import Path
 
 import plant_fmu
 from hil.errors import ConfigError, FmuError, PlantDiverged
-from hil.plant.mapping import read_toml
+from hil.plant.mapping import parameter_in_fmu_units, read_toml
 from hil.plant.model_description import VariableInfo
 from hil.plant.single import open_fmu
-from hil.plant.units import Unit, compatible, definitions_of, parse_unit
+from hil.units import Unit, compatible, definitions_of, parse_unit, quantity
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 BUILTIN_PREFIX = "builtin:"
@@ -70,6 +70,20 @@ class Component:
     path: Path
     parameters: dict[str, object] = field(default_factory=dict)
     max_step: float | None = None  # RK4 sub-step of a Model Exchange FMU [s]
+
+
+def parameters_in_fmu_units(where: str, comp: Component, variables: Mapping[str, object],
+                            defs: dict[str, Unit]) -> dict[str, object]:
+    """``comp``'s parameters, those given as text with a unit (``"20 kN/m"``) in the units
+    its FMU declares; ConfigError (one line, starting with ``where``) when one cannot be."""
+    values = dict(comp.parameters)
+    for name, value in comp.parameters.items():
+        if isinstance(value, str) and name in variables:
+            values[name], problem = parameter_in_fmu_units(name, value, variables[name], defs)
+            if problem is not None:
+                raise ConfigError(f"{where}: [fmus.{comp.name}] parameters: {problem.subject}: "
+                                  f"{problem.message}")
+    return values
 
 
 @dataclass(frozen=True)
@@ -170,8 +184,10 @@ def read_system(path: str | Path) -> SystemSpec:
                               f"{', '.join(sorted(unknown))}; use path, fmi, parameters, "
                               "max_step")
         max_step = t.get("max_step")
-        if max_step is not None and not (isinstance(max_step, int | float) and max_step > 0):
-            raise ConfigError(f"{where}: [fmus.{name}] max_step must be > 0 s")
+        if max_step is not None:
+            max_step = quantity(max_step, "s", f"{where}: [fmus.{name}] max_step")
+            if not max_step > 0:
+                raise ConfigError(f"{where}: [fmus.{name}] max_step must be > 0 s")
         fmus.append(Component(name, _resolve_path(t["path"], path.parent, int(t.get("fmi", 2))),
                               dict(params), max_step))
     names = [c.name for c in fmus]
@@ -211,6 +227,7 @@ class SystemPlant:
             for comp in self.spec.fmus:
                 self.components[comp.name] = open_fmu(comp.path, f"{instance_name}.{comp.name}",
                                                       comp.max_step)
+            self.spec.fmus = [self._in_fmu_units(c) for c in self.spec.fmus]
             self.connections = self._check_wiring()
             self.variables, self._where = self._build_variables()
         except BaseException:
@@ -223,6 +240,14 @@ class SystemPlant:
                 self.unit_definitions.update(definitions_of(md))
         self.messages = []
         self._steppers: list[tuple[str, object, list]] = []  # (name, plant, feeds)
+
+    def _in_fmu_units(self, comp: Component) -> Component:
+        """``comp`` with its parameters given as text with a unit in its FMU's units."""
+        plant = self.components[comp.name]
+        md = getattr(plant, "model_description", None)
+        return replace(comp, parameters=parameters_in_fmu_units(
+            f"system file '{self.path}'", comp, plant.variables,
+            definitions_of(md) if md is not None else {}))
 
     # -- wiring ----------------------------------------------------------------------------
     def _info(self, comp: str, var: str, where: str) -> VariableInfo:

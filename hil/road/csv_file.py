@@ -1,4 +1,5 @@
-"""A road read from a CSV file of time [s] or distance [m] against height [m]."""
+"""A road read from a CSV file of time or distance against height, in the units its header
+names (``t [ms]``, ``z [mm]``; SI without one)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,15 @@ from typing import Any
 
 import numpy as np
 
+from hil.errors import ConfigError
 from hil.road.base import RoadError, _GridRoad, check_positive, grid_step
+from hil.units import factor, parse_unit
 
 _TIME_NAMES = ("t", "time")
 _DIST_NAMES = ("x", "distance")
 _HEIGHT_NAMES = ("z", "height", "zr")
+#: The SI unit of each kind of column (a header's unit is converted to it).
+_SI = {"time": "s", "distance": "m", "height": "m"}
 
 
 def _colname(raw: str) -> str:
@@ -24,11 +29,33 @@ def _colname(raw: str) -> str:
     return name.strip()
 
 
+def _colunit(raw: str) -> str | None:
+    """'Time [ms]' -> 'ms', 'zr (mm)' -> 'mm', 'z' -> None (the column is in SI)."""
+    text = raw.strip()
+    for open_, close in (("[", "]"), ("(", ")")):
+        if open_ in text:
+            inner = text.split(open_, 1)[1]
+            return inner[:inner.rfind(close)].strip() if close in inner else inner.strip()
+    return None
+
+
+def _column_factor(path: pathlib.Path, line: int, raw: str, kind: str) -> tuple[float, str]:
+    """The factor from the unit of header cell ``raw`` to SI, and that unit's name."""
+    unit = _colunit(raw)
+    if unit is None:
+        return 1.0, _SI[kind]
+    try:
+        return factor(parse_unit(unit), _SI[kind], what=raw.strip()), unit
+    except ConfigError as exc:
+        raise RoadError(f"road file {path}: line {line}: {exc}") from None
+
+
 class CsvRoad(_GridRoad):
-    """A road from a CSV file: a header row naming a time column (``t``/``time``, [s]) or a
-    distance column (``x``/``distance``, [m], converted to time with ``speed``) and a height
-    column (``z``/``height``/``zr``, [m]); units in brackets after the name are allowed
-    (``t [s]``); lines starting with ``#`` are skipped. Times (or distances) must increase
+    """A road from a CSV file: a header row naming a time column (``t``/``time``) or a
+    distance column (``x``/``distance``, converted to time with ``speed``) and a height
+    column (``z``/``height``/``zr``); a unit in brackets after the name is converted
+    (``t [ms]``, ``z [mm]``, ``x (km)``; :mod:`hil.units`), without one a column is in SI
+    (s, m); lines starting with ``#`` are skipped. Times (or distances) must increase
     strictly. The file is resampled once onto a uniform grid of step ``dt`` [s] (linear
     interpolation); before the first and after the last row the end heights are held.
     """
@@ -46,7 +73,7 @@ class CsvRoad(_GridRoad):
         check_positive("dt", dt)
         self.path = pathlib.Path(path)
         self.speed = float(speed)
-        t, z, self.column_kind, self.rows = _read_road_csv(self.path, self.speed)
+        t, z, self.column_kind, self.rows, self.units = _read_road_csv(self.path, self.speed)
         self.t_first, self.t_last = float(t[0]), float(t[-1])
         self.default_duration = float(duration) if duration is not None else self.t_last
         if self.default_duration <= 0.0:
@@ -66,6 +93,7 @@ class CsvRoad(_GridRoad):
             "file": str(self.path),
             "column": self.column_kind,
             "rows": self.rows,
+            "units": self.units,
             "speed_mps": self.speed,
             "t_first_s": self.t_first,
             "t_last_s": self.t_last,
@@ -74,8 +102,10 @@ class CsvRoad(_GridRoad):
         }
 
 
-def _read_road_csv(path: pathlib.Path, speed: float) -> tuple[np.ndarray, np.ndarray, str, int]:
-    """Parse and validate a road CSV; returns (t [s], z [m], 'time'|'distance', rows)."""
+def _read_road_csv(path: pathlib.Path, speed: float
+                   ) -> tuple[np.ndarray, np.ndarray, str, int, dict[str, str]]:
+    """Parse and validate a road CSV; returns (t [s], z [m], 'time'|'distance', rows, the
+    unit of each column as the header gives it)."""
     try:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
@@ -104,6 +134,8 @@ def _read_road_csv(path: pathlib.Path, speed: float) -> tuple[np.ndarray, np.nda
         raise RoadError(f"road file {path}: line {hline}: both a time and a distance column; "
                         "keep one of them")
     ia, kind = (it, "time") if it is not None else (ix, "distance")
+    ka, unit_a = _column_factor(path, hline, rows[0][ia], kind)
+    kz, unit_z = _column_factor(path, hline, rows[0][iz], "height")
     data = rows[1:]
     if len(data) < 2:
         raise RoadError(f"road file {path}: needs at least two data rows below the header")
@@ -122,9 +154,10 @@ def _read_road_csv(path: pathlib.Path, speed: float) -> tuple[np.ndarray, np.nda
                                 "number or delete the row")
             dest[j] = v
         if j and a[j] <= a[j - 1]:
-            unit = "s" if kind == "time" else "m"
+            unit = unit_a
             raise RoadError(f"road file {path}: line {lineno}: {kind} {a[j]:g} {unit} does not "
                             f"increase (previous {a[j - 1]:g} {unit}); sort the rows by {kind} "
                             "and remove duplicates")
+    a, z = a * ka, z * kz
     t = a if kind == "time" else a / speed
-    return t, z, kind, len(data)
+    return t, z, kind, len(data), {kind: unit_a, "height": unit_z}

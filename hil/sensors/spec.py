@@ -14,6 +14,8 @@ from pathlib import Path
 
 from can_protocol.signals import SENSOR_SIGNALS
 from hil.errors import ConfigError
+from hil.plant.binding import OUTPUT_ROLES
+from hil.units import quantity
 
 G = 9.80665  # standard gravity [m/s2]
 DROPOUT_MODES = ("stuck", "zero")
@@ -82,6 +84,11 @@ class SensorModel:
 
 
 EFFECTS: tuple[str, ...] = tuple(f.name for f in fields(ChannelSpec))
+#: The unit of each effect, ``{}`` standing for the unit of the channel's signal (a value
+#: written with a unit in a file, ``"20 mg"``, is converted to it).
+EFFECT_UNITS = {"noise_density": "({})/sqrt(Hz)", "bias": "{}", "bias_drift": "({})/s",
+                "bias_walk": "({})/s/sqrt(Hz)", "bandwidth_hz": "Hz", "resolution": "{}",
+                "range": "{}", "jitter_s": "s"}
 
 
 def _check_channel(where: str, spec: ChannelSpec, rate_hz: float) -> None:
@@ -141,7 +148,15 @@ PRESETS: dict[str, SensorModel] = {
 }
 
 
-def _channel_from_table(where: str, table: object) -> ChannelSpec:
+def _dropout_from_table(where: str, d: object) -> Dropout:
+    if not isinstance(d, dict) or "at_s" not in d or set(d) - {"at_s", "for_s", "mode"}:
+        raise ConfigError(f"{where}: dropout is a table with at_s, for_s, mode")
+    times = {k: quantity(d[k], "s", f"{where}: dropout {k}") for k in ("at_s", "for_s")
+             if k in d}
+    return Dropout(**{**d, **times})
+
+
+def _channel_from_table(where: str, table: object, signal: str) -> ChannelSpec:
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: expected a table of sensor values")
     known = set(EFFECTS)
@@ -151,22 +166,20 @@ def _channel_from_table(where: str, table: object) -> ChannelSpec:
                           f"{', '.join(EFFECTS)}")
     values = dict(table)
     if "dropout" in values:
-        d = values["dropout"]
-        if not isinstance(d, dict) or "at_s" not in d or set(d) - {"at_s", "for_s", "mode"}:
-            raise ConfigError(f"{where}: dropout is a table with at_s, for_s, mode")
-        values["dropout"] = Dropout(**d)
+        values["dropout"] = _dropout_from_table(where, values["dropout"])
     for key, value in values.items():
-        if key == "dropout":
-            continue
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{where}: {key} must be a number (got {value!r})")
-    return ChannelSpec(**{k: float(v) if k != "dropout" else v for k, v in values.items()})
+        if key != "dropout":
+            values[key] = quantity(value, EFFECT_UNITS[key].format(OUTPUT_ROLES[signal]),
+                                   f"{where}: {key}")
+    return ChannelSpec(**values)
 
 
 def read_sensor_file(path: Path) -> SensorModel:
     """A sensor model from a TOML file: an optional ``base`` preset, ``seed``, and one table
     per signal (``[body_acc]``, ``[wheel_acc]``, ``[susp_defl]``) whose keys replace the
-    base's values. ConfigError (one line) on any problem."""
+    base's values: a number in SI (the signal's unit, :data:`EFFECT_UNITS`), or a number with
+    its unit as text (``"20 mg"``, ``"150 ug/sqrt(Hz)"``, ``"10 us"``), converted.
+    ConfigError (one line) on any problem."""
     try:
         data = tomllib.loads(Path(path).read_text())
     except OSError as exc:
@@ -189,7 +202,7 @@ def read_sensor_file(path: Path) -> SensorModel:
     for name in SENSOR_SIGNALS:
         if name in data:
             where = f"sensor model file '{path}', [{name}]"
-            own = _channel_from_table(where, data[name])
+            own = _channel_from_table(where, data[name], name)
             given = {k: getattr(own, k) for k in data[name]}
             channels[name] = replace(channels.get(name, ChannelSpec()), **given)
     return SensorModel(Path(path).stem, channels, seed)

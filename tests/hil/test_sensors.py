@@ -170,7 +170,7 @@ def test_presets_and_files(tmp_path):
 
 @pytest.mark.parametrize("text, fragment", [
     ('[body_acc]\nnoise = 1.0\n', "unknown key"),
-    ('[body_acc]\nbias = "high"\n', "must be a number"),
+    ('[body_acc]\nbias = "high"\n', "is not a number or a number with a unit"),
     ('base = "best"\n', "unknown base"),
     ('[pitch]\nbias = 1.0\n', "unknown entry"),
     ('[body_acc\n', "is not TOML"),

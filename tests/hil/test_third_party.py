@@ -17,9 +17,9 @@ from hil.plant.binding import Binding, VarBinding
 from hil.plant.factory import open_plant, start_values_for
 from hil.plant.mapping import load_binding
 from hil.plant.roles import missing_roles, require_roles
-from hil.plant.units import factor
 from hil.record.channels import load_channels
 from hil.run import execute
+from hil.units import factor
 
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
 import builders  # noqa: E402
