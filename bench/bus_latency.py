@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.bus_ping import ping_pong  # noqa: E402
 from bench.common import REPO  # noqa: E402
+from can_protocol.bus_options import CanBusOptions  # noqa: E402
 from can_protocol.secoc import SecOc  # noqa: E402
 from hil.ecu_link.bus_choice import choose_bus, open_bus  # noqa: E402
 from hil.ecu_link.ecu_process import EcuProcess  # noqa: E402
@@ -32,7 +33,7 @@ def measure_udp(count: int = 2000, period_s: float = 0.002, secoc_key: bytes | N
                 ) -> dict:
     """UDP multicast on loopback, ``ecu-run`` spawned as its own process (with SecOC when
     ``secoc_key`` is given)."""
-    choice = choose_bus("udp_multicast", None, private_group=True)
+    choice = choose_bus(CanBusOptions.of(interface="udp_multicast"), private_group=True)
     with tempfile.TemporaryDirectory(prefix="bench-bus-") as tmp:
         extra = ["--watchdog-ms", "1000"]
         if secoc_key is not None:

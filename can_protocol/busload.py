@@ -31,6 +31,7 @@ from can_protocol.secoc import SECURED_LENGTH
 __all__ = [
     "DEFAULT_BITRATE",
     "ERROR_LOAD",
+    "FD_DATA_BITRATE",
     "WARN_LOAD",
     "BusLoad",
     "BusLoadWarning",
@@ -124,13 +125,16 @@ def loop_bus_load(
     db: object | None = None,
     secured: bool = False,
     data_bitrate: int = FD_DATA_BITRATE,
+    fd: bool = False,
+    bitrate_switch: bool = True,
 ) -> BusLoad:
     """Load of this project's traffic: Sensors and CurrentCommand every tick (plus
     SensorsTrueVel with ``sensors="ideal"``), EcuStatus and BenchStatus at 10 Hz.
 
     Frame lengths are read from the DBC (``db``, a cantools database; the shipped one if None).
-    ``secured``: every frame is a SecOC CAN FD frame (20 bytes), its data phase at
-    ``data_bitrate`` [bit/s].
+    ``fd``: every frame is a CAN FD frame of its DBC length (rounded up to a CAN FD length);
+    ``secured``: every frame is a SecOC CAN FD frame (20 bytes). Their data phase is at
+    ``data_bitrate`` [bit/s] with ``bitrate_switch``, else at ``bitrate``.
     """
     if sensors not in ("estimated", "ideal"):
         raise ValueError(f"sensors must be 'estimated' or 'ideal', got {sensors!r}")
@@ -142,14 +146,16 @@ def loop_bus_load(
         msg = db.get_message_by_name(name)  # type: ignore[attr-defined]
         rate = loop_rate if name in per_tick else STATUS_RATE
         entries.append((name, msg.length, rate, msg.is_extended_frame))
-    if not secured:
+    if not (secured or fd):
         return bus_load(entries, bitrate)
+    data_rate = data_bitrate if bitrate_switch else bitrate
     per: dict[str, float] = {}
-    for name, _, rate, extended in entries:
-        nominal, data = fd_frame_bits(SECURED_LENGTH, extended=extended)
-        per[name] = (nominal + data * bitrate / data_bitrate) * rate  # nominal-bit equivalents
+    for name, length, rate, extended in entries:
+        length = SECURED_LENGTH if secured else min(n for n in FD_LENGTHS if n >= length)
+        nominal, data = fd_frame_bits(length, extended=extended)
+        per[name] = (nominal + data * bitrate / data_rate) * rate  # nominal-bit equivalents
     total = sum(per.values())
-    return BusLoad(total / bitrate, total, int(bitrate), per, int(data_bitrate))
+    return BusLoad(total / bitrate, total, int(bitrate), per, int(data_rate))
 
 
 def check_bus_load(load: BusLoad, *, force: bool = False) -> BusLoad:

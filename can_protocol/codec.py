@@ -27,6 +27,7 @@ from can_protocol.errors import DatabaseLayoutError, SignalRangeError, UnknownMe
 
 __all__ = [
     "CRC_SIGNAL",
+    "FrameFormat",
     "COUNTER_SIGNAL",
     "Decoded",
     "FrameCodec",
@@ -193,6 +194,16 @@ def _compile_message(message: Any) -> MessageLayout:
     )
 
 
+class FrameFormat(NamedTuple):
+    """How a node's frames go on the wire: CAN FD or classic, with bit rate switch or not."""
+
+    fd: bool = False
+    bitrate_switch: bool = False
+
+
+CLASSIC = FrameFormat()
+
+
 class FrameCodec:
     """Encode and decode the frames of one DBC, with E2E counters and per-message counts.
 
@@ -204,6 +215,9 @@ class FrameCodec:
         STALE timeout [s] per message name; default ``max(0.02, 3 * cycle time)``.
     max_delta:
         Largest counter step the E2E checkers accept (15: any, for reading traces).
+    frame_format:
+        The frames :meth:`encode` makes: classic (the default) or CAN FD (python-can's
+        ``--fd``), with bit rate switch or not.
     """
 
     def __init__(
@@ -211,8 +225,10 @@ class FrameCodec:
         db: cantools.database.can.Database | None = None,
         timeouts: dict[str, float] | None = None,
         max_delta: int = DEFAULT_MAX_DELTA,
+        frame_format: FrameFormat = CLASSIC,
     ) -> None:
         self.db = db if db is not None else load_database()
+        self.frame_format = frame_format
         self.layouts: dict[str, MessageLayout] = {}
         self._by_id: dict[tuple[int, bool], MessageLayout] = {}
         for message in self.db.messages:
@@ -356,6 +372,8 @@ class FrameCodec:
             arbitration_id=layout.frame_id,
             is_extended_id=layout.is_extended,
             data=payload,
+            is_fd=self.frame_format.fd,
+            bitrate_switch=self.frame_format.bitrate_switch,
             check=False,
         )
 

@@ -8,12 +8,14 @@
      +-- SignalRangeError       a value does not fit its signal (also a ValueError)
      +-- BusOverloadError       declared traffic exceeds the bitrate
  +-- BusUnavailableError    the CAN bus cannot be opened (or a virtual one created)
+     |    +-- BusOptionError     python-can's bus options that the interface cannot take
      +-- TraceError             a trace file is missing or cannot be parsed
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "BusOptionError",
     "BusOverloadError",
     "BusUnavailableError",
     "CanProtocolError",
@@ -68,6 +70,11 @@ class BusOverloadError(CanProtocolError):
 
 class BusUnavailableError(CanProtocolError):
     """The CAN bus cannot be opened with the given options (or vcan0 cannot be created)."""
+
+
+class BusOptionError(BusUnavailableError):
+    """A bus option the interface cannot take (``--fd`` without CAN FD, ``--timing`` where
+    python-can takes none, a ``--bus-kwargs`` key its bus class does not name)."""
 
 
 class TraceError(CanProtocolError):

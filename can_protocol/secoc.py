@@ -137,7 +137,8 @@ class SecOc:
         return c.finalize()[:MAC_BYTES]
 
     def secure(self, msg: can.Message) -> can.Message:
-        """The secured CAN FD frame of an 8-byte classic frame (the next FV of its ID)."""
+        """The secured CAN FD frame of an 8-byte frame (the next FV of its ID); with bit rate
+        switch unless ``msg`` is a CAN FD frame without it."""
         can_id = msg.arbitration_id
         fv = max(self._tx_fv.get(can_id, -1) + 1, self.clock_us())
         self._tx_fv[can_id] = fv
@@ -147,7 +148,7 @@ class SecOc:
         self.counts["secured"] += 1
         return can.Message(timestamp=msg.timestamp, arbitration_id=can_id,
                            is_extended_id=msg.is_extended_id, data=data, is_fd=True,
-                           bitrate_switch=True, check=False)
+                           bitrate_switch=msg.bitrate_switch or not msg.is_fd, check=False)
 
     def _full_fv(self, truncated: int, now_us: int) -> int:
         """The FV with these low bits nearest ``now_us``."""

@@ -5,10 +5,13 @@
     ecu-run --interface udp_multicast --channel 239.74.163.2 --controller mixed
     ecu-run -i socketcan -c vcan0 --controller sh-add --sensors ideal --rate 200
 
-The bus options are python-can's own (``--interface``, ``--channel``, ``--bitrate``, ...);
-left out, they come from python-can's config file or environment (``CAN_INTERFACE``,
-``CAN_CHANNEL``, ...). Prints ``ecu-run: ready on <interface> <channel>`` once the bus is open;
-SIGINT/SIGTERM sends a last EcuStatus, prints one summary line and exits 0.
+The bus options are python-can's own (``--interface``, ``--channel``, ``--bitrate``, ``--fd``,
+``--data-bitrate``, ``--timing``, ``--bus-kwargs``); left out, they come from python-can's
+config file or environment (``CAN_INTERFACE``, ``CAN_CHANNEL``, ``CAN_CONFIG``, ...). One the
+interface cannot take is refused in one line (exit 2); with ``--fd`` every frame the ECU sends
+is a CAN FD frame (bit rate switch when the data phase is faster). Prints ``ecu-run: ready
+on <interface> <channel>`` once the bus is open; SIGINT/SIGTERM sends a last EcuStatus,
+prints one summary line and exits 0.
 """
 
 from __future__ import annotations
@@ -20,12 +23,12 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import can
-from can.cli import add_bus_arguments
 
 from can_protocol import CanProtocolError, FrameCodec, load_database
+from can_protocol.bus_options import CanBusOptions, add_bus_options, check_interface, check_opened
+from can_protocol.errors import BusOptionError
 from can_protocol.secoc import SecOc, load_key
 from can_protocol.transport import open_bus
 from ecu.core import EcuCore
@@ -147,7 +150,8 @@ def _add_process_arguments(ecu: argparse._ArgumentGroup) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ecu-run``: python-can's bus options, then the ECU group."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    add_bus_arguments(parser)
+    add_bus_options(parser, "CAN bus (python-can's options; left out: its config file and "
+                            "CAN_* environment)")
     ecu = parser.add_argument_group("ECU")
     _add_control_arguments(ecu)
     _add_failsafe_arguments(ecu)
@@ -156,21 +160,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _open_bus(args: argparse.Namespace) -> tuple[can.BusABC, str]:
-    kwargs: dict[str, Any] = {}
-    for key in ("interface", "channel", "bitrate", "fd", "data_bitrate", "timing"):
-        if key in args:
-            kwargs[key] = getattr(args, key)
+def _bus_options(args: argparse.Namespace) -> CanBusOptions:
+    """python-can's bus options of the command line with its configuration file and
+    environment, CAN FD for SecOC; refused in one line where the interface cannot take them."""
+    options = CanBusOptions.from_namespace(args).resolved()
     if args.secoc is not None:
-        kwargs["fd"] = True  # secured frames are CAN FD
-    kwargs.update(getattr(args, "bus_kwargs", {}) or {})
-    given = {k: kwargs[k] for k in ("interface", "channel") if k in kwargs}
-    try:  # what python-can will use: arguments, then environment, then config file
-        resolved: dict[str, Any] = dict(can.util.load_config(config=dict(given)))
-    except Exception:
-        resolved = given
-    bus = open_bus(**kwargs)
-    return bus, f"{resolved.get('interface')} {resolved.get('channel')}"
+        options = dataclasses.replace(options, fd=True)  # secured frames are CAN FD
+    if options.interface is None:
+        raise BusOptionError("no CAN interface: give --interface (and --channel), or set "
+                             "python-can's config file or CAN_INTERFACE")
+    check_interface(options)
+    return options
+
+
+def _open_bus(options: CanBusOptions) -> can.BusABC:
+    bus = open_bus(**options.can_kwargs())
+    check_opened(bus, options)
+    return bus
 
 
 def _name_value(text: str) -> tuple[str, float]:
@@ -235,9 +241,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             receive_spin=_receive_spin(args),
         )
         core = _build_core(args)
-        codec = FrameCodec(load_database(args.dbc)) if args.dbc else FrameCodec()
+        options = _bus_options(args)
+        codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
+                           frame_format=options.frame_format())
         secoc = SecOc(load_key(args.secoc)) if args.secoc is not None else None
-        bus, where = _open_bus(args)
+        bus = _open_bus(options)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
             raise
@@ -251,7 +259,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)
     try:
         print(f"{PROG}: parameters {json.dumps(core.parameters())}", flush=True)
-        print(f"{PROG}: ready on {where}", flush=True)
+        print(f"{PROG}: ready on {options.interface} {options.channel}"
+              + (" (CAN FD)" if options.fd else ""), flush=True)
         try:
             node.run(lambda: stop["flag"])
         except _Stop:
@@ -261,7 +270,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus.shutdown()
     print(node.summary_line(), flush=True)
     if args.summary:
-        args.summary.write_text(json.dumps(node.summary(), indent=2) + "\n")
+        summary = {**node.summary(), "bus": options.to_json()}
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 
 

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from can_protocol.bus_options import CanBusOptions, timing_from_dict
 from can_protocol.reception import ECHO_WINDOW
 from can_protocol.secoc import SecOcKeyError, load_key
 from ecu.factory import SENSOR_MODES
@@ -48,10 +49,15 @@ class RunConfig:
     set_values: dict = field(default_factory=dict)
     law_options: dict = field(default_factory=dict)
     out: Path | None = None
+    # python-can's bus options (can_protocol.bus_options); left None: python-can's config
+    # file and CAN_* environment, then the bench's default bus
     interface: str | None = None
     channel: str | None = None
-    bitrate: int = 500_000
-    data_bitrate: int = 2_000_000  # CAN FD data phase (SecOC frames), for the bus-load check
+    bitrate: int | None = None  # [bit/s]; None: the timing's, else 500 kbit/s for the load
+    fd: bool = False  # every frame CAN FD (SecOC frames are FD anyway)
+    data_bitrate: int | None = None  # CAN FD data phase [bit/s]; None: the timing's, else 2M
+    timing: dict | None = None  # python-can's bit timing (--timing) as its parameters
+    bus_kwargs: dict = field(default_factory=dict)  # the bus class's own (--bus-kwargs)
     force_bus_load: bool = False
     ecu: str = "spawn"
     compare: str | None = "passive"
@@ -145,6 +151,12 @@ class RunConfig:
         if self.controller not in LAW_NAMES:
             raise ConfigError(f"unknown --controller '{self.controller}'; choose one of "
                               f"{', '.join(LAW_NAMES)}")
+
+    def bus_options(self) -> CanBusOptions:
+        """The run's python-can bus options as given (before python-can's configuration)."""
+        return CanBusOptions.of(interface=self.interface, channel=self.channel,
+                             bitrate=self.bitrate, fd=self.fd, data_bitrate=self.data_bitrate,
+                             timing=timing_from_dict(self.timing), kwargs=self.bus_kwargs)
 
     def _validate_bus_security(self) -> None:
         if self.secoc_key is not None:

@@ -82,9 +82,9 @@ def plan_run(config: RunConfig) -> RunPlan:
     # the plant's checks, in the order and with the words of hil-run check
     notes = require_plant(fmu, config.mapping, config.controller, config.sensors,
                           config.damper, start_values, config.rate_hz).warnings
-    bus = None if config.offline else choose_bus(config.interface, config.channel,
-                                                 config.bitrate,
-                                                 private_group=config.ecu == "spawn")
+    bus = None if config.offline else choose_bus(config.bus_options(),
+                                                 private_group=config.ecu == "spawn",
+                                                 needs_fd=config.secoc_key is not None)
     fmu_params = plant_parameters(fmu, config.set_values)
     build_offline_core(config, fmu_params)  # the law, its options and the MR coefficients
     sensors = sensor_model(config.sensor_model)

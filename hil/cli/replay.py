@@ -8,8 +8,8 @@ import argparse
 import math
 from pathlib import Path
 
-from can.cli import add_bus_arguments
-
+from can_protocol.bus_options import CanBusOptions, add_bus_options
+from hil.errors import ConfigError
 from hil.replay.compare import TOLERANT_SIGNALS, exit_code
 from hil.replay.session import ECU_KINDS, replay_run
 
@@ -49,7 +49,9 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                    help="folder for replay.json and replay.csv (default: the run folder)")
     p.add_argument("--no-rt-setup", action="store_true",
                    help="external: send without SCHED_FIFO and mlockall")
-    add_bus_arguments(p, group_title="CAN bus of an external ECU (python-can's options)")
+    add_bus_options(p, "CAN bus of an external ECU (python-can's options; left out: python-can's "
+                       "config file and CAN_* environment, else vcan0 or UDP multicast's "
+                       "default group; CAN FD when the trace holds CAN FD frames)")
     p.set_defaults(func=run)
 
 
@@ -75,7 +77,10 @@ def _print(report: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """``hil-run replay`` with parsed options."""
-    bus = {k: getattr(args, k, None) for k in ("interface", "channel", "bitrate")}
+    bus = CanBusOptions.from_namespace(args)
+    if args.ecu != "external" and bus.given():
+        raise ConfigError("the bus options apply to --ecu external; an in-process replay "
+                          "opens no bus")
     report = replay_run(args.run_folder, ecu=args.ecu, controller=args.controller,
                         tolerances=dict(args.tolerance), trace=args.trace, bus_options=bus,
                         out=args.out, realtime=not args.no_rt_setup)

@@ -6,8 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from can.cli import add_bus_arguments
-
+from can_protocol.bus_options import add_bus_options
 from hil.config import (
     CATCH_UP_MODES,
     DAMPERS,
@@ -31,11 +30,6 @@ from hil.record.verdict import (
     steal_text,
 )
 from hil.run import execute
-
-#: Bit rate assumed for the bus-load check when none is given [bit/s].
-DEFAULT_BITRATE = 500_000
-#: CAN FD data-phase bit rate assumed for SecOC frames when none is given [bit/s].
-DEFAULT_DATA_BITRATE = 2_000_000
 
 
 def _set_value(text: str) -> tuple[str, float | int | str]:
@@ -167,13 +161,12 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
 
 
 def _add_bus(p: argparse.ArgumentParser) -> None:
-    # python-can's own bus options (-i/--interface, -c/--channel, -b/--bitrate, ...); left
-    # out: python-can's config file and CAN_* environment, else vcan0 or UDP multicast
-    add_bus_arguments(p, group_title="CAN bus (python-can's options; default: vcan0 if it "
-                                     "exists, else UDP multicast on this machine)")
-    for action in p._actions:  # the bench names a wrong interface itself, in one line
-        if action.dest == "interface":
-            action.choices = None
+    # python-can's own bus options (-i/--interface, -c/--channel, -b/--bitrate, --fd, ...);
+    # left out: python-can's config file and CAN_* environment, else vcan0 or UDP multicast
+    add_bus_options(p, "CAN bus (python-can's options, for the bench, the ECU and the bus "
+                       "monitor alike; left out: python-can's config file and CAN_* "
+                       "environment, else vcan0 if it exists, else UDP multicast on this "
+                       "machine; --fd: every frame CAN FD, see docs/can.md)")
     bus = p.add_argument_group("CAN database")
     bus.add_argument("--dbc", type=Path,
                      help="CAN database for both sides (default: the shipped one)")
@@ -243,8 +236,10 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         overrun_limit_per_10k=args.overrun_limit, accept_degraded=args.accept_degraded,
         floor_s=args.floor,
         interface=getattr(args, "interface", None), channel=getattr(args, "channel", None),
-        bitrate=getattr(args, "bitrate", None) or DEFAULT_BITRATE,
-        data_bitrate=getattr(args, "data_bitrate", None) or DEFAULT_DATA_BITRATE,
+        bitrate=getattr(args, "bitrate", None), fd=getattr(args, "fd", False),
+        data_bitrate=getattr(args, "data_bitrate", None),
+        timing=dict(args.timing) if getattr(args, "timing", None) else None,
+        bus_kwargs=dict(getattr(args, "bus_kwargs", None) or {}),
         force_bus_load=args.force_bus_load,
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
         max_overruns=args.max_overruns, overrun_strategy=args.overrun_strategy,

@@ -1,9 +1,11 @@
 """Choosing and opening the CAN bus, with python-can's own options.
 
-Precedence, as python-can's tools have it: ``--interface/--channel`` given on the command
-line, then python-can's configuration file and environment (``CAN_INTERFACE``,
-``CAN_CHANNEL``), then the bench's default: SocketCAN ``vcan0`` where the kernel has it, else
-python-can's UDP multicast on this machine.
+Precedence, as python-can's tools have it, option by option: python-can's options given on
+the command line (:class:`can_protocol.bus_options.CanBusOptions`), then python-can's
+configuration file and environment (``CAN_INTERFACE``, ``CAN_CHANNEL``, ``CAN_BITRATE``,
+``CAN_CONFIG``), then the bench's default bus: SocketCAN ``vcan0`` where the kernel has it,
+else python-can's UDP multicast on this machine. The bus chosen is resolved once and every
+process of the run is handed the same options (:meth:`BusChoice.args`).
 """
 
 from __future__ import annotations
@@ -13,11 +15,12 @@ import os
 import random
 import socket
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import can
 
+from can_protocol.bus_options import COMMAND_LINE, CanBusOptions, check_interface, check_opened
 from can_protocol.errors import BusUnavailableError
 from can_protocol.transport import open_bus as open_can_bus
 from hil.errors import ConfigError
@@ -27,19 +30,30 @@ UDP_DEFAULT_GROUP = "239.74.163.2"  # python-can's default IPv4 group
 
 @dataclass(frozen=True)
 class BusChoice:
-    """A python-can bus configuration and why it was chosen."""
+    """A python-can bus configuration (resolved: command line, python-can's configuration,
+    the bench's default) and why it was chosen."""
 
-    interface: str
-    channel: str
+    options: CanBusOptions
     reason: str
-    bitrate: int | None = None
+    #: bus kwargs handed over that python-can could not check (its bus class reads **kwargs)
+    unchecked: tuple[str, ...] = ()
+
+    @property
+    def interface(self) -> str:
+        return str(self.options.interface)
+
+    @property
+    def channel(self) -> str:
+        return str(self.options.channel or "")
 
     def args(self) -> list[str]:
-        """The same choice as ``--interface/--channel`` options (for the ECU process)."""
-        out = ["--interface", self.interface, "--channel", self.channel]
-        if self.bitrate:
-            out += ["--bitrate", str(self.bitrate)]
-        return out
+        """The same bus as python-can's command-line options (the ECU, the bus monitor)."""
+        return self.options.argv()
+
+    def to_json(self) -> dict:
+        """What summary.json records of the bus (see :meth:`CanBusOptions.to_json`)."""
+        return {**self.options.to_json(), "reason": self.reason,
+                "unchecked_bus_kwargs": list(self.unchecked)}
 
 
 def vcan_exists(name: str = "vcan0") -> bool:
@@ -57,40 +71,55 @@ def kernel_has_can() -> bool:
     return True
 
 
-def choose_bus(interface: str | None, channel: str | None, bitrate: int | None = None,
-               private_group: bool = True) -> BusChoice:
-    """Decide which bus to use; ``private_group`` picks a fresh UDP group for a spawned ECU."""
-    if interface or channel:
-        if not interface:
+def choose_bus(options: CanBusOptions, private_group: bool = True,
+               needs_fd: bool = False) -> BusChoice:
+    """Decide which bus to use and check that its interface takes the options (ConfigError or
+    BusOptionError, one line); ``private_group`` picks a fresh UDP group for a spawned ECU,
+    ``needs_fd`` (SecOC frames, a replay of CAN FD frames) makes the bus CAN FD."""
+    if options.interface and options.interface not in can.VALID_INTERFACES:
+        raise ConfigError(f"unknown CAN interface '{options.interface}'; choose one of "
+                          f"{', '.join(sorted(can.VALID_INTERFACES))}")
+    resolved = options.resolved()
+    if needs_fd:
+        resolved = replace(resolved, fd=True)
+    if resolved.interface is None:
+        if options.channel:
             raise ConfigError("--channel given without --interface; add e.g. "
                               "--interface socketcan")
-        if interface not in can.VALID_INTERFACES:
-            raise ConfigError(f"unknown CAN interface '{interface}'; choose one of "
-                              f"{', '.join(sorted(can.VALID_INTERFACES))}")
-        if interface == "socketcan":
-            channel = channel or "vcan0"
-            _check_socketcan(channel)
-        if interface == "udp_multicast":
-            channel = channel or _udp_group(private_group)
-            _check_multicast_group(channel)
-        if not channel:
-            raise ConfigError(f"interface '{interface}' needs --channel")
-        return BusChoice(interface, channel, "given on the command line", bitrate)
-    try:
-        config = can.util.load_config()
-    except can.CanInterfaceNotImplementedError:
-        config = {}  # python-can found no configured interface: use the bench's default
-    if config.get("interface"):
-        ch = str(config.get("channel") or "")
-        return BusChoice(config["interface"], ch,
-                         "from python-can's configuration (file or CAN_* environment)", bitrate)
+        resolved, reason = _default_bus(resolved, private_group)
+    else:
+        reason = ("given on the command line" if resolved.sources.get("interface") == COMMAND_LINE
+                  else "from python-can's configuration (file or CAN_* environment)")
+        resolved = _checked_channel(resolved, private_group)
+    return BusChoice(resolved, reason, tuple(check_interface(resolved)))
+
+
+def _default_bus(options: CanBusOptions, private_group: bool) -> tuple[CanBusOptions, str]:
+    """The bench's default: SocketCAN vcan0 where it exists, else UDP multicast."""
     if vcan_exists("vcan0"):
-        return BusChoice("socketcan", "vcan0", "SocketCAN vcan0 exists on this machine",
-                         bitrate)
+        why = "SocketCAN vcan0 exists on this machine"
+        return options.with_defaults("socketcan", "vcan0", why), why
     why = ("this kernel has no CAN support" if not kernel_has_can()
            else "vcan0 does not exist (create it with `hil-run vcan-setup`, as root)")
-    return BusChoice("udp_multicast", _udp_group(private_group),
-                     f"python-can UDP multicast on this machine: {why}", bitrate)
+    reason = f"python-can UDP multicast on this machine: {why}"
+    return options.with_defaults("udp_multicast", _udp_group(private_group), reason), reason
+
+
+def _checked_channel(options: CanBusOptions, private_group: bool) -> CanBusOptions:
+    """The channel of a named interface, its default filled in and checked."""
+    channel = options.channel
+    if options.interface == "socketcan":
+        channel = channel or "vcan0"
+        _check_socketcan(str(channel))
+    if options.interface == "udp_multicast":
+        channel = channel or _udp_group(private_group)
+        _check_multicast_group(str(channel))
+    if not channel:
+        raise ConfigError(f"interface '{options.interface}' needs --channel")
+    if channel == options.channel:
+        return options
+    return replace(options, channel=channel,
+                   sources={**options.sources, "channel": "the bench's default"})
 
 
 def _udp_group(private: bool) -> str:
@@ -119,15 +148,12 @@ def _check_socketcan(channel: str) -> None:
                           f"`sudo hil-run vcan-setup --channel {channel}`")
 
 
-def open_bus(choice: BusChoice, fd: bool = False) -> can.BusABC:
-    """Open the chosen bus, for CAN FD frames with ``fd`` (BusUnavailableError, one line, when
-    it will not open)."""
-    kwargs: dict = {"interface": choice.interface, "channel": choice.channel}
-    if choice.bitrate and choice.interface not in ("udp_multicast", "virtual"):
-        kwargs["bitrate"] = choice.bitrate
-    if fd:
-        kwargs["fd"] = True
-    return open_can_bus(**kwargs)
+def open_bus(choice: BusChoice) -> can.BusABC:
+    """Open the chosen bus with every one of its options (BusUnavailableError, one line,
+    when it will not open or comes up without the CAN FD it was asked for)."""
+    bus = open_can_bus(**choice.options.can_kwargs())
+    check_opened(bus, choice.options)
+    return bus
 
 
 def _run_tool(cmd: list[str]) -> subprocess.CompletedProcess:

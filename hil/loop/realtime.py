@@ -22,6 +22,7 @@ from can_protocol import (
     load_database,
     loop_bus_load,
 )
+from can_protocol.bus_options import CanBusOptions
 from can_protocol.busload import BusLoad
 from can_protocol.errors import BusOverloadError
 from can_protocol.signals import TRUE_VEL_SIGNALS
@@ -56,11 +57,13 @@ def _cpus() -> list[int]:
     return sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
 
 
-def check_loop_bus_load(config: RunConfig, say: Say) -> BusLoad:
-    """The bus load of the run's frames; ConfigError above 100 % unless forced."""
-    load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=config.bitrate,
-                         secured=config.secoc_key is not None,
-                         data_bitrate=config.data_bitrate)
+def check_loop_bus_load(config: RunConfig, bus: CanBusOptions, say: Say) -> BusLoad:
+    """The bus load of the run's frames on ``bus`` (CAN FD ones at its data bit rate);
+    ConfigError above 100 % unless forced."""
+    load = loop_bus_load(config.rate_hz, sensors=config.sensors, bitrate=bus.nominal_bitrate,
+                         secured=config.secoc_key is not None, fd=bus.fd,
+                         data_bitrate=bus.data_phase_bitrate,
+                         bitrate_switch=bus.bitrate_switch)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -81,17 +84,19 @@ class RealtimeSession:
     def __init__(self, plan: RunPlan, summary: dict, say: Say):
         config = plan.config
         self.codec = FrameCodec(load_database(config.dbc)) if config.dbc else FrameCodec()
-        load = check_loop_bus_load(config, say)
         self.choice: BusChoice = plan.bus or choose_bus(
-            config.interface, config.channel, config.bitrate,
-            private_group=config.ecu == "spawn")
-        say(f"bus: {self.choice.interface} '{self.choice.channel}' ({self.choice.reason}); "
-            f"{load.summary()}")
-        summary["can"] = {"interface": self.choice.interface, "channel": self.choice.channel,
-                          "bitrate": config.bitrate,
+            config.bus_options(), private_group=config.ecu == "spawn",
+            needs_fd=config.secoc_key is not None)
+        options = self.choice.options
+        load = check_loop_bus_load(config, options, say)
+        self.codec.frame_format = options.frame_format()
+        fd = (" CAN FD" + (" with bit rate switch" if options.bitrate_switch else "")
+              if options.fd else "")
+        say(f"bus: {self.choice.interface} '{self.choice.channel}'{fd} ({self.choice.reason})"
+            f"; {load.summary()}")
+        summary["can"] = {**self.choice.to_json(),
                           "bus_load_percent": round(100 * load.load, 2)}
-        secured = config.secoc_key is not None
-        self.bus: can.BusABC = open_bus(self.choice, fd=secured)
+        self.bus: can.BusABC = open_bus(self.choice)
         trace_name = trace_channel_name(self.choice.interface, self.choice.channel,
                                         config.trace_channel)
         self.trace = TraceRecorder(plan.folder, trace_name, config.trace_format,
@@ -105,9 +110,9 @@ class RealtimeSession:
         self.bench_cpu = cpus[-1] if len(cpus) > 1 else None
         self.ecus = EcuSupervisor(config, self.choice, plan.folder,
                                   cpus[0] if len(cpus) > 1 else None, plan.fmu_params)
-        self.monitor = (BusMonitor(self.choice.interface, self.choice.channel, plan.folder,
+        self.monitor = (BusMonitor(options, plan.folder,
                                    full_trace=config.full_trace, trace_channel=trace_name,
-                                   fd=secured, cpu=cpus[0] if len(cpus) > 1 else None)
+                                   cpu=cpus[0] if len(cpus) > 1 else None)
                         if config.bus_monitor else None)
         self.monitor_counts: dict | None = None
         self.socket_drops: int | None = None

@@ -9,12 +9,15 @@ of the run's trace, every frame marked ``R``: a listener sends nothing).
 ::
 
     python -m hil.record.bus_monitor --interface socketcan --channel vcan0 --out RUN
-                                     [--full-trace] [--log-channel vcan0] [--fd]
+                                     [--full-trace] [--log-channel vcan0] [--fd] [...]
+
+takes python-can's bus options (:mod:`can_protocol.bus_options`: the run hands it the same
+options as the ECU, ``--fd``, ``--bus-kwargs`` and the rest included) and
 
 prints ``bus-monitor: ready`` once its bus is open, and on SIGTERM/SIGINT writes
 ``RUN/bus_monitor.json``: ``frames``, ``per_id`` (``{"0x100": n, ...}``), ``fd_frames``,
 ``seconds``, ``socket_drops`` (frames the kernel dropped for this listener: its counts are a
-lower bound when that is not 0).
+lower bound when that is not 0), ``bus`` (the options it opened its bus with).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from pathlib import Path
 
 import can
 
+from can_protocol.bus_options import CanBusOptions, add_bus_options, check_opened
 from can_protocol.errors import CanProtocolError
 from can_protocol.reception import id_key
 from can_protocol.transport import enlarge_receive_buffer, open_bus, socket_drops
@@ -53,14 +57,12 @@ STOP_READS = 100_000  # frames read at most once stopped (what waited, under a f
 class BusMonitor:
     """The monitor process of one run: start, wait until it listens, stop and read its counts."""
 
-    def __init__(self, interface: str, channel: str, folder: Path, *, full_trace: bool = False,
-                 trace_channel: str = "vcan0", fd: bool = False, cpu: int | None = None):
+    def __init__(self, options: CanBusOptions, folder: Path, *, full_trace: bool = False,
+                 trace_channel: str = "vcan0", cpu: int | None = None):
         self.folder = Path(folder)
-        cmd = [*module_argv("hil.record.bus_monitor"), "--interface", interface,
-               "--channel", channel, "--out", str(self.folder), "--log-channel",
-               trace_channel]
+        cmd = [*module_argv("hil.record.bus_monitor"), *options.argv(), "--out",
+               str(self.folder), "--log-channel", trace_channel]
         cmd += ["--full-trace"] if full_trace else []
-        cmd += ["--fd"] if fd else []
         self._log = open(self.folder / "bus_monitor.log", "w")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self._log, text=True,
                                      env=dict(os.environ, PYTHONUNBUFFERED="1"),
@@ -141,22 +143,19 @@ def _listen(bus: can.BusABC, writer: can.Listener | None, channel: str, stop: di
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the monitor process."""
     ap = argparse.ArgumentParser(prog="bus-monitor", description=__doc__.splitlines()[0])
-    ap.add_argument("--interface", required=True)
-    ap.add_argument("--channel", required=True)
+    add_bus_options(ap)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--full-trace", action="store_true")
     ap.add_argument("--log-channel", dest="trace_channel", default="vcan0")
-    ap.add_argument("--fd", action="store_true")
     args = ap.parse_args(argv)
+    options = CanBusOptions.from_namespace(args)
     os.nice(NICE)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
-    kwargs: dict = {"interface": args.interface, "channel": args.channel}
-    if args.fd and args.interface == "socketcan":
-        kwargs["fd"] = True
     try:
-        bus = open_bus(**kwargs)
+        bus = open_bus(**options.can_kwargs())
+        check_opened(bus, options)
     except CanProtocolError as exc:
         print(f"bus-monitor: error: {exc}", file=sys.stderr)
         return 2
@@ -170,6 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus.shutdown()
         if writer is not None:
             writer.stop()
+    result["bus"] = options.to_json()
     (args.out / RESULT).write_text(json.dumps(result, indent=1) + "\n")
     return 0
 

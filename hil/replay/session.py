@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from can_protocol.bus_options import CanBusOptions
 from hil.ecu_link.bus_choice import choose_bus, open_bus
 from hil.errors import ConfigError
 from hil.replay.answers import BENCH_FRAMES, first_answered, pair_answers
@@ -19,20 +20,22 @@ ECU_KINDS = ("in-process", "external")
 Say = Callable[[str], None]
 
 
-def _external(run: RecordedRun, feed: list, bus_options: Mapping, say: Say,
-              realtime: bool) -> list[Event]:
+def _external(run: RecordedRun, feed: list, bus_options: CanBusOptions, say: Say,
+              realtime: bool) -> tuple[list[Event], dict]:
     """Send ``feed`` to the ECU on the bus (SCHED_FIFO and mlockall where permitted, as a
-    run does, so that the spacing holds on a busy machine)."""
-    choice = choose_bus(bus_options.get("interface"), bus_options.get("channel"),
-                        bus_options.get("bitrate"), private_group=False)
-    say(f"bus: {choice.interface} '{choice.channel}' ({choice.reason}); sending "
-        f"{len(feed)} frames at their recorded spacing "
+    run does, so that the spacing holds on a busy machine), CAN FD when it holds CAN FD
+    frames; the events and the bus as summary.json records it."""
+    choice = choose_bus(bus_options, private_group=False,
+                        needs_fd=any(m.is_fd for m in feed))
+    say(f"bus: {choice.interface} '{choice.channel}'{' CAN FD' if choice.options.fd else ''}"
+        f" ({choice.reason}); sending {len(feed)} frames at their recorded spacing "
         f"({feed[-1].timestamp - feed[0].timestamp:.1f} s)")
     bus = open_bus(choice)
     for note in prepare_realtime(None) if realtime else []:
         say(f"real time: {note}")
     try:
-        return replay_external(bus, feed, {run.codec().frame_id("CurrentCommand")})
+        return (replay_external(bus, feed, {run.codec().frame_id("CurrentCommand")}),
+                choice.to_json())
     finally:
         if realtime:
             release_realtime()
@@ -41,7 +44,7 @@ def _external(run: RecordedRun, feed: list, bus_options: Mapping, say: Say,
 
 def replay_run(folder: Path, *, ecu: str = "in-process", controller: str | None = None,
                tolerances: Mapping[str, float] | None = None, trace: Path | None = None,
-               bus_options: Mapping | None = None, out: Path | None = None,
+               bus_options: CanBusOptions | None = None, out: Path | None = None,
                realtime: bool = True, say: Say = print) -> dict:
     """Replay the run in ``folder`` to an ECU; return (and write to ``out``, default the
     run folder) the report of :func:`hil.replay.compare.compare`."""
@@ -67,8 +70,9 @@ def replay_run(folder: Path, *, ecu: str = "in-process", controller: str | None 
     if ecu == "in-process":
         clock = ecu_clock(record, codec, run.node_config().watchdog)
         events = replay_in_process(run, feed, [clock[k] for k in fed], controller)
+        bus = None
     else:
-        events = _external(run, feed, bus_options or {}, say, realtime)
+        events, bus = _external(run, feed, bus_options or CanBusOptions(), say, realtime)
     recorded = pair_answers(((m.timestamp, m) for m in record), codec)
     replayed = pair_answers(events, codec)
     tail = recorded.unanswered_tail(record[-1].timestamp, run.node_config().watchdog)
@@ -78,7 +82,7 @@ def replay_run(folder: Path, *, ecu: str = "in-process", controller: str | None 
     report.update({"run": str(run.folder), "trace": str(run.trace_path), "ecu": ecu,
                    "controller": law, "recorded_controller": run.ecu_parameters["law"],
                    "ecu_parameters_from": run.ecu_source, "frames_left_out": start,
-                   "sensor_frames_at_the_end_left_out": tail})
+                   "sensor_frames_at_the_end_left_out": tail, "bus": bus})
     path = write_report(Path(out) if out else run.folder, report, recorded.head(keep),
                         replayed.head(keep), sim)
     report["report"] = str(path)

@@ -10,6 +10,7 @@ from pathlib import Path
 import can
 import pytest
 
+from can_protocol.bus_options import CanBusOptions
 from can_protocol.transport import open_bus
 from hil.record.bus_monitor import POLL_S, BusMonitor
 
@@ -19,7 +20,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture
 def monitored(tmp_path):
     group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
-    monitor = BusMonitor("udp_multicast", group, tmp_path)
+    monitor = BusMonitor(CanBusOptions.of(interface="udp_multicast", channel=group), tmp_path)
     assert monitor.wait_ready(60.0), (tmp_path / "bus_monitor.log").read_text()
     bus = open_bus(interface="udp_multicast", channel=group)
     yield monitor, bus
