@@ -241,10 +241,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             receive_spin=_receive_spin(args),
         )
         core = _build_core(args)
+        secoc = SecOc(load_key(args.secoc)) if args.secoc is not None else None
         options = _bus_options(args)
         codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
                            frame_format=options.frame_format())
-        secoc = SecOc(load_key(args.secoc)) if args.secoc is not None else None
         bus = _open_bus(options)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
