@@ -26,10 +26,11 @@ c_max as the paper writes it.
 
 from __future__ import annotations
 
+import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, get_args, get_type_hints
 
 from ecu.errors import ParameterError, UnknownLawError
 from ecu.params import SuspensionParams
@@ -48,6 +49,8 @@ __all__ = [
     "WeakCurrentLaw",
     "MixedLaw",
     "make_law",
+    "check_law_options",
+    "law_option_types",
     "body_acc_invariant_frequencies",
     "first_invariant_frequency",
 ]
@@ -407,23 +410,61 @@ _LAWS: dict[str, type[ControlLaw]] = {
 LAW_NAMES: tuple[str, ...] = tuple(_LAWS)
 
 
-def make_law(name: str, params: SuspensionParams | None = None, **options: Any) -> ControlLaw:
-    """Build the control law called ``name`` (one of :data:`LAW_NAMES`).
+def law_option_types(name: str) -> dict[str, type]:
+    """The options the law ``name`` takes and the type of each (``float`` or ``str``), read
+    from its constructor: ``law_option_types("sh-add") == {"alpha": float}``."""
+    cls = _law_class(name)
+    hints = get_type_hints(cls.__init__)
+    out = {}
+    for option in inspect.signature(cls.__init__).parameters:
+        if option in ("self", "params"):
+            continue
+        kinds = get_args(hints.get(option)) or (hints.get(option),)
+        out[option] = float if float in kinds else str
+    return out
 
-    ``options`` go to the law's constructor, e.g. ``make_law("skyhook", p, mode="continuous")``,
-    ``make_law("sh-add", p, alpha=12.0)``, ``make_law("passive", p, c=2000.0)``.
-    An option a law does not take raises :class:`ParameterError`.
-    """
+
+def check_law_options(name: str, options: Mapping[str, Any]) -> dict[str, float | str]:
+    """``options`` of the law ``name`` converted to their types; :class:`ParameterError` (one
+    line) for an option the law does not take (naming those it takes) or a value of the
+    wrong type (naming the type)."""
+    types = law_option_types(name)
+    out: dict[str, float | str] = {}
+    for option, value in options.items():
+        if option not in types:
+            valid = ", ".join(types) if types else "none"
+            raise ParameterError(f"control law {name!r} has no option {option!r}; its "
+                                 f"options: {valid}")
+        if types[option] is float:
+            try:
+                out[option] = float(value)
+            except (TypeError, ValueError):
+                raise ParameterError(f"option {option!r} of control law {name!r} takes a "
+                                     f"number, got {value!r}") from None
+        else:
+            out[option] = str(value)
+    return out
+
+
+def _law_class(name: str) -> type[ControlLaw]:
     try:
-        cls = _LAWS[name]
+        return _LAWS[name]
     except (KeyError, TypeError):
         raise UnknownLawError(
             f"unknown control law {name!r}; valid names: {', '.join(LAW_NAMES)}"
         ) from None
-    try:
-        return cls(params, **options)
-    except TypeError as exc:
-        raise ParameterError(f"bad option for control law {name!r}: {exc}") from None
+
+
+def make_law(name: str, params: SuspensionParams | None = None, **options: Any) -> ControlLaw:
+    """Build the control law called ``name`` (one of :data:`LAW_NAMES`).
+
+    ``options`` go to the law's constructor, e.g. ``make_law("skyhook", p, mode="continuous")``,
+    ``make_law("sh-add", p, alpha=12.0)``, ``make_law("passive", p, c=2000.0)``, checked and
+    converted by :func:`check_law_options`. An option a law does not take, or a value of the
+    wrong type or range, raises :class:`ParameterError`.
+    """
+    cls = _law_class(name)
+    return cls(params, **check_law_options(name, options))
 
 
 def body_acc_invariant_frequencies(params: SuspensionParams) -> tuple[float, ...]:

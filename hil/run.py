@@ -8,23 +8,25 @@ stops or diverges, an ECU crash), the folder keeps what was recorded up to then.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as _dt
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+from can_protocol import load_database
 from hil.check import require_plant
 from hil.config import RunConfig
-from hil.ecu_link.bus_choice import choose_bus
+from hil.ecu_link.bus_choice import BusChoice, choose_bus, open_bus
 from hil.ecu_link.command import ActuatorCommand
 from hil.ecu_link.in_process import ConstantLink
 from hil.ecu_link.offline_ecu import build_offline_core, offline_link
 from hil.errors import ConfigError
+from hil.kinds import CHOICES
 from hil.loop.offline import run_plant_offline
 from hil.loop.plan import RunPlan
-from hil.loop.realtime import run_realtime
+from hil.loop.realtime import check_loop_bus_load, run_realtime
 from hil.plant.factory import bench_start_values, default_fmu, plant_parameters
 from hil.record.channels import load_channels
 from hil.record.metrics import compare_with_baseline, metrics_span, run_metrics
@@ -38,8 +40,26 @@ from hil.sensors import report_sensors, sensor_model
 Say = Callable[[str], None]
 
 
-def prepare_folder(out: Path | None, road: str, controller: str) -> Path:
-    """Create the run folder (default: runs/<timestamp>_<road>_<controller>)."""
+def check_folder(out: Path | None, overwrite: bool = False) -> None:
+    """Refuse (ConfigError, nothing touched) a run folder that is a file, or a folder that
+    holds anything unless ``overwrite``."""
+    if out is None:
+        return
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out '{out}' is a file, not a folder; choose another")
+    if out.is_dir() and not overwrite and any(out.iterdir()):
+        raise ConfigError(f"--out '{out}' is not empty; choose a new folder, or give "
+                          "--overwrite to remove its contents first")
+
+
+def prepare_folder(out: Path | None, road: str, controller: str,
+                   overwrite: bool = False) -> Path:
+    """Create the run folder (default: runs/<timestamp>_<road>_<controller>); with
+    ``overwrite`` an existing folder's contents are removed first (a run refuses any other
+    folder that is not empty before, :func:`check_folder`)."""
+    if out is not None and overwrite and Path(out).is_dir():
+        _empty(Path(out))
     if out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{stamp}_{road}_{controller}"
@@ -59,18 +79,33 @@ def prepare_folder(out: Path | None, road: str, controller: str) -> Path:
     return out
 
 
+def _empty(folder: Path) -> None:
+    """Remove what ``folder`` holds (ConfigError, one line, when it cannot)."""
+    try:
+        for entry in folder.iterdir():
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+    except OSError as exc:
+        raise ConfigError(f"--overwrite: cannot empty '{folder}' ({exc.strerror})") from exc
+
+
 def make_run_road(config: RunConfig) -> Road:
-    """The road of the run, with the bench's speed, seed and duration."""
-    return make_road(config.road, speed=config.speed, duration=config.duration,
-                     seed=config.seed, **config.road_options)
+    """The road of the run, with the speed given (else the road's own), the seed and the
+    duration."""
+    speed = {} if config.speed is None else {"speed": config.speed}
+    return make_road(config.road, duration=config.duration, seed=config.seed, **speed,
+                     **config.road_options)
 
 
 def plan_run(config: RunConfig) -> RunPlan:
-    """The checks before a run, in order: the options, the road, the plant's checks
-    (:data:`hil.check.PLANT_CHECKS`: the file, the mapping, the roles, its start), the bus;
-    the plan of the run (no folder made yet). Raises ConfigError (one line) at the first
-    problem."""
-    config.validate()
+    """The checks before a run, in order: the options, the run folder (empty, or
+    ``overwrite``), the road, the plant's checks (:data:`hil.check.PLANT_CHECKS`: the file,
+    the mapping, the roles, its start), the bus (:func:`_bus_checks`); the plan of the run
+    (no folder made yet). Raises ConfigError (one line) at the first problem."""
+    config.validate(CHOICES)
+    check_folder(config.out, config.overwrite)
     road = make_run_road(config)
     duration = config.duration if config.duration is not None else road.default_duration
     n_ticks = int(round(duration * config.rate_hz))
@@ -82,9 +117,7 @@ def plan_run(config: RunConfig) -> RunPlan:
     # the plant's checks, in the order and with the words of hil-run check
     notes = require_plant(fmu, config.mapping, config.controller, config.sensors,
                           config.damper, start_values, config.rate_hz).warnings
-    bus = None if config.offline else choose_bus(config.bus_options(),
-                                                 private_group=config.ecu == "spawn",
-                                                 needs_fd=config.secoc_key is not None)
+    bus = None if config.offline else _bus_checks(config)
     fmu_params = plant_parameters(fmu, config.set_values)
     build_offline_core(config, fmu_params)  # the law, its options and the MR coefficients
     sensors = sensor_model(config.sensor_model)
@@ -93,14 +126,16 @@ def plan_run(config: RunConfig) -> RunPlan:
                    fmu_params, bus, tuple(notes), sensors)
 
 
-def _config_json(config: RunConfig) -> dict:
-    """The run's options as JSON (paths as text, the fault plan as a table)."""
-    out = {}
-    for k, v in vars(config).items():
-        if dataclasses.is_dataclass(v):
-            v = dataclasses.asdict(v)
-        out[k] = str(v) if isinstance(v, Path) else v
-    return out
+def _bus_checks(config: RunConfig) -> BusChoice:
+    """What a real-time run's bus needs before any work: the CAN database read, the frames'
+    load within the bit rate, the bus chosen and opened once (its interface and library)."""
+    if config.dbc is not None:
+        load_database(config.dbc)
+    choice = choose_bus(config.bus_options(), private_group=config.ecu == "spawn",
+                        needs_fd=config.secoc_key is not None)
+    check_loop_bus_load(config, choice.options, lambda _line: None)
+    open_bus(choice).shutdown()
+    return choice
 
 
 def _first_summary(plan: RunPlan) -> dict:
@@ -110,7 +145,7 @@ def _first_summary(plan: RunPlan) -> dict:
         "status": "running",
         "phase": "baseline" if config.compare == "passive" else "start-up",
         "started": _dt.datetime.now().isoformat(timespec="seconds"),
-        "config": _config_json(config),
+        "config": config.by_section(),
         "fmu": str(plan.fmu),
         "road": plan.road.describe(),
         "step_s": plan.h,
@@ -215,7 +250,8 @@ def execute(config: RunConfig, say: Say = print) -> dict:
     verdict (:mod:`hil.record.verdict`). An error after the run folder exists is written
     as a ``failed`` verdict with its phase, then raised."""
     plan = plan_run(config)
-    plan = replace(plan, folder=prepare_folder(config.out, config.road, config.controller))
+    plan = replace(plan, folder=prepare_folder(config.out, config.road, config.controller,
+                                               config.overwrite))
     say(f"run folder: {plan.folder}")
     for note in plan.notes:
         say(f"warning: {note}")

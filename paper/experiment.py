@@ -127,7 +127,8 @@ def _config(road: str, controller: str, damper: str, sensors: str, duration: flo
                     seed=seed, controller=controller,
                     damper="passive" if controller == "passive" else damper,
                     sensors=sensors, rate_hz=rate_hz, offline=offline, compare=None,
-                    out=out, plots=False, quiet=True, set_values=dict(set_values or {}))
+                    out=out, overwrite=True, plots=False, quiet=True,
+                    set_values=dict(set_values or {}))
     for k, v in (extra or {}).items():
         setattr(cfg, k, v)
     return cfg

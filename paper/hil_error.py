@@ -113,7 +113,7 @@ def _base_config(road: str, opts: ErrorOptions, out: Path) -> RunConfig:
                      duration=opts.c_duration if road == "C" else full, seed=opts.seed,
                      controller=opts.controller, damper="mr", sensors="estimated",
                      offline=True, compare=None, plots=False, quiet=True, out=out,
-                     frame_scaling=False)
+                     overwrite=True, frame_scaling=False)
 
 
 def _config(cause: Cause | None, road: str, opts: ErrorOptions) -> RunConfig:

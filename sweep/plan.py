@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from ecu.errors import EcuError
 from hil.config import RunConfig
 from hil.errors import HilError
+from hil.kinds import CHOICES
 from hil.run import plan_run
 from sweep.assets import Asset, AssetReader, files_of
 from sweep.errors import SweepFileError
@@ -82,7 +83,7 @@ def plan_sweep(spec: SweepSpec, make_run: RunMaker) -> SweepPlan:
             if group not in checked:
                 plan_run(config)
                 checked.add(group)
-            config.validate()
+            config.validate(CHOICES)
         except (HilError, EcuError) as exc:  # what hil-run would refuse before the run
             raise SweepFileError(f"{_where(spec, point)}: {exc}") from exc
         runs.append(SweepRun(index, run_key(config, files), dict(point.axes),

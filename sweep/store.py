@@ -8,6 +8,7 @@ import json
 import time
 from pathlib import Path
 
+from hil.config import section_of
 from hil.errors import ConfigError
 from hil.record.summary import SUMMARY_NAME, write_summary
 from hil.run import prepare_folder
@@ -26,8 +27,8 @@ def _client_paths(summary: dict, run: SweepRun) -> None:
     if isinstance(config, dict):
         for field in ("fmu", "mapping", "coefficients"):
             value = getattr(run.config, field)
-            config[field] = None if value is None else str(value)
-        road = config.get("road_options")
+            config[section_of(field)][field] = None if value is None else str(value)
+        road = config[section_of("road_options")].get("road_options")
         if isinstance(road, dict) and "csv_path" in road:
             road["csv_path"] = str(run.config.road_options.get("csv_path"))
     if "fmu" in summary:

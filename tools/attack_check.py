@@ -38,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from can_protocol import ECU_STATES, FrameCodec  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH  # noqa: E402
+from hil.config import flat_config  # noqa: E402
 from hil.record.channels import load_channels  # noqa: E402
 
 HOLD_MARGIN = 10  # ticks added to the watchdog's hold
@@ -173,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     run = Path(argv[0])
     summary = json.loads((run / "summary.json").read_text())
-    config = summary["config"]
+    config = flat_config(summary["config"])
     report = check_run(run, Path(argv[1]), summary["step_s"], config["watchdog_s"])
     print(json.dumps(report.as_dict(), indent=1))
     return 1 if report.violations else 0

@@ -7,7 +7,8 @@ import argparse
 from pathlib import Path
 
 from hil.check import check_fmu
-from hil.config import SENSOR_MODES, RunConfig
+from hil.config import RunConfig
+from hil.kinds import CHOICES
 from hil.plant.roles import DAMPER_INPUT
 
 NAME = "check"
@@ -25,7 +26,7 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.add_argument("--controller", default=d.controller,
                    help=f"check the roles this controller needs (default {d.controller}, as "
                         "a run)")
-    p.add_argument("--sensors", default=d.sensors, choices=tuple(SENSOR_MODES),
+    p.add_argument("--sensors", default=d.sensors, choices=CHOICES.sensor_modes,
                    help=f"what the ECU sees (default {d.sensors}, as a run)")
     p.add_argument("--damper", default=d.damper, choices=tuple(DAMPER_INPUT),
                    help=f"check its input role (default {d.damper}, as a run; a plant with "

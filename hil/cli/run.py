@@ -8,20 +8,15 @@ from pathlib import Path
 
 from can_protocol.bus_options import add_bus_options
 from hil.config import (
-    CATCH_UP_MODES,
-    DAMPERS,
     DEFAULT_CATCH_UP_LAG,
-    ECU_MODES,
-    OFFLINE_LOOPS,
-    SENSOR_MODES,
-    TRACE_FORMATS,
-    RunConfig,
-)
-from hil.ecu_link.fault_injection import DIRECTIONS, FaultPlan
-from hil.loop.floor import FLOOR_PHASES
-from hil.loop.scheduler import OVERRUN_STRATEGIES
-from hil.record.verdict import (
     DEFAULT_OVERRUN_LIMIT_PER_10K,
+    FaultPlan,
+    RunConfig,
+    flat_config,
+)
+from hil.kinds import CHOICES
+from hil.loop.floor import FLOOR_PHASES
+from hil.record.verdict import (
     Verdict,
     ecu_hold_ups,
     ecu_pauses,
@@ -55,29 +50,41 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     _add_output(p)
 
 
+#: The road options of the command line: dest -> the name :func:`hil.road.make_road` takes.
+ROAD_ARGS = {"road_class": "road_class", "road_file": "csv_path", "height": "height",
+             "length": "length", "freq": "freq", "amplitude": "amplitude", "noise": "noise"}
+
+
 def _add_road(p: argparse.ArgumentParser) -> None:
-    road = p.add_argument_group("road")
+    road = p.add_argument_group(
+        "road", "Each option applies to the roads named first in its help; given for another "
+                "road it is refused.")
     road.add_argument("--road", default="bump",
-                      help="bump, iso8608, sine, sweep or csv (default: bump)")
-    road.add_argument("--road-class", default="C", help="ISO 8608 class A..H (default C)")
-    road.add_argument("--road-file", type=Path, help="CSV of t or x vs height (--road csv)")
-    road.add_argument("--speed", type=float, default=10.0, help="vehicle speed [m/s]")
-    road.add_argument("--duration", type=float, help="run duration [s] (default per road)")
-    road.add_argument("--seed", type=int, default=0, help="random road seed")
-    road.add_argument("--height", type=float, default=0.10, help="bump height [m]")
-    road.add_argument("--length", type=float, default=5.0, help="bump length [m]")
-    road.add_argument("--freq", type=float, default=1.5, help="sine frequency [Hz]")
-    road.add_argument("--amplitude", type=float, help="sine/sweep amplitude [m]")
-    road.add_argument("--noise", default="iso", choices=("iso", "literal"),
-                      help="white-noise scaling of eq. 3.11 (default iso)")
+                      help=f"{', '.join(CHOICES.roads)} (default: bump)")
+    road.add_argument("--road-class", help="iso8608: ISO 8608 class A..H (default C)")
+    road.add_argument("--road-file", type=Path, help="csv: CSV of t or x vs height")
+    road.add_argument("--speed", type=float,
+                      help="bump, iso8608, csv by distance: vehicle speed [m/s] (default 10)")
+    road.add_argument("--duration", type=float,
+                      help="every road: run duration [s] (default per road)")
+    road.add_argument("--seed", type=int, default=0,
+                      help="every road: the seed of the random road, iso8608 (the others are "
+                           "deterministic; a sweep may cross roads and seeds) (default 0)")
+    road.add_argument("--height", type=float, help="bump: height [m] (default 0.10)")
+    road.add_argument("--length", type=float, help="bump: length [m] (default 5)")
+    road.add_argument("--freq", type=float, help="sine: frequency [Hz] (default 1.5)")
+    road.add_argument("--amplitude", type=float,
+                      help="sine, sweep: amplitude [m] (default 0.01, 0.005)")
+    road.add_argument("--noise", choices=("iso", "literal"),
+                      help="iso8608: white-noise scaling of eq. 3.11 (default iso)")
 
 
 def _add_plant(p: argparse.ArgumentParser) -> None:
     ctl = p.add_argument_group("controller and plant")
     ctl.add_argument("--controller", default="mixed", help="control law (default mixed)")
-    ctl.add_argument("--damper", default="mr", choices=tuple(DAMPERS),
+    ctl.add_argument("--damper", default="mr", choices=CHOICES.dampers,
                      help="damper of the plant (default mr)")
-    ctl.add_argument("--sensors", default="estimated", choices=SENSOR_MODES,
+    ctl.add_argument("--sensors", default="estimated", choices=CHOICES.sensor_modes,
                      help="what the ECU sees (default estimated)")
     ctl.add_argument("--sensor-model", default="perfect", metavar="PRESET|FILE",
                      help="the car's sensors between plant and frame: perfect (default), "
@@ -100,7 +107,8 @@ def _add_plant(p: argparse.ArgumentParser) -> None:
     ctl.add_argument("--law-option", dest="law_options", action="append", type=_set_value,
                      default=[], metavar="NAME=VALUE",
                      help="an option of the control law, repeatable (e.g. alpha=12 for "
-                          "sh-add [rad/s])")
+                          "sh-add [rad/s]; a name the law does not take is refused, naming "
+                          "those it takes)")
     ctl.add_argument("--set", dest="set_values", action="append", type=_set_value,
                      default=[], metavar="NAME=VALUE", help="FMU start value (repeatable)")
 
@@ -115,14 +123,14 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
                          "calibration [s] (default 1)")
     rt.add_argument("--no-frame-scaling", action="store_true",
                     help="offline: plain floats to the ECU instead of the DBC's scaling")
-    rt.add_argument("--offline-loop", default="auto", choices=OFFLINE_LOOPS,
+    rt.add_argument("--offline-loop", default="auto", choices=CHOICES.offline_loops,
                     help="offline: compiled ticks where they give the Python loop's rows bit "
                          "for bit (auto, default), or the Python loop (the reference)")
-    rt.add_argument("--ecu", default="spawn", choices=ECU_MODES,
+    rt.add_argument("--ecu", default="spawn", choices=CHOICES.ecu_modes,
                     help="spawn the ECU process (default) or wait for one on the bus")
     rt.add_argument("--ecu-start-timeout", type=float, default=30.0,
                     help="how long to wait for the spawned ECU to come up [s] (default 30)")
-    rt.add_argument("--catch-up", default="wait", choices=CATCH_UP_MODES,
+    rt.add_argument("--catch-up", default="wait", choices=CHOICES.catch_up_modes,
                     help="a late tick waits (up to half the watchdog time) while the ECU is more "
                          "than --catch-up-lag frames behind (wait, default), or runs at once "
                          "(race); lockstep: every tick waits for the answer to the previous "
@@ -146,7 +154,7 @@ def _add_realtime(p: argparse.ArgumentParser) -> None:
                          "overruns")
     rt.add_argument("--accept-degraded", action="store_true",
                     help="exit 0 for a degraded run (the verdict still says degraded)")
-    rt.add_argument("--overrun-strategy", default="queue", choices=OVERRUN_STRATEGIES,
+    rt.add_argument("--overrun-strategy", default="queue", choices=CHOICES.overrun_strategies,
                     help="after a stall longer than a period: run the late ticks back to back "
                          "until on schedule (queue, default: simulated time keeps to wall "
                          "clock) or drop the sampling instants that passed (skip: each one an "
@@ -185,7 +193,7 @@ def _add_faults(p: argparse.ArgumentParser) -> None:
     flt.add_argument("--duplicate", type=float, default=0.0, help="share of frames sent twice")
     flt.add_argument("--delay", type=float, default=0.0, help="share of frames delayed")
     flt.add_argument("--delay-ms", type=float, default=5.0, help="delay of those frames [ms]")
-    flt.add_argument("--fault-direction", default="both", choices=DIRECTIONS,
+    flt.add_argument("--fault-direction", default="both", choices=CHOICES.fault_directions,
                      help="which frames the faults hit (default both)")
     flt.add_argument("--fault-seed", type=int, default=1, help="seed of the frame faults")
     flt.add_argument("--kill-ecu-at", type=float, help="kill the ECU process at this time [s]")
@@ -200,10 +208,14 @@ def _add_faults(p: argparse.ArgumentParser) -> None:
 
 def _add_output(p: argparse.ArgumentParser) -> None:
     out = p.add_argument_group("output")
-    out.add_argument("--out", type=Path, help="run folder (default runs/<time>_<road>_<ctl>)")
+    out.add_argument("--out", type=Path,
+                     help="run folder (default runs/<time>_<road>_<ctl>); one that is not "
+                          "empty is refused unless --overwrite")
+    out.add_argument("--overwrite", action="store_true",
+                     help="with --out: remove the folder's old contents before the run")
     out.add_argument("--compare", default="passive", choices=("passive", "none"),
                      help="baseline run to compare with (default passive)")
-    out.add_argument("--trace-format", choices=TRACE_FORMATS,
+    out.add_argument("--trace-format", choices=CHOICES.trace_formats,
                      help="also write the CAN trace as trace.asc, trace.blf or trace.mf4 "
                           "(ASAM MDF4 bus logging)")
     out.add_argument("--csv", action="store_true",
@@ -222,17 +234,15 @@ def _add_output(p: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """Turn parsed options into a RunConfig."""
-    road_options = {"road_class": args.road_class, "height": args.height,
-                    "length": args.length, "freq": args.freq, "amplitude": args.amplitude,
-                    "noise": args.noise}
-    if args.road_file is not None:
-        road_options["csv_path"] = args.road_file
+    road_options = {name: getattr(args, dest) for dest, name in ROAD_ARGS.items()
+                    if getattr(args, dest) is not None}
     return RunConfig(
         road=args.road, road_options=road_options, speed=args.speed, duration=args.duration,
         seed=args.seed, controller=args.controller, damper=args.damper, sensors=args.sensors,
         rate_hz=args.rate, offline=args.offline, fmu=args.fmu, mapping=args.mapping,
         fmi_version=args.fmi,
         set_values=dict(args.set_values), law_options=dict(args.law_options), out=args.out,
+        overwrite=args.overwrite,
         overrun_limit_per_10k=args.overrun_limit, accept_degraded=args.accept_degraded,
         floor_s=args.floor,
         interface=getattr(args, "interface", None), channel=getattr(args, "channel", None),
@@ -287,7 +297,7 @@ def _print_metrics(summary: dict) -> None:
     base = (summary.get("baseline") or {}).get("metrics")
     change = (summary.get("baseline") or {}).get("change_percent") or {}
     print()
-    print(f"{'':34s}{'passive':>12s}{summary['config']['controller']:>12s}{'change':>10s}")
+    print(f"{'':34s}{'passive':>12s}{flat_config(summary['config'])['controller']:>12s}{'change':>10s}")
     for label, key, fmt in METRIC_ROWS:
         b = fmt.format(base[key]) if base and base.get(key) is not None else "-"
         v = fmt.format(m[key]) if m.get(key) is not None else "-"

@@ -18,6 +18,9 @@ from hil.errors import EcuProcessError
 from rt_process import child_setup, module_argv, stop_child
 
 ECU_PRIORITY = 70  # SCHED_FIFO priority of a spawned ECU, below the bench's 80
+#: Where the ECU of a real-time run comes from (``--ecu``), the default first: a process the
+#: bench spawns, or one already on the bus.
+ECU_MODES = ("spawn", "external")
 
 
 class EcuProcess:

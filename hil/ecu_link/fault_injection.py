@@ -18,53 +18,11 @@ from dataclasses import dataclass, field
 
 import can
 
-from hil.errors import ConfigError
+from hil.config import FaultPlan
 from rt_process import child_setup
 
+#: Which frames the faults hit (``--fault-direction``), the default first.
 DIRECTIONS = ("both", "to-ecu", "to-bench")
-
-
-@dataclass
-class FaultPlan:
-    """What to inject (shares in [0, 1], times in s of simulated time)."""
-
-    drop: float = 0.0
-    corrupt: float = 0.0
-    duplicate: float = 0.0
-    delay: float = 0.0  # share of frames delayed
-    delay_s: float = 0.005
-    direction: str = "both"
-    kill_ecu_at: float | None = None
-    restart_ecu_after: float | None = None
-    freeze_sensors_at: float | None = None
-    freeze_for: float | None = None
-    cpu_hog: bool = False
-    seed: int = 1
-
-    def validate(self) -> None:
-        """One-line ConfigError naming the bad option."""
-        for name in ("drop", "corrupt", "duplicate", "delay"):
-            share = getattr(self, name)
-            if not 0.0 <= share <= 1.0:
-                raise ConfigError(f"--{name} is a share of frames in [0, 1] (got {share:g})")
-        if self.direction not in DIRECTIONS:
-            raise ConfigError(f"unknown --fault-direction '{self.direction}'; choose one of "
-                              f"{', '.join(DIRECTIONS)}")
-        for name in ("kill_ecu_at", "restart_ecu_after", "freeze_sensors_at", "freeze_for"):
-            v = getattr(self, name)
-            if v is not None and v < 0:
-                raise ConfigError(f"--{name.replace('_', '-')} must be >= 0 s (got {v:g})")
-        if self.delay_s < 0:
-            raise ConfigError("--delay-ms must be >= 0")
-
-    @property
-    def any_frame_fault(self) -> bool:
-        return any((self.drop, self.corrupt, self.duplicate, self.delay))
-
-    @property
-    def active(self) -> bool:
-        return (self.any_frame_fault or self.kill_ecu_at is not None or self.cpu_hog
-                or self.freeze_sensors_at is not None)
 
 
 @dataclass

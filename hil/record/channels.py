@@ -55,7 +55,7 @@ def run_metadata(config: RunConfig, fmu: Path, road: Mapping[str, object],
     out: dict[str, object] = {
         "mode": mode, "controller": config.controller, "damper": config.damper,
         "sensors": config.sensors, "rate_hz": config.rate_hz, "fmu": str(fmu),
-        "fmi_version": config.fmi_version, "speed_mps": config.speed,
+        "fmi_version": config.fmi_version,
         "recorded": _dt.datetime.now().isoformat(timespec="seconds"),
     }
     out.update({f"road.{k}": v for k, v in road.items()})

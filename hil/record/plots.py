@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.config import flat_config
 from hil.record.run_events import SPAN_LABELS, Span, focus_window, headline, run_spans
 from hil.record.spectra import run_spectra, suspension_bands
 from hil.record.timing_plot import plot_lateness
@@ -88,7 +89,7 @@ def _wrap(parts: Sequence[str], width: int = 95) -> list[str]:
 
 def _title(summary: Mapping, what: str, parts: Sequence[str]) -> str:
     """The run in one line, then ``parts`` (the figure's numbers) wrapped."""
-    cfg = summary.get("config") or {}
+    cfg = flat_config(summary.get("config"))
     rate = cfg.get("rate_hz")
     first = (f"{what}: {cfg.get('controller', '?')} vs passive, {_road_label(summary)}; "
              f"{summary.get('mode', '?')}, {cfg.get('damper', '?')} damper"
@@ -98,7 +99,7 @@ def _title(summary: Mapping, what: str, parts: Sequence[str]) -> str:
 
 def _panels(summary: Mapping) -> list[tuple[str, str, float]]:
     """(channel, axis label, scale) of the time histories; the command the damper obeys."""
-    damper = (summary.get("config") or {}).get("damper", "mr")
+    damper = flat_config(summary.get("config")).get("damper", "mr")
     command = (("current", "coil current [A]", 1.0) if damper == "mr"
                else ("c_demand", "damping [kN s/m]", 1e-3))
     return [("zr", "road zr [mm]", 1e3), ("body_acc", "body acc. [m/s²]", 1.0),
@@ -142,7 +143,7 @@ def _time_figure(plt, channels: Mapping[str, np.ndarray],
                  path: Path) -> Path:
     panels = _panels(summary)
     fig, axes = plt.subplots(len(panels), 1, figsize=(WIDTH_IN, 8.4), sharex=True)
-    controller = (summary.get("config") or {}).get("controller", "controller")
+    controller = flat_config(summary.get("config")).get("controller", "controller")
     t = channels["t"]
     for ax, (name, label, scale) in zip(axes, panels, strict=True):
         _shade(ax, spans)
@@ -180,7 +181,7 @@ def _psd_figure(plt, channels: Mapping[str, np.ndarray],
     rows = [("body_acc", "body acc. [(m/s²)²/Hz]", 1.0), ("tire_load", "tyre load [N²/Hz]", 1.0),
             ("susp_defl", "working space [mm²/Hz]", 1e6)]
     fig, axes = plt.subplots(len(rows), 1, figsize=(WIDTH_IN, 7.6), sharex=True)
-    controller = (summary.get("config") or {}).get("controller", "controller")
+    controller = flat_config(summary.get("config")).get("controller", "controller")
     for ax, (name, label, scale) in zip(axes, rows, strict=True):
         for band, b in bands.items():
             color, text = BAND_STYLE.get(band, ("0.5", band))

@@ -30,6 +30,9 @@ from can_protocol.trace import rejects_path
 from hil.record.mdf import CAN_FRAME_DTYPE, TRACE_MDF_NAME, write_can_frames
 
 CANDUMP_NAME = "candump.log"
+#: The formats of the extra trace beside candump.log (``--trace-format``): python-can's ASC
+#: and BLF writers, or ASAM MDF4 bus logging.
+TRACE_FORMATS = ("asc", "blf", "mf4")
 _ROW = struct.Struct("<dBIBBB8sB")  # timestamp, then the fields of CAN_FRAME_DTYPE
 _ROW_DTYPE = np.dtype([("timestamp", "<f8"), *CAN_FRAME_DTYPE.descr])
 _CHUNK_FRAMES = 4096

@@ -22,8 +22,6 @@ from dataclasses import asdict, dataclass, field
 EXIT_CODES = {"completed": 0, "failed": 2, "degraded": 3, "stopped": 4}
 EXIT_USER_STOP = 130
 PHASES = ("check", "baseline", "start-up", "run", "write-up")
-#: Default overrun limit of a run that is not degraded [overruns per 10,000 ticks].
-DEFAULT_OVERRUN_LIMIT_PER_10K = 100.0
 
 
 @dataclass

@@ -20,6 +20,7 @@ from ecu.core import EcuCore
 from ecu.factory import build_core
 from ecu.node import NodeConfig
 from ecu.params import SuspensionParams
+from hil.config import flat_config
 from hil.ecu_link.offline_ecu import vehicle_parameters
 from hil.errors import ConfigError
 from hil.plant.factory import plant_parameters
@@ -122,7 +123,7 @@ def _ecu_parameters(folder: Path, summary: dict) -> tuple[dict, str]:
                     return json.loads(line[len(PARAMETERS_LINE):]), "ecu.log"
                 except ValueError:
                     break
-    config = summary["config"]
+    config = flat_config(summary["config"])
     fmu = summary.get("fmu")
     vehicle: dict = {}
     if fmu and Path(fmu).is_file():
@@ -142,4 +143,5 @@ def load_run(folder: Path, trace: Path | None = None) -> RecordedRun:
     path = _trace_path(folder, trace)
     frames = read_trace(path)
     parameters, source = _ecu_parameters(folder, summary)
-    return RecordedRun(folder, summary["config"], path, frames, parameters, source)
+    return RecordedRun(folder, flat_config(summary["config"]), path, frames, parameters,
+                       source)

@@ -36,7 +36,9 @@ __all__ = [
     "N0",
     "N00",
     "ROADS",
+    "ROAD_ALIASES",
     "ROAD_NAMES",
+    "ROAD_OPTIONS",
     "BumpRoad",
     "CsvRoad",
     "IsoRoad",
@@ -80,7 +82,17 @@ def _csv(o: dict) -> Road:
 ROADS: dict[str, Callable[[dict], Road]] = {
     "bump": _bump, "iso8608": _iso, "sine": _sine, "sweep": _sweep, "csv": _csv}
 ROAD_NAMES: tuple[str, ...] = tuple(ROADS)
-_ALIASES = {"iso": "iso8608"}
+#: Other names of a road (``--road iso``).
+ROAD_ALIASES = {"iso": "iso8608"}
+#: The options of :func:`make_road` each road reads besides its duration and seed (which
+#: every road takes, iso8608 draws from); an option of another road given for it is refused
+#: (:class:`hil.config.RoadOptions`).
+ROAD_OPTIONS: dict[str, tuple[str, ...]] = {
+    "bump": ("height", "length", "t_start", "speed"),
+    "iso8608": ("road_class", "noise", "speed", "dt"),
+    "sine": ("freq", "amplitude"),
+    "sweep": ("amplitude", "f_start", "f_end", "sweep_mode"),
+    "csv": ("csv_path", "speed", "dt")}
 
 
 def make_road(
@@ -115,7 +127,7 @@ def make_road(
             "log" or "linear". csv_path: CSV file (csv). dt: grid step [s] (iso8608, csv).
     """
     key = str(name).strip().lower()
-    key = _ALIASES.get(key, key)
+    key = ROAD_ALIASES.get(key, key)
     if duration is not None:
         check_positive("duration", duration)
     builder = ROADS.get(key)

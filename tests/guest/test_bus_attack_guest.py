@@ -99,7 +99,7 @@ def guest_attack(guest_script_once) -> dict:
             (folder / "intruder.out").read_text()[-2000:])
         summary = json.loads((folder / "run" / "summary.json").read_text())
         report = attack_check.check_run(folder / "run", folder / "intruder.jsonl",
-                                        summary["step_s"], summary["config"]["watchdog_s"])
+                                        summary["step_s"], summary["config"]["ecu"]["watchdog_s"])
         out[mode] = {"summary": summary, "report": report, "status": status, "folder": folder,
                      "sent": attack_check.read_intruder_log(folder / "intruder.jsonl")[1][
                          "summary"]}

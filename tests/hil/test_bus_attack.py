@@ -82,7 +82,8 @@ def _attacked(folder: Path, secured: bool) -> dict:
     assert intruder.returncode == 0, err[-2000:]
     assert "Traceback" not in res.stderr, res.stderr[-3000:]
     summary = json.loads((run / "summary.json").read_text())
-    report = attack_check.check_run(run, log, summary["step_s"], summary["config"]["watchdog_s"])
+    report = attack_check.check_run(run, log, summary["step_s"],
+                                    summary["config"]["ecu"]["watchdog_s"])
     sent = attack_check.read_intruder_log(log)[1]["summary"]
     return {"summary": summary, "report": report, "sent": sent, "run": run, "log": log,
             "stderr": res.stderr}

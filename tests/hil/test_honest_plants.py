@@ -163,7 +163,7 @@ def test_characterize_and_a_run_write_nothing_into_the_package(tmp_path):
                out / "mr_coefficients.json", "--quiet", "--no-plots", "--out", tmp_path / "r"])
     assert run.returncode == 0, run.stderr[-2000:]
     assert _package_digest() == before
-    assert os.path.samefile(Path(summary(tmp_path / "r")["config"]["coefficients"]),
+    assert os.path.samefile(Path(summary(tmp_path / "r")["config"]["ecu"]["coefficients"]),
                             out / "mr_coefficients.json")
 
 

@@ -127,7 +127,7 @@ def test_a_skipping_run_never_starts_a_tick_a_period_late_and_counts_what_it_dro
     (["--rate", "0"], "--rate must be > 0"),
     (["--rate", "1e6"], "above the maximum"),
     (["--duration", "-1"], "--duration must be > 0"),
-    (["--road", "moon"], "unknown road"),
+    (["--road", "moon"], "unknown --road 'moon'; choose one of bump, iso8608"),
     (["--controller", "magic"], "unknown --controller"),
     (["--road", "iso8608", "--road-class", "Z"], "class"),
     (["--fmu", "/nonexistent.fmu"], "does not exist"),

@@ -15,6 +15,8 @@ import can
 import numpy as np
 import pytest
 
+import hil.run as hil_run
+from hil.cli import main as hil_main
 from hil.record.channels import load_channels
 from hil.record.verdict import degradation_reasons, lost_command_frames
 
@@ -70,7 +72,7 @@ def test_a_clean_run_is_completed_with_exit_0(tmp_path):
     assert s["metrics_span"]["partial"] is False and s["ticks_recorded"] == 200
     assert rows(out).shape[0] == 200
     assert len(list(can.LogReader(out / "candump.log"))) == s["can"]["trace_frames"]
-    assert isinstance(s["config"]["faults"], dict)  # JSON, not a Python repr
+    assert isinstance(s["config"]["faults"]["faults"], dict)  # JSON, not a Python repr
 
 
 def test_an_ecu_on_its_own_faster_clock_is_a_clean_run(tmp_path):
@@ -228,12 +230,29 @@ def test_a_bad_option_fails_in_the_check_phase_before_any_folder(tmp_path, args,
     assert not out.exists()
 
 
-def test_a_failure_in_the_baseline_is_written_with_its_phase(tmp_path):
+def hil_with_obstacle(args, obstacle, monkeypatch, capsys):
+    """``hil-run args`` in this process with ``obstacle(folder)`` run once the run folder is
+    made (a run refuses a folder that is not empty, so the obstacle comes after that check);
+    its exit code and stderr as a finished process's."""
+    made = hil_run.prepare_folder
+
+    def prepare_then_obstruct(*a, **kw):
+        folder = made(*a, **kw)
+        obstacle(folder)
+        return folder
+
+    monkeypatch.setattr(hil_run, "prepare_folder", prepare_then_obstruct)
+    code = hil_main([str(a) for a in args])
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, captured.out, captured.err)
+
+
+def test_a_failure_in_the_baseline_is_written_with_its_phase(tmp_path, monkeypatch, capsys):
     out = tmp_path / "base"
-    out.mkdir()
-    (out / "baseline").write_text("a file where the baseline's folder goes")
-    res = hil(["--road", "bump", "--duration", "0.2", "--offline", "--quiet", "--no-plots",
-               "--out", out])
+    res = hil_with_obstacle(
+        ["--road", "bump", "--duration", "0.2", "--offline", "--quiet", "--no-plots", "--out",
+         out], lambda f: (f / "baseline").write_text("a file where the baseline's folder goes"),
+        monkeypatch, capsys)
     one_line_error(res, "baseline")
     s = summary(out)
     assert s["status"] == "failed" and s["verdict"]["phase"] == "baseline"
@@ -249,23 +268,22 @@ def test_an_ecu_that_does_not_come_up_fails_the_start_up(tmp_path):
     assert rows(out / "baseline").shape[0] == 500  # the baseline before it is complete
 
 
-def test_an_error_during_the_run_is_written_with_its_phase(tmp_path):
+def test_an_error_during_the_run_is_written_with_its_phase(tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "channels.f64").mkdir()  # the channel file cannot be opened
-    res = hil(["--road", "bump", "--duration", "0.2", "--offline", "--compare", "none",
-               "--quiet", "--no-plots", "--out", out])
+    res = hil_with_obstacle(  # the channel file cannot be opened
+        ["--road", "bump", "--duration", "0.2", "--offline", "--compare", "none", "--quiet",
+         "--no-plots", "--out", out], lambda f: (f / "channels.f64").mkdir(), monkeypatch,
+        capsys)
     one_line_error(res, "channels.f64")
     s = summary(out)
     assert s["status"] == "failed" and s["verdict"]["phase"] == "run"
 
 
-def test_an_error_in_the_write_up_keeps_the_metrics(tmp_path):
+def test_an_error_in_the_write_up_keeps_the_metrics(tmp_path, monkeypatch, capsys):
     out = tmp_path / "plots"
-    out.mkdir()
-    (out / "time_histories.png").mkdir()  # the figure cannot be written
-    res = hil(["--road", "bump", "--duration", "0.5", "--offline", "--compare", "none",
-               "--quiet", "--out", out])
+    res = hil_with_obstacle(  # the figure cannot be written
+        ["--road", "bump", "--duration", "0.5", "--offline", "--compare", "none", "--quiet",
+         "--out", out], lambda f: (f / "time_histories.png").mkdir(), monkeypatch, capsys)
     one_line_error(res, "time_histories.png")
     s = summary(out)
     assert s["status"] == "failed" and s["verdict"]["phase"] == "write-up"

@@ -27,7 +27,7 @@ BAD = [  # (file text, words the one-line error must hold)
                                             "no variable 'c_maxx'", "did you mean c_max"]),
     ('[set]\nc_max = [{ a = 1 }]\n', ["[set] c_max", "a value is a number"]),
     ('[set]\nms = [317.5, -1.0]\n', ["ms=-1.0", "ms = -1 rejected"]),  # the FMU says so
-    ('[law]\nfoo = [1.0, 2.0]\n', ["foo=1.0", "bad option for control law 'mixed'"]),
+    ('[law]\nfoo = [1.0, 2.0]\n', ["foo=1.0", "control law 'mixed' has no option 'foo'"]),
     ('[grid]\ncontroller = ["skyhook"]\n[law]\nc_sky = [2000.0, -1.0]\n',
      ["c_sky=-1.0", "c_sky must be a finite number > 0"]),
     ('[law]\nspeed = 1.0\n', ["[law] speed", "also a run option"]),
@@ -37,7 +37,7 @@ BAD = [  # (file text, words the one-line error must hold)
     ('[grid]\ncontroller = ["mixed", "fuzzy"]\n', ["controller='fuzzy'",
                                                   "unknown --controller 'fuzzy'"]),
     ('[grid]\nseed = [0, -1]\n', ["seed=-1", "--seed must be >= 0"]),
-    ('[grid]\nroad = ["bump", "cobbles"]\n', ["road='cobbles'", "unknown road 'cobbles'"]),
+    ('[grid]\nroad = ["bump", "cobbles"]\n', ["road='cobbles'", "unknown --road 'cobbles'"]),
     ('[fixed]\nfmu = "nope.fmu"\n', ["bad.toml: the run", "fmu: cannot read", "nope.fmu"]),
     ('[fixed]\nfmu = "sys.toml"\n', ["fmu:", "sys.toml' is a system of FMUs"]),
     ('[grid]\ncontroller = ["mixed"\n', ["sweep file", "is not valid TOML"]),

@@ -72,6 +72,6 @@ def test_a_run_that_raises_is_a_failed_row_and_runs_again(tmp_path):
         channels = load_channels(store.runs / run.key)  # back from the worker's own folder
         assert channels["t"].size == 500
         summary = store.stored()[run.key]
-        assert summary["config"]["fmu"] is None  # the client's own option, not the copy
+        assert summary["config"]["plant"]["fmu"] is None  # the client's own option, not the copy
         assert summary["fmu"] == str(plant_fmu.fmu_path("quarter_car", 2))
         assert summary["sweep"]["command"] == run.command
