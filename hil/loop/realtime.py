@@ -8,6 +8,7 @@ and fills the summary, whatever happens. The task that runs each tick is built b
 
 from __future__ import annotations
 
+import datetime as _dt
 import os
 import time
 import warnings
@@ -131,11 +132,14 @@ class RealtimeSession:
             say("warning: the bus monitor did not start (see bus_monitor.log); frames the "
                 "bench does not consume are not counted")
 
-    def close(self) -> None:
-        """Stop the hog and the ECU, close the files and the bus."""
+    def close(self, t0_wall_s: float | None = None) -> None:
+        """Stop the hog and the ECU, close the files (their MDF4 start time ``t0_wall_s``,
+        the wall time of tick 0's deadline, when the ticks started) and the bus."""
         if self.hog is not None:
             self.hog.kill()
             self.hog.wait()
+        if t0_wall_s is not None:
+            self.recorder.t0_wall_s = self.trace.t0_wall_s = t0_wall_s
         self.recorder.close()
         self.trace.close()
         self.ecu_summaries = self.ecus.stop()
@@ -161,11 +165,14 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
         session.start_ecu(config, say)
         _run_plant(plan, session, sched, state, events, summary, say)
     finally:
-        session.close()
+        session.close(sched.t0_wall_s)
         fill_realtime_summary(summary, state["stop"], state["interrupts"], sched.record,
                               state["link"], session, config, events, plan.h)
         if "realtime" in summary:
             summary["realtime"]["platform_s"] = state["cpu_times"].figures()
+            if sched.t0_wall_s is not None:  # the MDF4 files' start time
+                summary["realtime"]["t0_utc"] = _dt.datetime.fromtimestamp(
+                    sched.t0_wall_s, tz=_dt.UTC).isoformat(timespec="microseconds")
         if state.get("floor") and "realtime" in summary:
             summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
         report_sensors(summary, sensors_part(state.get("sensors")), say)

@@ -122,6 +122,8 @@ class RealtimeScheduler:
         self.record: TickRecord | None = None
         self.stop_requested = False
         self.late_ns = 0  # lateness of the tick being run, for tasks that adapt to it
+        #: The wall time of tick 0's deadline (t = 0) [s since the epoch], once run() starts.
+        self.t0_wall_s: float | None = None
 
     def run(self, n_ticks: int, task: Callable[[int], bool | None],
             start_delay_ns: int = 2_000_000, idle: Callable[[], None] | None = None,
@@ -141,6 +143,7 @@ class RealtimeScheduler:
         cpu_clock = self._cpu_clock
         cpu0 = cpu_clock()
         deadline = clock() + start_delay_ns
+        self.t0_wall_s = time.time() + (deadline - clock()) * 1e-9
         for k in range(n_ticks):
             now = clock()
             remaining = deadline - now

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -77,6 +78,9 @@ class ChannelRecorder:
         self.csv = csv
         self.data = np.full((capacity, len(self.names)), np.nan)
         self.rows = 0
+        #: The wall time of t = 0 [s since the epoch], the MDF4 file's start time: when the
+        #: recording began; the real-time loop sets it to the deadline of tick 0.
+        self.t0_wall_s = time.time()
         self._flushed = 0
         self._raw = None
         if self.folder is not None:
@@ -115,7 +119,7 @@ class ChannelRecorder:
             self.write_csv(self.folder / CSV_NAME)
         try:
             write_channels(path, self.names, self.units, self.data[: self.rows],
-                           CHANNEL_COMMENTS, self.metadata)
+                           CHANNEL_COMMENTS, self.metadata, self.t0_wall_s)
         except (OSError, ValueError) as exc:
             raise RecordError(f"cannot write {path} ({exc}); the channels stay in "
                               f"{self.folder / RAW_NAME} (hil.record.channels.load_channels)"

@@ -4,6 +4,10 @@ Vehicle Network Toolbox and asammdf's own GUI open them).
 - ``channels.mf4``: one channel group with the master channel ``t`` [s] and every recorded
   channel as float64 with its unit and a comment saying what it is; the file header carries
   the run's metadata (road, controller, damper, rate, ...) as MDF ``common_properties``.
+
+Both files' header ``start_time`` is the wall time of the run's t = 0 (in real time the
+deadline of tick 0), and both master channels are the run's time t [s] (the trace's frames
+of the standstill before t = 0 have negative times), so asammdf shows both on one axis.
 - ``trace.mf4``: the CAN trace as ASAM MDF bus logging, one ``CAN_DataFrame`` channel group
   (``ID``, ``IDE``, ``DLC``, ``DataLength``, ``DataBytes``, ``Dir``, ``BusChannel``) with the
   DBC attached, so that asammdf's ``extract_bus_logging`` and python-can's ``MF4Reader``
@@ -53,12 +57,20 @@ def header_properties(mdf: MDF) -> dict[str, str]:
     return {e.get("name", ""): e.text or "" for e in root.iter("e")}
 
 
+def _start_time(epoch_s: float) -> _dt.datetime:
+    """A header's start time: ``epoch_s`` [s since the epoch] as an aware UTC datetime."""
+    return _dt.datetime.fromtimestamp(epoch_s, tz=_dt.UTC)
+
+
 def write_channels(path: Path, names: Sequence[str], units: Sequence[str], data: np.ndarray,
-                   comments: Mapping[str, str], metadata: Mapping[str, object]) -> Path:
+                   comments: Mapping[str, str], metadata: Mapping[str, object],
+                   t0_wall_s: float) -> Path:
     """Write ``data`` (rows of ``names``, the first of which is the time ``t`` [s]) to an
-    MDF4 file at ``path``; return the path."""
+    MDF4 file at ``path``, its start time the wall time of t = 0 ``t0_wall_s`` [s since the
+    epoch]; return the path."""
     mdf = MDF(version=_VERSION)
     try:
+        mdf.header.start_time = _start_time(t0_wall_s)
         mdf.header.comment = header_comment("suspension-hil run: recorded channels",
                                             metadata)
         t = np.ascontiguousarray(data[:, 0])
@@ -98,13 +110,17 @@ def read_channels(path: Path) -> dict[str, np.ndarray]:
 
 
 def write_can_frames(path: Path, frames: np.ndarray, timestamps: np.ndarray,
-                     database: Path | None, channel_name: str) -> Path:
+                     database: Path | None, channel_name: str,
+                     t0_wall_s: float | None = None) -> Path:
     """Write CAN frames (records of :data:`CAN_FRAME_DTYPE`) received or sent at
-    ``timestamps`` [s since the epoch] as MDF4 bus logging, with ``database`` attached."""
+    ``timestamps`` [s since the epoch] as MDF4 bus logging, with ``database`` attached; the
+    start time is ``t0_wall_s`` (the run's t = 0; None: the first frame's time) and the
+    master channel the time since it [s]."""
     mdf = MDF(version=_VERSION)
     try:
-        start = float(timestamps[0]) if timestamps.size else 0.0
-        mdf.header.start_time = _dt.datetime.fromtimestamp(start, tz=_dt.UTC)
+        start = (float(t0_wall_s) if t0_wall_s is not None
+                 else float(timestamps[0]) if timestamps.size else 0.0)
+        mdf.header.start_time = _start_time(start)
         mdf.header.comment = header_comment("suspension-hil run: CAN trace",
                                             {"bus": channel_name, "frames": frames.size})
         source = Source(name=channel_name, path=channel_name, comment="CAN bus of the bench",

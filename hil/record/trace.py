@@ -99,6 +99,9 @@ class TraceRecorder:
         if extra_format and extra_format != "mf4":
             self._writers.append(can.Logger(self.folder / f"trace.{extra_format}"))
         self.frames = 0
+        #: The wall time of the run's t = 0 [s since the epoch] (set by the real-time loop),
+        #: the MDF4 trace's start time; None: its first frame's.
+        self.t0_wall_s: float | None = None
         self._queue: deque[can.Message] = deque()
         self.rejects_path = rejects_path(self.path)
         self._rejects = open(self.rejects_path, "w")  # noqa: SIM115 - closed in close()
@@ -167,5 +170,5 @@ class TraceRecorder:
         if self._mdf_frames is not None:
             frames, stamps = self._mdf_frames.arrays()
             write_can_frames(self.folder / TRACE_MDF_NAME, frames, stamps, self.database,
-                             self.channel_name)
+                             self.channel_name, self.t0_wall_s)
             self._mdf_frames = None

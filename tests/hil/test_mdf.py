@@ -21,6 +21,7 @@ from hil.loop.tick import channel_layout
 from hil.record.channels import RAW_NAME, ChannelRecorder, load_channels
 from hil.record.mdf import header_properties
 from hil.record.metrics import summarize
+from hil.record.trace import TraceRecorder
 from hil.run import execute
 
 REPO = Path(__file__).resolve().parents[2]
@@ -114,3 +115,50 @@ def test_realtime_trace_mf4_matches_candump_and_decodes_to_the_run(tmp_path):
                                atol=1e-9)
     applied = ch["current"][ch["failsafe"] == 0]
     assert np.isin(np.round(applied, 4), np.round(current, 4)).all()
+    _assert_one_time_axis(out, summary, ticks)
+
+
+def _assert_one_time_axis(out: Path, summary: dict, ticks: int) -> None:
+    """channels.mf4 and trace.mf4 start at the wall time of the same t = 0 (tick 0's
+    deadline, as summary.json says), and on that axis each Sensors frame leaves after the
+    deadline of the tick that computed it: tick k starts at t = k h and records (and sends)
+    the plant at t = (k + 1) h."""
+    with MDF(out / "channels.mf4") as channels, MDF(out / "trace.mf4") as trace:
+        assert channels.header.start_time == trace.header.start_time
+        assert channels.header.start_time.isoformat() == summary["realtime"]["t0_utc"]
+        frames = trace.get("CAN_DataFrame")
+        t_rows = channels.get("body_acc").timestamps
+    h = 1.0 / summary["realtime"]["rate_hz"]
+    sensors_id = cantools.database.load_file(database_path()).get_message_by_name(
+        "Sensors").frame_id
+    sent = frames.timestamps[(frames.samples["CAN_DataFrame.ID"] == sensors_id)
+                             & (frames.samples["CAN_DataFrame.Dir"] == 1)]
+    assert sent[0] < -0.5  # the standstill's frames come before t = 0
+    lag = sent[-ticks:] - (t_rows - h)  # the last `ticks` Sensors frames are the ticks' own
+    assert lag.min() > -1e-4 and np.median(lag) < 0.5 * h, (lag.min(), np.median(lag))
+
+
+def test_channels_and_trace_mf4_start_at_the_same_t0(tmp_path):
+    """Both files carry the t = 0 they are given, the trace's master is the time since it
+    (negative before), and python-can reads the frames back at their own wall times."""
+    t0 = 1_797_941_976.25
+    trace = TraceRecorder(tmp_path, "vcan0", "mf4")
+    stamps = [t0 - 0.5, t0 - 0.001, t0 + 0.0002, t0 + 0.0012]
+    for k, stamp in enumerate(stamps):
+        trace.write(can.Message(arbitration_id=0x100 + k, data=[k] * 8, timestamp=stamp),
+                    rx=False)
+    trace.t0_wall_s = t0
+    trace.close()
+    rec = ChannelRecorder(tmp_path, ["t", "x"], ["s", "m"], 3)
+    for k in range(3):
+        rec.record((k * 1e-3, float(k)))
+    rec.t0_wall_s = t0
+    rec.close()
+    with MDF(tmp_path / "channels.mf4") as channels, MDF(tmp_path / "trace.mf4") as mdf:
+        assert channels.header.start_time == mdf.header.start_time
+        assert channels.header.start_time.timestamp() == pytest.approx(t0, abs=1e-6)
+        np.testing.assert_allclose(mdf.get("CAN_DataFrame").timestamps,
+                                   np.array(stamps) - t0, atol=1e-6)
+        np.testing.assert_allclose(channels.get("x").timestamps, [0.0, 1e-3, 2e-3])
+    with can.io.MF4Reader(tmp_path / "trace.mf4") as reader:
+        np.testing.assert_allclose([m.timestamp for m in reader], stamps, rtol=0, atol=1e-6)
