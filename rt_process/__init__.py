@@ -140,13 +140,17 @@ def module_argv(module: str) -> list[str]:
             f"runpy.run_module({module!r}, run_name='__main__', alter_sys=True)"]
 
 
-def cpu_times(cpu: int | None = None) -> dict[str, float] | None:
-    """Cumulative times [s] of one CPU (or all, None) from /proc/stat: user, system, idle,
-    irq, softirq and steal (the time the hypervisor ran something else); None where the
-    machine does not say (resolution 1/:data:`CLK_TCK` s)."""
+#: Where the kernel says what each CPU spent its time on.
+PROC_STAT = Path("/proc/stat")
+
+
+def cpu_times(cpu: int | None = None, stat: Path = PROC_STAT) -> dict[str, float] | None:
+    """Cumulative times [s] of one CPU (or all, None) from /proc/stat (or a file ``stat`` in
+    its format): user, system, idle, irq, softirq and steal (the time the hypervisor ran
+    something else); None where the machine does not say (resolution 1/:data:`CLK_TCK` s)."""
     name = "cpu" if cpu is None else f"cpu{cpu}"
     try:
-        for line in Path("/proc/stat").read_text().splitlines():
+        for line in stat.read_text().splitlines():
             f = line.split()
             if f[0] == name:
                 v = [int(x) / CLK_TCK for x in f[1:]]

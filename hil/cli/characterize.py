@@ -18,7 +18,6 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     """Register ``characterize`` and its options (amplitude m, frequency Hz, dt s, currents A)."""
     d = RigSettings()
     p = subparsers.add_parser(NAME, parents=[parent],
-                              help="MR damper rig characterization and inverse-model fit",
                               description=__doc__.split("\n")[0])
     p.add_argument("out_dir", type=Path, help="folder for the plots and the samples")
     p.add_argument("--amplitude", type=float, default=d.amplitude,

@@ -18,7 +18,6 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                   parent: argparse.ArgumentParser) -> None:
     """Register ``check`` and its options."""
     p = subparsers.add_parser(NAME, parents=[parent],
-                              help="validate a plant FMU and its mapping without running",
                               description=__doc__.split("\n")[0])
     p.add_argument("fmu", type=Path, help="the .fmu file or a system .toml file")
     p.add_argument("--map", dest="mapping", type=Path, help="mapping file (TOML)")

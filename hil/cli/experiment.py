@@ -22,7 +22,6 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                   parent: argparse.ArgumentParser) -> None:
     """Register ``experiment`` and its options."""
     p = subparsers.add_parser(NAME, parents=[parent],
-                              help="reproduce the paper's tables and figures",
                               description="Reproduce the paper: Table 3, Figs. 4, 6, 10-12, "
                                           "7-8 and control flutter, in one report.")
     p.add_argument("name", choices=("paper", "hil-error"),

@@ -31,7 +31,6 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                   parent: argparse.ArgumentParser) -> None:
     """Register ``replay`` and its options."""
     p = subparsers.add_parser(NAME, parents=[parent],
-                              help="replay a recorded run's sensor frames to an ECU",
                               description=__doc__.split(": ", 1)[1].replace("\n", " "))
     p.add_argument("run_folder", type=Path, help="folder of a real-time run (summary.json, "
                                                   "candump.log or trace.mf4)")

@@ -1,5 +1,5 @@
 """The main run of ``hil-run`` (no subcommand): its options, the RunConfig they make, the
-printed Table 3 row."""
+printed Table 3 row (the run itself is :mod:`hil.cli.bench`, loaded only when it starts)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,6 @@ from hil.record.verdict import (
     silences_text,
     steal_text,
 )
-from hil.run import execute
 
 
 def _set_value(text: str) -> tuple[str, float | int | str]:
@@ -448,10 +447,3 @@ def print_report(summary: dict) -> None:
     _print_timing(summary)
     _print_faults(summary)
     print(Verdict(**summary["verdict"]).line())
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run the bench as the options say; the exit code of its verdict."""
-    summary = execute(config_from_args(args))
-    print_report(summary)
-    return Verdict(**summary["verdict"]).exit_code(args.accept_degraded)

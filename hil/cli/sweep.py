@@ -106,8 +106,7 @@ class CommandLineRuns:
 def add_subparser(subparsers: argparse._SubParsersAction,
                   parent: argparse.ArgumentParser) -> None:
     """Register ``sweep`` and its options."""
-    p = subparsers.add_parser(NAME, parents=[parent], help="run a grid of offline runs on "
-                              "Dask (this machine or a cluster) into one table",
+    p = subparsers.add_parser(NAME, parents=[parent],
                               description=__doc__.split("\n\n")[0])
     p.add_argument("file", type=Path,
                    help="the sweep file (TOML: [grid], [fixed], [set], [law])")

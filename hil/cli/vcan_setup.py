@@ -13,7 +13,6 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                   parent: argparse.ArgumentParser) -> None:
     """Register ``vcan-setup`` and its options."""
     p = subparsers.add_parser(NAME, parents=[parent],
-                              help="create a virtual CAN interface (root)",
                               description=__doc__.split("\n")[0])
     p.add_argument("--channel", default="vcan0", help="interface name (default vcan0)")
     p.set_defaults(func=run)

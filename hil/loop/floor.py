@@ -18,6 +18,7 @@ import subprocess
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from hil.loop.scheduler import (
     TickRecord,
     percentiles_us,
 )
-from rt_process import cpu_times, prepare_realtime
+from rt_process import PROC_STAT, cpu_times, prepare_realtime
 
 #: When the floor is measured, in the summary's order.
 FLOOR_PHASES = ("before", "after")
@@ -112,10 +113,12 @@ PLATFORM_TIMES = ("steal", "irq", "softirq")
 
 class CpuTimes:
     """What the CPUs of a run (``cpus``: role -> CPU, e.g. ``{"bench": 1, "ecu": 0}``) spent
-    on the hypervisor (steal) and on interrupts between :meth:`start` and :meth:`stop`."""
+    on the hypervisor (steal) and on interrupts between :meth:`start` and :meth:`stop`, as
+    /proc/stat (or the file ``stat`` in its format) says."""
 
-    def __init__(self, cpus: dict[str, int | None]):
+    def __init__(self, cpus: dict[str, int | None], stat: Path = PROC_STAT):
         self.cpus = {role: cpu for role, cpu in cpus.items() if cpu is not None}
+        self.stat = stat
         self._start: dict[str, dict] = {}
         self._stop: dict[str, dict] = {}
 
@@ -126,7 +129,8 @@ class CpuTimes:
         self._stop = self._read()
 
     def _read(self) -> dict[str, dict]:
-        return {role: t for role, cpu in self.cpus.items() if (t := cpu_times(cpu))}
+        return {role: t for role, cpu in self.cpus.items()
+                if (t := cpu_times(cpu, self.stat))}
 
     def steal_s(self, role: str) -> float | None:
         """What the hypervisor took from ``role``'s CPU [s]; None when it was not read at

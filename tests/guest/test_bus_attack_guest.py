@@ -36,7 +36,8 @@ from hil.record.channels import load_channels
 sys.path.insert(0, str(REPO_ROOT / "tools"))
 import attack_check  # noqa: E402
 
-pytestmark = pytest.mark.guest
+#: The guest's image, its boot and the attacked runs inside it (900 s allowed to the runs).
+pytestmark = [pytest.mark.guest, pytest.mark.timeout(1800)]
 
 RATE = 100.0
 #: [s] The plan (the flood last) ends at ~4.6 s on a quick host and took 10.2 s after the

@@ -13,7 +13,8 @@ import pytest
 from can_protocol import FrameCodec, load_database
 from hil.record.channels import load_channels
 
-pytestmark = pytest.mark.guest
+#: The guest's image, its boot and the run inside it (600 s allowed to the run).
+pytestmark = [pytest.mark.guest, pytest.mark.timeout(1200)]
 
 
 def test_hil_run_on_vcan0_matches_candump(guest_project):

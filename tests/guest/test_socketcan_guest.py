@@ -43,6 +43,7 @@ def as_tuple(frame: dict) -> tuple[int, bool, bytes]:
 
 
 @pytest.mark.guest
+@pytest.mark.timeout(1200)  # the image, its boot and the script (300 s)
 @pytest.mark.slow
 def test_two_processes_ping_pong_over_vcan0(guest_project, record_property):
     role = [sys.executable, str(PAYLOAD)]
@@ -94,6 +95,7 @@ def test_two_processes_ping_pong_over_vcan0(guest_project, record_property):
 
 
 @pytest.mark.guest
+@pytest.mark.timeout(1200)  # the image, its boot and the script (300 s)
 def test_guest_reports_exit_status_console_and_trace(guest_script):
     script = "echo marker-from-guest\ncansend vcan0 1AB#C0FFEE\necho kept > kept.txt\nexit 3\n"
     result = guest_script(script, timeout_s=120)
@@ -121,6 +123,7 @@ def test_project_command_runs_console_scripts_from_the_repo():
 
 
 @pytest.mark.guest
+@pytest.mark.timeout(1200)  # the image, its boot and the script (300 s)
 def test_image_kernel_boots_directly_and_busybox_is_static(guest_image):
     import qemu_guest
 

@@ -18,7 +18,7 @@ from hil.loop.floor import (
 )
 from hil.loop.scheduler import TickRecord
 from hil.record.verdict import steal_text
-from rt_process import cpu_times
+from rt_process import CLK_TCK, PROC_STAT, cpu_times
 
 
 def _record(lateness_us, period_us=1000):
@@ -56,6 +56,7 @@ def test_the_ecu_cpu_probes_add_up():
     assert ecu["after"]["overruns"] == 3
 
 
+@pytest.mark.realtime
 def test_a_floor_loop_reads_the_steal_of_its_cpu():
     """A floor loop pinned to a CPU reads that CPU's steal around the loop (/proc/stat, 10 ms
     resolution: a short loop on a quiet host reads 0); one not pinned reads none."""
@@ -68,7 +69,10 @@ def test_a_floor_loop_reads_the_steal_of_its_cpu():
         after = cpu_times(cpu)["steal"]
     finally:
         os.sched_setaffinity(0, old)
-    assert fig["ticks"] == 200 and 0.0 <= fig["steal_s"] <= after - before + 1e-9
+    # read at both ends, within what the CPU's steal did around the loop (a loop that read
+    # its user time, 0.2 s of spinning, would be above it)
+    assert fig["ticks"] == 200 and fig["steal_s"] is not None
+    assert 0.0 <= fig["steal_s"] <= after - before + 1e-9
     assert measure_floor(1000.0, 0.01)["steal_s"] is None
 
 
@@ -102,7 +106,42 @@ def test_cpu_times_see_the_work_done_on_a_cpu():
     fig = times.figures()
     assert set(fig) == {"bench"} and fig["bench"]["cpu"] == cpu
     assert set(fig["bench"]) == {"cpu", *PLATFORM_TIMES}
-    assert all(fig["bench"][k] >= 0.0 for k in PLATFORM_TIMES)
+    # each within what the CPU's counter did around start and stop (not its user time)
+    assert all(0.0 <= fig["bench"][k] <= after[k] - before[k] + 1e-9 for k in PLATFORM_TIMES)
+
+
+def _with_ticks_added(text: str, cpu: int, ticks: dict[str, int]) -> str:
+    """/proc/stat's ``text`` with ``ticks`` added to fields of ``cpu``'s line (man 5 proc:
+    user nice system idle iowait irq softirq steal ...)."""
+    fields = ("user", "nice", "system", "idle", "iowait", "irq", "softirq", "steal")
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        f = line.split()
+        if f[0] == f"cpu{cpu}":
+            for name, add in ticks.items():
+                f[1 + fields.index(name)] = str(int(f[1 + fields.index(name)]) + add)
+            lines[i] = " ".join(f)
+    return "\n".join(lines) + "\n"
+
+
+def test_the_platform_times_are_what_the_kernels_counters_did(tmp_path):
+    """What the hypervisor and the interrupts took is the rise of the steal, irq and softirq
+    counters of the CPU's line between start and stop: this machine's /proc/stat, then the same
+    with 37, 5 and 2 ticks more (a quiet host's steal rises by 0, which any reading passes)."""
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    stat = tmp_path / "stat"
+    text = PROC_STAT.read_text()
+    stat.write_text(text)
+    times = CpuTimes({"bench": cpu, "ecu": None}, stat)
+    times.start()
+    stat.write_text(_with_ticks_added(text, cpu, {"steal": 37, "irq": 5, "softirq": 2,
+                                                  "user": 90}))
+    times.stop()
+    assert times.figures() == {"bench": {"cpu": cpu, "steal": round(37 / CLK_TCK, 3),
+                                         "irq": round(5 / CLK_TCK, 3),
+                                         "softirq": round(2 / CLK_TCK, 3)}}
+    assert times.steal_s("bench") == round(37 / CLK_TCK, 3) > 0
+    assert cpu_times(cpu, tmp_path / "missing") is None
 
 
 def test_steal_is_said_only_when_the_hypervisor_took_some():

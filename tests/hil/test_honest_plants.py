@@ -53,6 +53,7 @@ def test_a_plant_without_tire_load_runs_and_skips_that_metric(tmp_path, tp_fmu):
     assert s["baseline"]["change_percent"]["tire_load_rms"] is None
 
 
+@pytest.mark.realtime
 def test_a_deflection_beyond_the_dbc_is_saturated_counted_and_warned(tmp_path, tp_fmu):
     # the mapping reads the deflection 20 times too large: up to ~0.9 m on the bump, beyond
     # the Sensors frame's +-0.328 m

@@ -73,6 +73,7 @@ def test_abort_policy_raises_after_the_limit():
     assert sched.record.overruns == 3
 
 
+@pytest.mark.realtime
 def test_wall_clock_run_paces_itself():
     sched = RealtimeScheduler(1000)
     t0 = time.perf_counter()
@@ -219,6 +220,7 @@ def test_the_benchs_silences_are_the_gaps_between_tick_starts(strategy):
     assert silences["longest_ms"] == pytest.approx(gaps_ms.max(), abs=0.01)
 
 
+@pytest.mark.realtime
 def test_a_silence_says_whether_the_loop_thread_ran_real_clocks():
     """Real clocks: a tick that computes for 25 ms of its thread's CPU time and one that
     sleeps 25 ms (blocked, as when held from outside) are both silences past a 20 ms

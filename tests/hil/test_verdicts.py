@@ -60,6 +60,7 @@ def tp(tmp_path_factory):
     return builders.build_pythonfmu("ThirdPartyCar.py", d), mapping
 
 
+@pytest.mark.realtime
 def test_a_clean_run_is_completed_with_exit_0(tmp_path):
     out = tmp_path / "ok"
     # 200 Hz and a 200 ms watchdog: slack enough that a shared machine keeps real time
@@ -75,6 +76,7 @@ def test_a_clean_run_is_completed_with_exit_0(tmp_path):
     assert isinstance(s["config"]["faults"]["faults"], dict)  # JSON, not a Python repr
 
 
+@pytest.mark.realtime
 def test_an_ecu_on_its_own_faster_clock_is_a_clean_run(tmp_path):
     # the ECU computes every 2.5 ms on the newest sample, the bench steps every 5 ms: two
     # answers to most Sensors frames, from the standstill on; both are genuine
@@ -99,6 +101,7 @@ def test_an_ecu_on_its_own_faster_clock_is_a_clean_run(tmp_path):
     assert can_summary["failsafe_ticks"] == 0
 
 
+@pytest.mark.realtime
 def test_overruns_beyond_the_limit_make_a_degraded_run(tmp_path):
     # 20 kHz: a tick that waits for the ECU's answer over the bus cannot keep 50 us
     args = ["--road", "bump", "--duration", "0.05", "--rate", "20000", "--force-bus-load",
@@ -134,6 +137,7 @@ def test_a_plant_that_ends_the_run_stops_it_with_reason_and_time(tmp_path, tp, m
     assert s["baseline"]["change_percent"]["body_acc_rms"] == 0.0  # passive against passive
 
 
+@pytest.mark.realtime
 def test_a_plant_that_goes_nan_in_real_time_stops_with_the_trace_complete(tmp_path, tp):
     fmu, mapping = tp
     out = tmp_path / "rt"
