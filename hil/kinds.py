@@ -11,10 +11,9 @@ from ecu.laws import LAW_NAMES
 from hil.config import Choices
 from hil.ecu_link.ecu_process import ECU_MODES
 from hil.ecu_link.fault_injection import DIRECTIONS
-from hil.loop.compiled import OFFLINE_LOOPS
-from hil.loop.realtime_task import CATCH_UP_MODES
+from hil.loop.modes import CATCH_UP_MODES, OFFLINE_LOOPS
 from hil.loop.scheduler import OVERRUN_STRATEGIES
-from hil.plant.factory import DAMPERS
+from hil.plant.dampers import DAMPERS
 from hil.record.trace import TRACE_FORMATS
 from hil.road import ROAD_ALIASES, ROAD_OPTIONS
 

@@ -350,11 +350,6 @@ def _command(c: _Command) -> ActuatorCommand:
     return ActuatorCommand(c.current, c.c_demand, c.age_s, c.failsafe != 0.0)
 
 
-#: How an offline run steps (``--offline-loop``), the default first: compiled where that gives
-#: the Python loop's rows (auto), or the Python loop always (the reference).
-OFFLINE_LOOPS = ("auto", "python")
-
-
 def compiled_loop(loop: PlantLoop, link: object, wanted: str) -> tuple[CompiledLoop | None, str]:
     """The compiled loop of ``loop`` (None: the Python loop runs) and what ran, for the
     summary: ``wanted`` is the run's ``offline_loop`` ('auto' or 'python')."""

@@ -18,9 +18,6 @@ STATUS_PERIOD_S = 0.1  # the bench heartbeat (BenchStatus) [s]
 #: time: the ECU's watchdog runs on wall clock, and a bench that waited the whole of it, not
 #: sending, would send the ECU into failsafe.
 WAIT_SHARE_OF_WATCHDOG = 0.5
-#: How a late tick treats an ECU behind it (``--catch-up``), the default first: it waits while
-#: the ECU is more than ``catch_up_lag`` frames behind, runs at once, or waits every tick.
-CATCH_UP_MODES = ("wait", "race", "lockstep")
 
 
 def heartbeat(link: BusLink, loop: PlantLoop, sched: RealtimeScheduler, state: str) -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import plant_fmu
 from hil.plant.binding import Binding
+from hil.plant.dampers import DAMPERS
 from hil.plant.fmu import FmuPlant
 from hil.plant.mapping import default_binding, load_binding
 from hil.plant.model_description import read_model_description, variables_of
@@ -31,8 +32,6 @@ PLANT_KINDS: dict[str, Callable[..., object]] = {
 }
 #: Start values the bench itself sets, dropped (with a note) when the plant lacks them.
 BENCH_START_VALUES = ("damper_mode",)
-#: The embedded plant's damper modes (its ``damper_mode`` parameter).
-DAMPERS = {"passive": 0, "ideal": 1, "mr": 2}
 #: Vehicle parameters the ECU must know, as the FMU names them.
 PARAMETER_NAMES = ("ms", "mu", "ks", "ku", "c_passive", "c_min", "c_max", "I_max")
 

@@ -9,9 +9,7 @@ from ecu.laws import make_law
 from ecu.params import SuspensionParams
 from hil.errors import ConfigError
 from hil.plant.binding import OUTPUT_ROLES, REQUIRED_OUTPUTS, Binding
-
-#: Which input role each damper of the bench drives.
-DAMPER_INPUT = {"passive": None, "ideal": "c_cmd", "mr": "current"}
+from hil.plant.dampers import DAMPER_INPUT
 
 
 def controller_needs(controller: str, sensors: str = "estimated") -> frozenset[str]:
