@@ -67,7 +67,8 @@ def test_the_kernel_drops_of_a_full_udp_socket_are_read_back() -> None:
     try:
         assert not hears_own_frames(listener)  # the kernel drops its own frames
         assert not set_receive_filter(listener, [0x100])  # no kernel filter on UDP
-        listener._multicast._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        with udp_socket_of(listener) as sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         before = socket_drops(listener)
         for i in range(300):
             sender.send(_msg(0x555, i.to_bytes(8, "little")))
@@ -118,15 +119,22 @@ def test_on_loopback_a_bus_gets_no_frame_of_its_own_but_every_other_one() -> Non
 def keep_on_loopback_only_membership(bus: can.BusABC, group: str) -> None:
     """What :func:`keep_on_loopback` does without the own-frame block: send and join on lo,
     and hear only this group (not the frames of a bench on another group of this machine)."""
-    sock = bus._multicast._socket
-    sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
     lo, g = socket.inet_aton("127.0.0.1"), socket.inet_aton(group)
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
-    try:
-        sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, g + bytes(4))
-    except OSError:
-        pass
-    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, g + lo)
+    with udp_socket_of(bus) as sock:
+        sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+        try:
+            sock.setsockopt(socket.IPPROTO_IP, socket.IP_DROP_MEMBERSHIP, g + bytes(4))
+        except OSError:
+            pass
+        sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, g + lo)
+
+
+def udp_socket_of(bus: can.BusABC) -> socket.socket:
+    """The socket of a ``udp_multicast`` bus through python-can's public ``fileno()``: a
+    duplicate descriptor of the same socket (options set on it are the bus's; closing it
+    leaves the bus open)."""
+    return socket.fromfd(bus.fileno(), socket.AF_INET, socket.SOCK_DGRAM)
 
 
 def test_no_drop_count_for_a_bus_without_a_socket() -> None:

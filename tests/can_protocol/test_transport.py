@@ -45,8 +45,9 @@ def test_buses_on_different_groups_do_not_hear_each_other():
 def test_traffic_stays_on_loopback():
     bus = _bus(_group())
     try:
-        sock = bus._multicast._socket
-        out_if = sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)
+        # python-can's public fileno(): a duplicate descriptor of the bus's own socket
+        with socket.fromfd(bus.fileno(), socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            out_if = sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)
         # a loopback address of the bus's own (127/8), the source its own frames are told by
         assert ipaddress.ip_address(socket.inet_ntoa(out_if)).is_loopback
     finally:
