@@ -18,6 +18,7 @@ from pathlib import Path
 
 from bench import (
     bus_latency,
+    cli_startup,
     fmu_cost,
     offline_breakdown,
     offline_process,
@@ -28,10 +29,11 @@ from bench import (
     wakeup_cost,
 )
 from bench.common import REPO, load_average, machine_info, steal_percent, wait_for_calm
-from bench.report import render
+from bench.report import PARTS as PART_RESULTS
+from bench.report import RUN_LOG_NAME, render, render_run_log
 from hil.loop.scheduler import OVERRUN_STRATEGIES
 
-PARTS = ("fmu", "breakdown", "process", "platform", "realtime", "peers", "bus", "soak")
+PARTS = tuple(PART_RESULTS)
 RESULTS = REPO / "bench" / "results" / "latest.json"
 
 
@@ -41,11 +43,11 @@ def sizes(quick: bool) -> dict:
         return {"rt_s": 5.0, "peers_s": 5.0, "offline_s": 30.0, "soak_s": 30.0, "bus": 1000,
                 "guest": 100, "fmu_steps": 5000, "fmpy_steps": 2000, "breakdown_steps": 5000,
                 "process_s": 10.0,
-                "platform_s": 5.0}
+                "platform_s": 5.0, "startup_repeats": 5}
     return {"rt_s": 60.0, "peers_s": 60.0, "offline_s": 60.0, "soak_s": 600.0, "bus": 5000,
             "guest": 300, "fmu_steps": 20000, "fmpy_steps": 5000, "breakdown_steps": 20000,
             "process_s": 60.0,
-            "platform_s": 60.0}
+            "platform_s": 60.0, "startup_repeats": 9}
 
 
 def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
@@ -88,6 +90,9 @@ def run(parts: tuple[str, ...], quick: bool, rates: list[float], guest: bool,
     if "soak" in parts:
         res["soak_calm"] = calm_wait()
         res["soak"] = soak.measure(z["soak_s"], say=say)
+    if "startup" in parts:
+        say("cli_startup ...")
+        res["cli_startup"] = cli_startup.measure(z.get("startup_repeats", 9))
     res["load_average_end"] = [round(v, 2) for v in load_average()]
     return res
 
@@ -99,14 +104,17 @@ def _keep_guest_row(old: dict, new: dict) -> None:
         new["bus_latency"].setdefault("socketcan_guest", guest)
 
 
-def write(res: dict, doc: Path, results: Path | None) -> None:
-    """Write the results JSON and the Markdown page with its figures."""
+def write(res: dict, doc: Path, results: Path | None, log_dir: Path) -> None:
+    """Write the results JSON, the Markdown page with its figures and the run log (in
+    ``log_dir``)."""
     if results is not None:
         results.parent.mkdir(parents=True, exist_ok=True)
         results.write_text(json.dumps(res, indent=1))
     img = doc.parent / "img"
     img.mkdir(parents=True, exist_ok=True)
     doc.write_text(render(res, img))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    (log_dir / RUN_LOG_NAME).write_text(render_run_log(res))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.from_json:
         res = json.loads(a.from_json.read_text())
-        write(res, a.doc, None)
-        print(f"wrote {a.doc}")
+        write(res, a.doc, None, a.from_json.parent)
+        print(f"wrote {a.doc} and {a.from_json.parent / RUN_LOG_NAME}")
         return 0
     parts = tuple(p for p in a.only.split(",") if p)
     bad = [p for p in parts if p not in PARTS]
@@ -160,8 +168,8 @@ def main(argv: list[str] | None = None) -> int:
                                              "command": res["command"] + " --only "
                                              + ",".join(parts) + " --merge"})
         res = old
-    write(res, a.doc, a.results)
-    print(f"wrote {a.doc} and {a.results}")
+    write(res, a.doc, a.results, a.results.parent)
+    print(f"wrote {a.doc}, {a.results} and {a.results.parent / RUN_LOG_NAME}")
     return 0
 
 
