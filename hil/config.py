@@ -218,6 +218,15 @@ class BusOptions:
         except SecOcKeyError as exc:
             raise ConfigError(f"--secoc: {exc}") from None
 
+    @staticmethod
+    def bus_fields(options: CanBusOptions) -> dict:
+        """The fields of python-can's bus options (the inverse of :meth:`bus_options`)."""
+        timing = dict(options.timing) if options.timing is not None else None
+        return {"interface": options.interface, "channel": options.channel,
+                "bitrate": options.bitrate, "fd": options.fd,
+                "data_bitrate": options.data_bitrate, "timing": timing,
+                "bus_kwargs": dict(options.kwargs)}
+
     def bus_options(self) -> CanBusOptions:
         """The run's python-can bus options as given (before python-can's configuration)."""
         return CanBusOptions.of(interface=self.interface, channel=self.channel,

@@ -6,6 +6,10 @@
     python tools/can_intruder.py --interface udp_multicast --channel 239.74.1.2 \\
         --plan default --gap 0.01 --log intruder.jsonl [--duration 10]
 
+The bus options are python-can's own, as for ``hil-run`` (``--bus-kwargs port=...``, python-can's
+config file and ``CAN_*`` environment included; refused in one line where the interface cannot
+take them); on SocketCAN the intruder's socket is always CAN FD, to hear the run's CAN FD frames.
+
 It knows everything but the key: the DBC, the E2E scheme, the counters and CRCs it sniffs,
 and, once it hears CAN FD frames of 20 bytes, the SecOC layout (it then sends its forgeries
 in that layout, with a fresh freshness value and a MAC of random bytes). It starts its plan at
@@ -47,7 +51,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -55,8 +59,10 @@ sys.modules.setdefault("asammdf", None)  # python-can's MF4 writer: start-up we 
 
 import can  # noqa: E402
 
-from can_protocol import FrameCodec  # noqa: E402
+from can_protocol import CanProtocolError, FrameCodec  # noqa: E402
+from can_protocol.bus_options import CanBusOptions, add_bus_options, check_interface  # noqa: E402
 from can_protocol.e2e import COUNTER_MODULO, next_counter  # noqa: E402
+from can_protocol.errors import BusOptionError  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402
 from can_protocol.transport import open_bus  # noqa: E402
 
@@ -331,8 +337,7 @@ def run(intruder: Intruder, plan: list[tuple[str, int, int]], arm_timeout_s: flo
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--interface", required=True)
-    ap.add_argument("--channel", required=True)
+    add_bus_options(ap, "the run's CAN bus (python-can's options)")
     ap.add_argument("--plan", default="default", help="default, or kind:start:count,...")
     ap.add_argument("--gap", type=float, default=0.01, help="seconds between injections")
     ap.add_argument("--flood-frames", type=int, default=100_000)
@@ -344,14 +349,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--log", type=Path, required=True)
     args = ap.parse_args(argv)
-    kwargs = {"interface": args.interface, "channel": args.channel}
-    if args.interface == "socketcan":
-        kwargs["fd"] = True
     codec = FrameCodec()  # it listens to the two messages it forges, nothing else
-    bus = open_bus(receive_ids=(codec.frame_id("CurrentCommand"), codec.frame_id("Sensors")),
-                   **kwargs)
+    try:
+        options = CanBusOptions.from_namespace(args).resolved()
+        if options.interface == "socketcan":  # hear CAN FD frames (SecOC, --fd) too
+            options = replace(options, fd=True)
+        if options.interface is None:
+            raise BusOptionError("no CAN interface: give --interface and --channel")
+        check_interface(options)
+        bus = open_bus(receive_ids=(codec.frame_id("CurrentCommand"),
+                                    codec.frame_id("Sensors")), **options.can_kwargs())
+    except CanProtocolError as exc:
+        print(f"can_intruder: error: {exc}", file=sys.stderr)
+        return 2
     intruder = Intruder(bus, args.log, args.gap, args.flood_frames, random.Random(args.seed),
-                        args.flood_seconds, args.channel if args.flood_cangen else None)
+                        args.flood_seconds, options.channel if args.flood_cangen else None)
     try:
         status = run(intruder, parse_plan(args.plan), args.arm_timeout)
     finally:

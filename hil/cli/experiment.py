@@ -10,8 +10,8 @@ import math
 import sys
 from pathlib import Path
 
-from can.cli import add_bus_arguments
-
+from can_protocol.bus_options import CanBusOptions, add_bus_options
+from hil.config import RunConfig
 from paper.experiment import Options, run_paper
 from paper.hil_error import ErrorOptions, run_hil_error
 
@@ -40,7 +40,7 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.add_argument("--skip-mr-rig", action="store_true", help="no MR characterization")
     p.add_argument("--seed", type=int, default=0, help="class C road seed (default 0)")
     p.add_argument("--processes", type=int, default=2, help="worker processes for Fig. 4")
-    add_bus_arguments(p, group_title="CAN bus of the real-time runs (python-can's options)")
+    add_bus_options(p, "CAN bus of the real-time runs (python-can's options, as for a run)")
     p.add_argument("--publish", type=Path, default=None, metavar="DOCS",
                    help="also copy the report into this docs folder (an explicit step; by "
                         "default the report stays in --out)")
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     """``hil-run experiment NAME``; 1 when a sub-run failed, else 0."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = args.out or Path("runs") / f"{stamp}_{args.name}"
-    extra = {k: getattr(args, k) for k in ("interface", "channel") if getattr(args, k, None)}
+    extra = RunConfig.bus_fields(CanBusOptions.from_namespace(args))  # python-can's options
     if args.name == "hil-error":
         return _run_hil_error(args, Path(out), extra)
     publish = args.publish

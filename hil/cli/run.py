@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from can_protocol.bus_options import add_bus_options
+from can_protocol.bus_options import CanBusOptions, add_bus_options
 from hil.config import (
     DEFAULT_CATCH_UP_LAG,
     DEFAULT_OVERRUN_LIMIT_PER_10K,
@@ -244,11 +244,7 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         overwrite=args.overwrite,
         overrun_limit_per_10k=args.overrun_limit, accept_degraded=args.accept_degraded,
         floor_s=args.floor,
-        interface=getattr(args, "interface", None), channel=getattr(args, "channel", None),
-        bitrate=getattr(args, "bitrate", None), fd=getattr(args, "fd", False),
-        data_bitrate=getattr(args, "data_bitrate", None),
-        timing=dict(args.timing) if getattr(args, "timing", None) else None,
-        bus_kwargs=dict(getattr(args, "bus_kwargs", None) or {}),
+        **RunConfig.bus_fields(CanBusOptions.from_namespace(args)),
         force_bus_load=args.force_bus_load,
         ecu=args.ecu, compare=None if args.compare == "none" else args.compare,
         max_overruns=args.max_overruns, overrun_strategy=args.overrun_strategy,

@@ -115,3 +115,24 @@ def test_options_the_interface_cannot_take_are_refused_before_any_work(args, say
     line = res.stderr.strip()
     assert says in line and "\n" not in line and "Traceback" not in line
     assert not out.exists()  # refused before the baseline and the folder
+
+
+def test_replay_in_process_refuses_bus_options(tmp_path, python_can_sources):
+    env, _, _ = python_can_sources
+    res = _hil(["replay", str(tmp_path), "--interface", "udp_multicast"], env, tmp_path)
+    assert res.returncode == 2
+    assert "the bus options apply to --ecu external" in res.stderr
+    assert "\n" not in res.stderr.strip()
+
+
+def test_the_intruder_refuses_what_its_interface_cannot_take(tmp_path, python_can_sources):
+    env, group, _ = python_can_sources
+    res = subprocess.run([sys.executable, str(Path(__file__).parents[2] / "tools" /
+                                              "can_intruder.py"), "--interface",
+                          "udp_multicast", "--channel", group, "--bus-kwargs", "bitrate_x=1",
+                          "--log", str(tmp_path / "log.jsonl")], capture_output=True,
+                         text=True, env=env, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr.strip() == ("can_intruder: error: --bus-kwargs bitrate_x: python-can's "
+                                  "'udp_multicast' interface takes no such parameter; it takes "
+                                  "channel, fd, hop_limit, port, receive_own_messages")

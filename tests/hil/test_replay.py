@@ -81,8 +81,10 @@ def test_replay_to_an_external_ecu_process_over_udp_multicast(run_folder, tmp_pa
     CI once so on 2026-12-15: 43 answers missing from t = 1.694 s; 3 of 3 passed alone)."""
     for attempt in range(3):
         group = f"239.74.{random.randint(1, 254)}.{random.randint(1, 254)}"
+        port = random.randint(43200, 43999)  # python-can's options reach the replay's bus
         ecu = subprocess.Popen([sys.executable, "-m", "ecu.cli", "--interface",
-                                "udp_multicast", "--channel", group, "--realtime", "70"],
+                                "udp_multicast", "--channel", group, "--realtime", "70",
+                                "--bus-kwargs", f"port={port}"],
                                cwd=REPO, env=ENV, stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True)
         out = tmp_path / f"replay{attempt}"
@@ -91,7 +93,8 @@ def test_replay_to_an_external_ecu_process_over_udp_multicast(run_folder, tmp_pa
                 if "ready" in line:
                     break
             res = _hil("replay", run_folder, "--ecu", "external", "--interface",
-                       "udp_multicast", "--channel", group, "--out", out)
+                       "udp_multicast", "--channel", group, "--bus-kwargs", f"port={port}",
+                       "--out", out)
         finally:
             ecu.send_signal(signal.SIGKILL)
             ecu.wait(10)
@@ -100,6 +103,7 @@ def test_replay_to_an_external_ecu_process_over_udp_multicast(run_folder, tmp_pa
     assert res.returncode == 0, res.stdout + res.stderr
     r = _report(out)
     assert r["verdict"] == "identical" and r["ecu"] == "external"
+    assert r["bus"]["bus_kwargs"] == {"port": port} and r["bus"]["channel"] == group
 
 
 def _frames(codec, plan):
