@@ -59,7 +59,7 @@ def test_fd_run_with_options_from_config_file_environment_and_command_line(
     assert bus["fd"] and bus["bitrate_switch"] and bus["data_bitrate"] == 2_000_000
     expected = loop_bus_load(1000, fd=True, bitrate=500_000, data_bitrate=2_000_000)
     assert bus["bus_load_percent"] == round(100 * expected.load, 2)
-    assert s["config"]["fd"] and s["config"]["bus_kwargs"] == {"port": port}
+    assert s["config"]["bus"]["fd"] and s["config"]["bus"]["bus_kwargs"] == {"port": port}
 
     frames = list(can.LogReader(out / "candump.log"))
     assert len(frames) == bus["frames_sent"] + bus["frames_received"]
