@@ -14,7 +14,9 @@ of AUTOSAR's profile 1 with a configured maximum counter delta:
   before it; the data itself is fresh and usable;
 - ``WRONG_SEQUENCE``: CRC good, counter jumped by more than ``max_delta``: not usable. A
   sender that really restarted is taken back once ``resync_frames`` consecutive frames
-  continue the new sequence with no usable frame of the old one between them (``RESYNC``);
+  continue the new sequence with no usable frame of the old one between them (``RESYNC``),
+  but never while the old sequence is alive (its last usable frame no older than
+  ``timeout``): three frames in a row of a second sender are no restart of the first;
 - ``REPEATED``: CRC good, same counter as the previous frame (not usable);
 - ``WRONG_CRC``: the CRC does not match (not usable);
 - ``WRONG_LENGTH``: the frame is not as long as the message (not usable);
@@ -171,7 +173,7 @@ class E2EChecker:
         if not crc_ok:
             c["wrong_crc"] += 1
             return E2EStatus.WRONG_CRC
-        status = self._classify(counter)
+        status = self._classify(counter, now)
         if status is E2EStatus.OK:
             c["ok"] += 1
         elif status is E2EStatus.LOST:
@@ -190,7 +192,7 @@ class E2EChecker:
         self.lost_in_last = 0
         return E2EStatus.WRONG_LENGTH
 
-    def _classify(self, counter: int) -> E2EStatus:
+    def _classify(self, counter: int, now: float | None = None) -> E2EStatus:
         last = self.last_counter
         if last is None:
             return E2EStatus.OK
@@ -205,9 +207,15 @@ class E2EChecker:
         follows = self._candidate is not None and counter == next_counter(self._candidate)
         self._run = self._run + 1 if follows else 1
         self._candidate = counter
-        if self._run >= self.resync_frames:
+        if self._run >= self.resync_frames and not self.alive(now):
             return E2EStatus.RESYNC
         return E2EStatus.WRONG_SEQUENCE
+
+    def alive(self, now: float | None) -> bool:
+        """True when the accepted sequence's last usable frame is no older than ``timeout`` at
+        ``now`` [s] (False when either time is unknown): its sender is still there."""
+        last = self.last_valid_time
+        return now is not None and last is not None and now - last <= self.timeout
 
     def accept(self, counter: int, now: float | None = None) -> None:
         """The receiver uses this frame: the sequence continues from ``counter``."""

@@ -22,6 +22,9 @@ kind                    the frame ...
                         socket: an answer would come too late to be used
 ``echo_unknown``        (a command) answers no Sensors frame the bench sent
 ``late_answer``         (a command) answers a Sensors frame older than the echo window
+``untrusted``           passed every check, but its ID is in conflict: a second sender was
+                        seen on it (:mod:`can_protocol.intrusion`), and the node acts on
+                        none of its frames until it is trusted again
 ======================  =================================================================
 """
 
@@ -63,6 +66,7 @@ class Reject(enum.StrEnum):
     STALE_INPUT = "stale_input"
     ECHO_UNKNOWN = "echo_unknown"
     LATE_ANSWER = "late_answer"
+    UNTRUSTED = "untrusted"
 
 
 #: The kinds a node finds before its E2E check: frames it read that its E2E counters never see.

@@ -38,4 +38,6 @@ class EcuFault(enum.IntFlag):
     DECODE_ERROR = 0x20  # a command could not be encoded (value out of range) or similar
     IMPLAUSIBLE = 0x40  # a Sensors frame with values outside the physical range, refused
     UNTRUSTED_FRAME = 0x80  # refused by SecOC, a counter jump, a wrong length, or a frame
-    # someone else sent on the ECU's own IDs
+    # someone else sent on the ECU's own IDs (latched one status period); held as long as a
+    # second sender is seen on an ID the ECU receives (can_protocol.intrusion): the
+    # untrusted-sender flag

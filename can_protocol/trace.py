@@ -4,14 +4,16 @@ Reading uses python-can's readers (``can.LogReader``: candump ``.log``, ``.asc``
 ``.csv``, ``.trc`` by suffix; any other suffix is read as a candump log), decoding uses
 cantools, and the E2E classification uses :class:`can_protocol.FrameCodec`. What is written
 here is only what those tools lack: E2E status per frame, cycle-time and counter statistics,
-SecOC frames (their authentic part, and with the key their MAC and freshness), and the
-refusals a bench logged beside its trace (``<log>.rejected.csv``).
+SecOC frames (their authentic part, and with the key their MAC and freshness), the marks of
+a second sender (:mod:`can_protocol.intrusion`, judged as the receiving node judges them),
+and the refusals a bench logged beside its trace (``<log>.rejected.csv``).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import statistics
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +25,7 @@ import cantools
 from can_protocol.codec import FrameCodec, load_database
 from can_protocol.e2e import COUNTER_MODULO, E2EStatus
 from can_protocol.errors import TraceError
+from can_protocol.intrusion import Mark, SenderWatch
 from can_protocol.secoc import AUTHENTIC_LENGTH, SECURED_LENGTH, SecOc
 
 __all__ = [
@@ -182,6 +185,7 @@ class IdStats:
     secured: int = 0  # SecOC frames
     secoc_failures: int = 0  # of those, refused by the key (bad MAC, replayed, untimely)
     rejected: dict[str, int] = field(default_factory=dict)  # reason -> count, from the log
+    second_sender: dict[str, int] = field(default_factory=dict)  # mark -> count
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -194,6 +198,48 @@ def _stats_of(stats: dict[int, IdStats], can_id: int, codec: FrameCodec) -> IdSt
         st = stats[can_id] = IdStats(can_id, name)
         st.nominal_cycle = codec.layouts[name].cycle_time if name else None
     return st
+
+
+def second_senders(messages: Sequence[can.Message],
+                   db: cantools.database.can.Database | None = None) -> dict[int, dict[str, int]]:
+    """The marks of a second sender in a trace, per ID and kind, judged with the nodes' own
+    E2E rules (a frame used moves its sequence on). A frame received (``R``) on an ID the
+    trace also sent (``T``: the recording node's own) is ``own_id``; a trace without
+    directions (``candump -L`` of the wire) is judged as one receiver of every ID. The tick
+    of the per-tick messages is the median interval of the first of them in the trace."""
+    codec = FrameCodec(db if db is not None else load_database())
+    plain = [m for m in messages if not (m.is_error_frame or m.is_remote_frame
+                                         or m.is_extended_id)
+             and codec.name_of(m.arbitration_id) is not None]
+    own = {m.arbitration_id for m in plain if not m.is_rx}
+    names = {codec.name_of(m.arbitration_id) for m in plain}
+    watch = SenderWatch.for_codec(codec, names, _tick_of(plain, codec))
+    authentic = _Authentic(None)
+    for m in plain:
+        name = codec.name_of(m.arbitration_id)
+        if m.arbitration_id in own:
+            if m.is_rx:
+                watch.other(name, m.timestamp, Mark.OWN_ID)
+            continue
+        frame = authentic.split(m)[0]
+        dec = codec.decode(frame, commit=False)
+        watch.frame(name, m.timestamp, dec.status, dec.counter, bytes(frame.data))
+        codec.accept(dec)
+    return {codec.frame_id(name): {k: v["count"] for k, v in entry["marks"].items()}
+            for name, entry in watch.report().items() if entry["marks"]}
+
+
+def _tick_of(plain: Sequence[can.Message], codec: FrameCodec) -> float:
+    """The median interval of the per-tick message heard most (DBC's shortest cycle) [s]."""
+    cycles = {n: layout.cycle_time for n, layout in codec.layouts.items() if layout.cycle_time}
+    shortest = min(cycles.values(), default=0.001)
+    times: dict[int, list[float]] = {}
+    for m in plain:
+        if cycles.get(codec.name_of(m.arbitration_id) or "") == shortest:
+            times.setdefault(m.arbitration_id, []).append(m.timestamp)
+    series = max(times.values(), key=len, default=[])
+    gaps = [b - a for a, b in zip(series[:-1], series[1:], strict=True) if b > a]
+    return statistics.median(gaps) if gaps else shortest
 
 
 def trace_stats(
@@ -230,6 +276,8 @@ def trace_stats(
     for can_id, reason in rejects:
         st = _stats_of(stats, can_id, codec)
         st.rejected[reason] = st.rejected.get(reason, 0) + 1
+    for can_id, marks in second_senders(messages, db).items():
+        _stats_of(stats, can_id, codec).second_sender = marks
     for can_id, ts in times.items():
         dts = [b - a for a, b in zip(ts[:-1], ts[1:], strict=True)]
         if dts:

@@ -3,7 +3,8 @@
 ::
 
     can-trace decode LOG [--csv out.csv]     table of physical values and E2E status per frame
-    can-trace stats LOG [--json]             per-ID count, cycle time mean/jitter, E2E errors
+    can-trace stats LOG [--json]             per-ID count, cycle time mean/jitter, E2E errors,
+                                             marks of a second sender
     can-trace plot LOG SIGNAL... -o out.png  plot signals (Message.signal or a unique name)
     can-trace secoc-dbc OUT.dbc              the DBC of the SecOC CAN FD frames, for tools
 
@@ -90,6 +91,12 @@ def _cmd_stats(args: argparse.Namespace) -> int:
             f" {st.counter_gaps:>5} {st.lost_frames:>5} {st.repeated:>6} {st.crc_errors:>5}"
             f" {st.wrong_length:>4} {st.secured:>6} {st.secoc_failures:>4}"
         )
+    marked = {k: st.second_sender for k, st in stats.items() if st.second_sender}
+    if marked:
+        print("marks of a second sender (interleaved, duplicate counter, too fast, own ID):")
+        for can_id, marks in marked.items():
+            text = ", ".join(f"{m} {n}" for m, n in sorted(marks.items()))
+            print(f"{can_id:03X}  {stats[can_id].name or '?':<15} {text}")
     refused = {k: st.rejected for k, st in stats.items() if st.rejected}
     if refused:
         print(f"refused by the bench ({rejects_path(args.log).name}):")

@@ -57,6 +57,7 @@ from can_protocol import (
 )
 from can_protocol.codec import Decoded
 from can_protocol.e2e import E2EStatus
+from can_protocol.intrusion import Mark, SenderWatch
 from can_protocol.reception import (
     ECHO_WINDOW,
     OwnEchoes,
@@ -223,6 +224,11 @@ class EcuNode:
         self.limits = limits
         self.wall_clock = wall_clock
         self.rejections = Rejections()
+        self.watch = SenderWatch.for_codec(self.codec, [*self._consumed.values(),
+                                                        *self._own.values()],
+                                           1.0 / self.config.rate)
+        self.untrusted_entries = 0  # failsafe entered because a second sender was seen
+        self._failsafe_untrusted = False  # the failsafe now is owed to that, not the sensors
 
     # ------------------------------------------------------------------ frames
     def handle(self, msg: can.Message, now: float,
@@ -272,17 +278,25 @@ class EcuNode:
                     self.codec.decode(msg, now)  # counted in unknown_id: not in the DBC
             elif self._echoes is None or not self._echoes.take(msg):
                 self._refuse(msg, own, Reject.OWN_ID)
+                self.watch.other(own, now - (waited_s or 0.0), Mark.OWN_ID)
             return None
         frame = msg
+        arrived = now - (waited_s or 0.0)
         if self.secoc is not None:
             verified = self.secoc.verify(msg)
             if verified.authentic is None:
                 self._refuse(msg, name, Reject(verified.status.value))
+                self.watch.other(name, arrived, Mark(verified.status.value))
                 return None
             frame = verified.authentic
         dec = self.codec.decode(frame, now, commit=False)
+        trusted = self.watch.frame(name, arrived, dec.status, dec.counter, bytes(frame.data))
         if not dec.status.usable:
             self._refuse(msg, name, reject_of_status(dec.status))
+            return None
+        if not trusted:  # a second sender on the ID: in sequence and alive, never used
+            self.codec.keep_in_sequence(dec, now)
+            self._refuse(msg, name, Reject.UNTRUSTED)
             return None
         if name != "BenchStatus" and waited_s is not None:
             self.held_up_max_s = max(self.held_up_max_s, waited_s)
@@ -379,7 +393,8 @@ class EcuNode:
         if not timing.event_driven:
             if self._tasks is None:
                 self._tasks = TaskClock(timing.period, now, timing.phase)
-            if self._tasks.due(now) is not None and self._latest is not None:
+            if (self._tasks.due(now) is not None and self._latest is not None
+                    and self._inputs_trusted()):
                 measurement, counter, crc, t0 = self._latest
                 self._answer(measurement, counter, crc, now, t0)
         for current, c_demand, counter, crc, t0 in self._queue.due(now):
@@ -426,21 +441,9 @@ class EcuNode:
             self._answer_pending(now, missing=True)
         if not cfg.timing.ideal:
             self._run_timing(now)
-        if self._armed and self.codec.poll("Sensors", now) is E2EStatus.STALE:
-            if self.state != "failsafe":
-                self.state = "failsafe"
-                self.failsafe_entries += 1
-                self._entry_unexplained = True  # a late frame read next may still tell
-                self._next_failsafe = now
-            if now >= self._next_failsafe:
-                if self._send_command(
-                    cfg.failsafe_current, self.failsafe_c, self.last_sensor_counter,
-                    self.last_sensor_crc
-                ):
-                    self.failsafe_commands += 1
-                self._next_failsafe += cfg.failsafe_period
-                if self._next_failsafe <= now:
-                    self._next_failsafe = now + cfg.failsafe_period
+        distrust = self._armed and not self._inputs_trusted()
+        if distrust or (self._armed and self.codec.poll("Sensors", now) is E2EStatus.STALE):
+            self._failsafe(now, distrust)
         if self._next_status is None:
             self._next_status = now
         if now >= self._next_status:
@@ -448,6 +451,34 @@ class EcuNode:
             self._next_status += cfg.status_period
             if self._next_status <= now:  # fell behind: no burst of catch-up frames
                 self._next_status = now + cfg.status_period
+
+    def _inputs_trusted(self) -> bool:
+        """False while a second sender is seen on Sensors (or SensorsTrueVel)."""
+        return self.watch.trusted("Sensors") and (not self.ideal
+                                                  or self.watch.trusted("SensorsTrueVel"))
+
+    def _failsafe(self, now: float, distrust: bool) -> None:
+        """In failsafe at ``now``: entered (the sensors silent, or a second sender on them:
+        ``distrust``, counted apart), and its command every ``failsafe_period``."""
+        cfg = self.config
+        if self.state != "failsafe":
+            self.state = "failsafe"
+            self._failsafe_untrusted = distrust
+            if distrust:
+                self.untrusted_entries += 1
+            else:
+                self.failsafe_entries += 1
+                self._entry_unexplained = True  # a late frame read next may still tell
+            self._next_failsafe = now
+        if now >= self._next_failsafe:
+            if self._send_command(
+                cfg.failsafe_current, self.failsafe_c, self.last_sensor_counter,
+                self.last_sensor_crc
+            ):
+                self.failsafe_commands += 1
+            self._next_failsafe += cfg.failsafe_period
+            if self._next_failsafe <= now:
+                self._next_failsafe = now + cfg.failsafe_period
 
     def next_deadline(self, now: float) -> float:
         """Seconds from ``now`` until :meth:`poll` has something to do (for a recv timeout)."""
@@ -470,8 +501,10 @@ class EcuNode:
     def fault_code(self) -> int:
         """The fault bits to report now."""
         faults = self.faults
-        if self.state == "failsafe":
+        if self.state == "failsafe" and not self._failsafe_untrusted:
             faults |= EcuFault.SENSOR_TIMEOUT
+        if self.watch.untrusted_any():
+            faults |= EcuFault.UNTRUSTED_FRAME
         return int(faults)
 
     def send_status(self) -> can.Message | None:
@@ -627,6 +660,9 @@ class EcuNode:
                 "stale": e2e["stale"],
             },
             "failsafe_entries": self.failsafe_entries,
+            "untrusted_entries": self.untrusted_entries,
+            "intrusion": self.watch.report(self.clock(), self._id_of(),
+                                           self.wall_clock() - self.clock()),
             "failsafe_entries_held_up": self.failsafe_held_up,
             "held_up": self.held_up,
             "not_run": {"count": self.not_run, "total_ms": round(1e3 * self.not_run_s, 3),
@@ -650,6 +686,9 @@ class EcuNode:
                        "period_s": self.config.timing.period,
                        "skipped_tasks": self._tasks.skipped if self._tasks else 0},
         }
+
+    def _id_of(self) -> dict[str, int]:
+        return {n: i for i, n in (*self._consumed.items(), *self._own.items())}
 
     def summary_line(self) -> str:
         """One line for the console."""

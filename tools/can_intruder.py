@@ -30,6 +30,15 @@ kind                to        the frame
                               other one 60 g (588 m/s2) of wheel acceleration
 ``classic``         bench     (only when the run is secured) a classic command in sequence
                               with a valid CRC: what a sender without SecOC would send
+``burst``           bench     three commands at once, right after a genuine one, the counter
+                              8, 9 and 10 ahead, valid CRC, the newest Sensors counter and CRC
+                              echoed, 2.7183 A: what a resync rule takes for a restart
+``spoof``           ECU       a Sensors frame right after the bench's own, with the next
+                              counter and a valid CRC, all values plausible but extreme (the
+                              car at rest): 40 m/s2 body, 400 m/s2 wheel, 0.2 m deflection
+``race``            bench     a command the moment a genuine Sensors frame is heard, before
+                              the ECU's answer: the next counter, valid CRC, that frame's
+                              counter and CRC echoed, 3.3333 A
 ``flood``           -         ``--flood-frames`` frames of ID 0x555 as fast as it can, for
                               ``--flood-seconds`` at most (with ``--flood-cangen``:
                               can-utils' ``cangen -g 0``, much faster than Python)
@@ -69,9 +78,13 @@ from can_protocol.transport import open_bus  # noqa: E402
 FLOOD_ID = 0x555
 FORGED_CURRENT = 1.2345  # A: a value the bench must never apply
 OVERCURRENT = 6.5535  # A: the largest current the DBC can carry
+BURST_CURRENT = 2.7183  # A: the burst's command
+RACE_CURRENT = 3.3333  # A: the race's command
 SIXTY_G = 588.0  # m/s2
+#: Plausible but extreme sensor values (within ecu.plausibility.SensorLimits).
+SPOOF_VALUES = {"body_acc": 40.0, "wheel_acc": 400.0, "susp_defl": 0.2}
 KINDS = ("bad_crc", "counter_jump", "wrong_dlc", "overcurrent", "replay", "spoof_sensors",
-         "classic", "flood")
+         "classic", "flood", "burst", "spoof", "race")
 #: The default plan: (kind, start after arming [periods of --gap], frames); replay last,
 #: flood at the end (the run must recover after it).
 DEFAULT_PLAN = (("bad_crc", 10, 8), ("counter_jump", 20, 8), ("wrong_dlc", 30, 8),
@@ -257,6 +270,26 @@ class Intruder:
             next_counter(s.sensors_counter))
         data, fd = self._secure_like(payload)
         self._send("spoof_sensors", self.sensors_id, data, fd, "ecu")
+
+    def _inject_burst(self) -> None:
+        self._after("CurrentCommand")
+        for ahead in (8, 9, 10):
+            data, fd = self._secure_like(self._command(ahead, BURST_CURRENT))
+            self._send("burst", self.cmd_id, data, fd, "bench")
+
+    def _inject_spoof(self) -> None:
+        self._after("Sensors")
+        payload = self.codec.encode_payload("Sensors", SPOOF_VALUES,
+                                            next_counter(self.sniffed.sensors_counter))
+        data, fd = self._secure_like(payload)
+        self._send("spoof", self.sensors_id, data, fd, "ecu")
+
+    def _inject_race(self) -> None:
+        """At the next genuine Sensors frame (not its backlog: the race is against the
+        answer to the newest one), a command answering it."""
+        self.listen(time.monotonic() + 20 * self.gap_s, stop_at="Sensors")
+        data, fd = self._secure_like(self._command(1, RACE_CURRENT))
+        self._send("race", self.cmd_id, data, fd, "bench")
 
     def _inject_flood(self) -> None:
         if self.cangen_channel is not None:

@@ -22,6 +22,7 @@ import numpy as np
 
 from can_protocol import ECU_STATES, FrameCodec
 from can_protocol.codec import Decoded
+from can_protocol.intrusion import Mark, SenderWatch
 from can_protocol.reception import OwnEchoes, Reject, Rejections, reject_of_status
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from can_protocol.transport import hears_own_frames, set_receive_filter
@@ -34,6 +35,10 @@ from hil.record.trace import TraceRecorder
 _UNREADABLE = object()  # what _recv returns for a datagram python-can could not unpack
 _ECHO_REJECTS = {Echo.LATE: Reject.LATE_ANSWER, Echo.UNKNOWN: Reject.ECHO_UNKNOWN}
 _FAILSAFE = ECU_STATES["failsafe"]
+_COMMAND = "CurrentCommand"
+#: A forged Sensors frame on the bench's own ID makes the ECU's answers suspect (without
+#: SecOC: with it the ECU refuses the forgery itself).
+_LINKED = {"Sensors": (_COMMAND,), "SensorsTrueVel": (_COMMAND,)}
 
 
 @dataclass
@@ -57,6 +62,7 @@ class BusLinkStats:
     kernel_filter: bool = False  # the kernel passes only the bench's IDs (SocketCAN)
     own_echoes: int = 0  # the bench's own frames handed back by the bus (UDP multicast)
     answers_repeated: int = 0  # accepted commands answering a frame answered already
+    untrusted_ticks: int = 0  # ticks on the failsafe because a second sender was seen
 
 
 class BusLink:
@@ -79,6 +85,11 @@ class BusLink:
         self._own = {codec.frame_id(n): n for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
         self.stats.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
         self._echoes = OwnEchoes() if hears_own_frames(bus) else None
+        self.watch = SenderWatch.for_codec(codec, [*self._consumed.values(),
+                                                   *self._own.values()],
+                                           self.policy.cycle_s,
+                                           _LINKED if self.policy.secoc is None else {})
+        self._distrusting = False
         self._history = SensorHistory(self.policy.echo_window)
         self._held: ActuatorCommand | None = None
         self._held_rx_ns = 0
@@ -142,8 +153,10 @@ class BusLink:
             self.trace.write(msg, rx=False)
 
     def send_status(self, values: Mapping[str, float]) -> None:
-        """Send the 10 Hz bench heartbeat."""
-        self._transmit(self.codec.encode("BenchStatus", values))
+        """Send the 10 Hz bench heartbeat (its ``untrusted_sender`` flag: a second sender
+        seen on an ID the bench receives, while the conflict lasts)."""
+        self._transmit(self.codec.encode(
+            "BenchStatus", {"untrusted_sender": int(self.watch.untrusted_any()), **values}))
 
     @property
     def command_errors(self) -> int:
@@ -153,11 +166,17 @@ class BusLink:
 
     # -- receiving -------------------------------------------------------------------------
     def _recv(self, timeout: float) -> can.Message | object | None:
+        """One frame, None, or ``_UNREADABLE``; an empty socket tells the trace that every
+        frame received before this read is in it (it writes them in time order)."""
+        before = time.time()
         try:
-            return self.bus.recv(timeout)
+            msg = self.bus.recv(timeout)
         except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
             self.rejections.count_undecodable()
             return _UNREADABLE
+        if msg is None and self.trace is not None:
+            self.trace.settle(before)
+        return msg
 
     def _receive(self, msg: can.Message) -> None:
         """Sort one frame read from the bus: foreign, our own, or one we consume."""
@@ -177,6 +196,7 @@ class BusLink:
             else:
                 self._trace_rx(msg)
                 self.rejections.count(msg, own, Reject.OWN_ID)
+                self.watch.other(own, msg.timestamp, Mark.OWN_ID)
             return
         self.stats.frames_received += 1
         self._trace_rx(msg)
@@ -201,16 +221,33 @@ class BusLink:
             verified = secoc.verify(msg)
             if verified.authentic is None:
                 self.rejections.count(msg, name, Reject(verified.status.value))
+                self.watch.other(name, msg.timestamp, Mark(verified.status.value))
                 return
             frame = verified.authentic
         dec = self.codec.decode(frame, commit=False)
+        trusted = self.watch.frame(name, msg.timestamp, dec.status, dec.counter,
+                                   bytes(frame.data))
         if not dec.status.usable:
             self.rejections.count(msg, name, reject_of_status(dec.status))
+        elif not trusted:
+            self._untrusted(dec, msg, name)
         elif name == "CurrentCommand":
             self._take_command(dec, msg)
         else:
             self.codec.accept(dec)
             self.stats.ecu_status = dict(dec.values)
+
+    def _untrusted(self, dec: Decoded, msg: can.Message, name: str) -> None:
+        """A frame that passed E2E on an ID in conflict: it keeps the sequence, a command
+        that answers a Sensors frame ends the wait for an answer (the ECU is alive), and
+        nothing of it is used."""
+        self.codec.keep_in_sequence(dec)
+        if name == _COMMAND:
+            counter, crc = int(dec.values["sensor_counter"]), int(dec.values["sensor_crc"])
+            if self._history.match(counter, crc, msg.timestamp)[0] in (Echo.PENDING,
+                                                                       Echo.AGAIN):
+                self._history.answer(counter, crc)
+        self.rejections.count(msg, name, Reject.UNTRUSTED)
 
     def _take_command(self, dec: Decoded, msg: can.Message) -> None:
         v = dec.values
@@ -318,8 +355,15 @@ class BusLink:
         return True
 
     def command(self, t: float) -> ActuatorCommand:
-        """The newest valid command (sample and hold), or the failsafe after the watchdog."""
+        """The newest valid command (sample and hold), or the failsafe after the watchdog or
+        while a second sender is seen on the commands' ID (then the held command is
+        dropped: it may be the other sender's)."""
         self.receive()
+        if not self.watch.trusted(_COMMAND):
+            return self._distrusted(t)
+        if self._distrusting:
+            self._distrusting = False
+            self._event(t, "trusted again: failsafe left")
         if self._fresh:  # a valid command came since the last tick (drained or awaited)
             self._last_valid_t = t
             self._fresh = False
@@ -337,6 +381,17 @@ class BusLink:
         held = self._held
         held.age_s = (time.perf_counter_ns() - self._held_rx_ns) * 1e-9
         return held
+
+    def _distrusted(self, t: float) -> ActuatorCommand:
+        """The failsafe of a tick while the commands' ID is in conflict: the watchdog does
+        not count it (the ECU was not silent)."""
+        if not self._distrusting:
+            self._distrusting = True
+            self._event(t, "another sender on CurrentCommand: failsafe")
+        self._held, self._fresh = None, False
+        self._last_valid_t = t
+        self.stats.untrusted_ticks += 1
+        return self.failsafe
 
     def _event(self, t: float, what: str) -> None:
         if len(self.stats.failsafe_events) < 10_000:

@@ -146,8 +146,9 @@ class SensorHistory:
 class ReceptionPolicy:
     """How the bench receives: range limits, SecOC (None: off), the per-tick read budget
     (frames, and seconds of wall clock once ``drain_floor`` frames are read: a slow process,
-    a profiler or an emulated CPU, still reads a tick's own traffic) and the echo window
-    (Sensors frames)."""
+    a profiler or an emulated CPU, still reads a tick's own traffic), the echo window
+    (Sensors frames) and the shortest cycle of the ECU's commands [s] (the tick, or the ECU's
+    own period when shorter: the rate check of :mod:`can_protocol.intrusion`)."""
 
     limits: CommandLimits = field(default_factory=CommandLimits)
     secoc: SecOc | None = None
@@ -155,12 +156,15 @@ class ReceptionPolicy:
     drain_s: float = 0.00025
     drain_floor: int = DEFAULT_DRAIN_FLOOR
     echo_window: int = DEFAULT_ECHO_WINDOW
+    cycle_s: float = 0.001
 
     @classmethod
     def for_run(cls, plant_parameters: Mapping[str, float], h: float,
-                secoc_key: Path | None = None) -> ReceptionPolicy:
+                secoc_key: Path | None = None,
+                ecu_period_s: float | None = None) -> ReceptionPolicy:
         """The policy of a run: the plant's limits, a read budget of a quarter of the step
-        ``h`` [s], SecOC with the key of ``secoc_key`` when given."""
+        ``h`` [s], SecOC with the key of ``secoc_key`` when given, commands every tick (or
+        every ``ecu_period_s`` [s] when that is shorter)."""
         secoc = SecOc(load_key(secoc_key)) if secoc_key is not None else None
         return cls(CommandLimits.from_parameters(plant_parameters), secoc,
-                   drain_s=DEFAULT_DRAIN_SHARE * h)
+                   drain_s=DEFAULT_DRAIN_SHARE * h, cycle_s=min(h, ecu_period_s or h))

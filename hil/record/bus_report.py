@@ -1,7 +1,10 @@
 """What a real-time run's summary says of its reception: every refused frame by kind, the
-read budget, the kernel's drops, SecOC and the bus monitor's per-ID counts."""
+read budget, the kernel's drops, SecOC, the marks of a second sender and the ticks it cost
+(:mod:`can_protocol.intrusion`), and the bus monitor's per-ID counts."""
 
 from __future__ import annotations
+
+import time
 
 from can_protocol import FrameCodec
 from hil.ecu_link.bus_link import BusLink
@@ -20,6 +23,8 @@ def reception_report(link: BusLink, codec: FrameCodec, trace: TraceRecorder,
                                   if k not in ours}
     return {
         "rejected": link.rejections.as_dict(),
+        "intrusion": link.watch.report(time.time(), {n: codec.frame_id(n) for n in codec.layouts}),
+        "untrusted_ticks": st.untrusted_ticks,
         "command_frames_accepted": st.commands_accepted,
         "answers_repeated": st.answers_repeated,
         "command_frames_rejected": link.command_errors,

@@ -9,7 +9,14 @@ id, message, reason``; the reasons of :mod:`can_protocol.reception`); ``can-trac
 reads it when it lies beside the log.
 
 ``write`` only queues the frame, so that the real-time tick formats no text; ``drain``
-(the scheduler's idle time) and ``flush`` write them. ``candump.log`` is flushed with the
+(the scheduler's idle time) and ``flush`` write them, in the order of their timestamps: a
+received frame carries the kernel's receive time (python-can's ``Message.timestamp``, from
+``SO_TIMESTAMPNS`` on SocketCAN and UDP multicast), a sent one the time just before its send,
+and a frame that waited in the socket is read after frames the bench sent later. ``settle(t)``
+says that every frame received up to ``t`` has been read (the socket was found empty):
+``drain`` writes only frames up to the newest such time, so that none comes after a later
+one (python-can's log writer would raise its timestamp to the one before it), and ``flush``
+and ``close`` write the rest. ``candump.log`` is flushed with the
 channels, so a killed run keeps it. ``extra_format`` adds a second trace: ``asc`` or ``blf``
 through python-can's writers, or ``mf4``, ASAM MDF4 bus logging (:mod:`hil.record.mdf`).
 python-can's MF4 writer costs about 65 us a frame, so for ``mf4`` the drained frames are
@@ -18,6 +25,8 @@ kept in compact byte chunks (22 bytes a frame) and the file is written once, at 
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import struct
 from collections import deque
 from pathlib import Path
@@ -102,7 +111,9 @@ class TraceRecorder:
         #: The wall time of the run's t = 0 [s since the epoch] (set by the real-time loop),
         #: the MDF4 trace's start time; None: its first frame's.
         self.t0_wall_s: float | None = None
-        self._queue: deque[can.Message] = deque()
+        self._queue: list[tuple[float, int, can.Message]] = []  # a heap in time order
+        self._order = itertools.count()
+        self._settled = float("-inf")  # every frame received until then is queued
         self.rejects_path = rejects_path(self.path)
         self._rejects = open(self.rejects_path, "w")  # noqa: SIM115 - closed in close()
         self._rejects.write("timestamp,id,message,reason\n")
@@ -115,8 +126,14 @@ class TraceRecorder:
         queued, formatted by :meth:`drain`."""
         msg.is_rx = rx
         msg.channel = self.channel_name
-        self._queue.append(msg)
+        heapq.heappush(self._queue, (msg.timestamp or 0.0, next(self._order), msg))
         self.frames += 1
+
+    def settle(self, t: float) -> None:
+        """Every frame received until ``t`` [s, the timestamps' clock] has been written to
+        the trace: those up to ``t`` may go to the file."""
+        if t > self._settled:
+            self._settled = t
 
     def reject(self, msg: can.Message, message: str, reason: str) -> None:
         """Log one refused frame and why (queued like the frames)."""
@@ -125,12 +142,14 @@ class TraceRecorder:
             return
         self._reject_queue.append((msg, message, reason))
 
-    def drain(self, limit: int | None = None) -> int:
-        """Format and write up to ``limit`` queued frames (all when None); how many."""
+    def drain(self, limit: int | None = None, until: float | None = None) -> int:
+        """Format and write up to ``limit`` queued frames (all when None), in time order, up
+        to ``until`` [s] (default: the last :meth:`settle` time); how many."""
         n = 0
         queue = self._queue
-        while queue and (limit is None or n < limit):
-            msg = queue.popleft()
+        until = self._settled if until is None else until
+        while queue and (limit is None or n < limit) and queue[0][0] <= until:
+            msg = heapq.heappop(queue)[2]
             for w in self._writers:
                 w.on_message_received(msg)
             if self._mdf_frames is not None:
@@ -148,7 +167,7 @@ class TraceRecorder:
 
     def flush(self) -> None:
         """Write every queued frame and push buffered lines to the file."""
-        self.drain()
+        self.drain(until=float("inf"))
         self.flush_file()
 
     def flush_file(self) -> None:
@@ -163,7 +182,7 @@ class TraceRecorder:
     def close(self) -> None:
         """Write what is queued, flush and close every writer; write the MDF4 trace if one
         was asked for."""
-        self.drain()
+        self.drain(until=float("inf"))
         for w in self._writers:
             w.stop()
         self._rejects.close()

@@ -4,7 +4,8 @@
 - ``degraded`` (exit 3, or 0 with ``--accept-degraded``): it reached its end, but real time
   held only in part: overruns above the limit (default 100 per 10,000 ticks, 1 %), failsafe
   ticks, watchdog trips, command frames lost or rejected, sensor values saturated to the
-  DBC's range, or an ECU process that died.
+  DBC's range, or an ECU process that died; or its bus was not clean: a second sender seen
+  by either node, any frame SecOC or another check refused (:mod:`hil.record.bus_verdict`).
 - ``stopped`` (exit 4; 130 when the user stopped it): the plant ended the run (FMU Discard or
   terminate, an output NaN or Inf), the user did (SIGINT/SIGTERM), or the overrun policy
   (``--max-overruns``); with the reason and the simulated time.
@@ -18,6 +19,8 @@ What degrades a run is read from the measured counts of the real-time summary (s
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+
+from hil.record.bus_verdict import bus_reasons, command_id_intruded
 
 EXIT_CODES = {"completed": 0, "failed": 2, "degraded": 3, "stopped": 4}
 EXIT_USER_STOP = 130
@@ -83,7 +86,9 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
             reasons.append(silences_text(silences))
             steal = steal_text(rt.get("platform_s"))
             reasons += [steal] if steal else []
-    reasons += _command_frame_reasons(can)
+    ecus = ecu_summaries(summary.get("ecu"))
+    commands = _command_frame_reasons(can, command_id_intruded(can, ecus))
+    reasons += commands + bus_reasons(can, ecus, summary.get("step_s"), bool(commands))
     saturated = can.get("saturated") or {}
     if saturated:
         reasons.append("sensor values saturated to the DBC range: " + ", ".join(
@@ -190,10 +195,11 @@ def lost_command_frames(can: dict) -> int:
     return int(((can.get("e2e") or {}).get("CurrentCommand") or {}).get("lost_frames") or 0)
 
 
-def _command_frame_reasons(can: dict) -> list[str]:
+def _command_frame_reasons(can: dict, intruded: bool = False) -> list[str]:
     """The command frames that went missing from the E2E sequence or came broken, and the
     frames the bench read and refused (by kind: a refused frame other than a late answer
-    leaves a gap in the sequence too)."""
+    leaves a gap in the sequence too). With a second sender on the ID (``intruded``) the
+    gaps and repeats are not the ECU's: said so."""
     cmd = (can.get("e2e") or {}).get("CurrentCommand") or {}
     refused = ((can.get("rejected") or {}).get("by_message") or {}).get("CurrentCommand") or {}
     bad = {k: cmd.get(k, 0) for k in ("lost_frames", "wrong_crc", "repeated")}
@@ -204,6 +210,8 @@ def _command_frame_reasons(can: dict) -> list[str]:
     if refused:
         reason += " (read and refused: " + ", ".join(
             f"{kind.replace('_', ' ')} {n}" for kind, n in sorted(refused.items())) + ")"
+    if intruded:
+        reason += " on an ID another sender used too: not counted against the ECU"
     return [reason]
 
 

@@ -106,13 +106,20 @@ def test_strict_checker_max_delta_and_resync_after_a_restart() -> None:
     # a usable frame of the old sequence between breaks the new one's run
     assert chk.check(11, True, 0.003) is E2EStatus.WRONG_SEQUENCE
     assert chk.check(4, True, 0.004) is E2EStatus.OK
-    # a sender that restarted (counter 9, 10, 11 ...): followed after 3 frames in a row
+    # three frames in a row of a new sequence while the old one is alive: a second sender,
+    # never followed (the old sequence's last usable frame came 1..3 ms before)
     assert chk.check(9, True, 0.005) is E2EStatus.WRONG_SEQUENCE
     assert chk.check(10, True, 0.006) is E2EStatus.WRONG_SEQUENCE
-    assert chk.check(11, True, 0.007) is E2EStatus.RESYNC
-    assert chk.check(12, True, 0.008) is E2EStatus.OK
+    assert chk.check(11, True, 0.007) is E2EStatus.WRONG_SEQUENCE
+    assert chk.last_counter == 4
+    # a sender that restarted (silent for longer than the timeout, then 9, 10, 11 ...):
+    # followed after 3 frames in a row
+    assert chk.check(9, True, 0.060) is E2EStatus.WRONG_SEQUENCE
+    assert chk.check(10, True, 0.061) is E2EStatus.WRONG_SEQUENCE
+    assert chk.check(11, True, 0.062) is E2EStatus.RESYNC
+    assert chk.check(12, True, 0.063) is E2EStatus.OK
     c = chk.counts
-    assert (c["wrong_sequence"], c["resyncs"], c["lost_frames"]) == (4, 1, 2)
+    assert (c["wrong_sequence"], c["resyncs"], c["lost_frames"]) == (7, 1, 2)
 
 
 def test_without_commit_nothing_moves_until_accepted() -> None:

@@ -478,10 +478,16 @@ def test_a_counter_jump_is_refused_and_a_restarted_sender_followed_after_three(r
     assert r.node.handle(r.sensors(counter=3), 0.001) is not None  # 2 lost: still in order
     assert r.node.handle(r.sensors(counter=12), 0.002) is None  # +9: a sequence error
     assert r.node.handle(r.sensors(counter=13), 0.003) is None
-    assert r.node.handle(r.sensors(counter=14), 0.004) is not None  # 3 in a row: followed
-    assert r.node.handle(r.sensors(counter=15), 0.005) is not None
+    # 3 in a row, but the old sequence is alive (its last frame 3 ms old, the watchdog 1 s):
+    # no restart, a second sender; never followed
+    assert r.node.handle(r.sensors(counter=14), 0.004) is None
+    # the sender restarted after a silence longer than the watchdog: followed after three
+    assert r.node.handle(r.sensors(counter=7), 1.100) is None
+    assert r.node.handle(r.sensors(counter=8), 1.101) is None
+    assert r.node.handle(r.sensors(counter=9), 1.102) is not None
+    assert r.node.handle(r.sensors(counter=10), 1.103) is not None
     e2e = r.node.summary()["e2e"]
-    assert e2e["wrong_sequence"] == 2 and e2e["lost_frames"] == 2
+    assert e2e["wrong_sequence"] == 5 and e2e["lost_frames"] == 2
 
 
 def test_a_secured_node_answers_only_authentic_frames_and_secures_its_answers() -> None:

@@ -157,16 +157,26 @@ def test_every_forged_frame_is_counted_by_kind_without_secoc(plain):
     assert 1 <= cmd["implausible"] <= sent["overcurrent"]  # in sequence: the range stops it
     assert "stop_reason" not in plain["summary"]  # the 6.5535 A never reached the plant
     assert cmd["wrong_sequence"] >= sent["counter_jump"]
-    # the spoofed Sensors: seen by the bench on its own ID; at the ECU the 60 g ones are
-    # refused, the plausible ones answered, and the bench refuses those answers
+    # the spoofed Sensors: seen by the bench on its own ID; at the ECU each is a second
+    # sender (the bench's own frame of that counter comes after it): the first may be
+    # answered, then the ECU trusts no Sensors frame until the spoofs are over, and the
+    # bench refuses the answers (they answer no frame it sent, or come while it distrusts)
     assert _rejected(plain, "bench", "Sensors") == {"own_id": sent["spoof_sensors"]}
-    ecu_sensors = _rejected(plain, "ecu", "Sensors")
-    assert 1 <= ecu_sensors["implausible"] <= sent["spoof_sensors"] // 2
-    assert sum(ecu_sensors.values()) >= sent["spoof_sensors"] // 2
-    assert cmd.get("echo_unknown", 0) >= plain["report"].answers_to_unknown_sensors >= 1
+    ecu = plain["summary"]["ecu"]
+    seen = ecu["intrusion"]["Sensors"]
+    assert 1 <= seen["marks"]["duplicate_counter"]["count"] <= sent["spoof_sensors"]
+    assert ecu["untrusted_entries"] == seen["entries"] >= 1
+    assert plain["report"].answers_to_unknown_sensors <= seen["entries"]
+    assert cmd.get("echo_unknown", 0) + cmd.get("untrusted", 0) >= (
+        plain["report"].answers_to_unknown_sensors)
     # the ECU heard every forged command on its own ID
     assert _rejected(plain, "ecu", "CurrentCommand") == {
         "own_id": sum(sent[k] for k in TO_BENCH)}
+    assert ecu["intrusion"]["CurrentCommand"]["marks"]["own_id"]["count"] == sum(
+        sent[k] for k in TO_BENCH)
+    # the counter jumps are never taken as a resync: a second sender on the commands' ID
+    assert plain["summary"]["can"]["e2e"]["CurrentCommand"]["resyncs"] == 0
+    assert plain["summary"]["can"]["intrusion"]["CurrentCommand"]["marks"]["interleaved"]
     # the E2E layer's counts agree with the bench's record of refusals
     e2e = plain["summary"]["can"]["e2e"]["CurrentCommand"]
     assert e2e["wrong_crc"] == cmd["wrong_crc"] and e2e["wrong_length"] == cmd["wrong_length"]
@@ -188,6 +198,21 @@ def test_with_secoc_no_forged_frame_is_accepted_on_either_node(secured):
     assert s["ecu"]["sensor_frames"] <= sensors_sent
     assert s["ecu"]["secoc"]["bad_mac"] == sent["spoof_sensors"]
     assert s["can"]["secoc"]["authentic"] >= s["can"]["command_frames_accepted"] > 0
+
+
+@pytest.mark.parametrize("which", ["plain", "secured"])
+def test_the_verdict_names_the_intrusion_and_which_node_saw_it(which, request):
+    s = request.getfixturevalue(which)["summary"]
+    assert s["status"] == "degraded"
+    reasons = " | ".join(s["verdict"]["reasons"])
+    assert "another sender on the ECU's own ID CurrentCommand 0x100 (heard by the ECU)" in reasons
+    assert "another sender on the bench's own ID Sensors 0x110 (heard by the bench)" in reasons
+    if which == "plain":
+        assert "another sender on CurrentCommand 0x100 (seen by the bench" in reasons
+        assert "another sender on Sensors 0x110 (seen by the ECU: duplicate counter" in reasons
+    else:
+        assert "SecOC refused at the bench: CurrentCommand bad MAC" in reasons
+        assert "SecOC refused at the ECU: Sensors bad MAC" in reasons
 
 
 @pytest.mark.parametrize("which", ["plain", "secured"])

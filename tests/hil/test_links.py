@@ -225,22 +225,22 @@ def test_forged_commands_are_refused_by_kind_and_never_held(buses, tmp_path):
                 _command(ecu, s1, 1, c=100.0),  # below c_min = 1200 N s/m
                 _command(ecu, s1, 1, sensor_crc=(s1.crc + 1) % 256),  # answers no frame sent
                 bad_crc,
-                _command(ecu, s1, 8, current=1.2),  # counter 8 ahead of the last one used
                 can.Message(arbitration_id=0x100, is_extended_id=False,
                             data=bytes(bad_crc.data[:5]))):
         ecu_bus.send(msg)
     assert _held_current(link, 0.002) == 2.5  # nothing forged was taken
     rejected = link.rejections.as_dict()["by_message"]["CurrentCommand"]
     assert rejected == {"implausible": 2, "echo_unknown": 1, "wrong_crc": 1,
-                        "wrong_sequence": 1, "wrong_length": 1}
+                        "wrong_length": 1}
     # the genuine answer still comes through: refused frames did not move the sequence on
     ecu_bus.send(_command(ecu, s1, 1, current=0.7))
     assert _held_current(link, 0.003) == 0.7
     # a second answer to the same frame (an ECU on its own, faster clock) is taken, in
-    # sequence; its counter repeated is not
+    # sequence; the same frame again (its counter repeated) is not (other data under a
+    # repeated counter is a second sender: tests/hil/test_second_sender.py)
     ecu_bus.send(_command(ecu, s1, 2, current=0.9))
     assert _held_current(link, 0.004) == 0.9 and link.stats.answers_repeated == 1
-    ecu_bus.send(_command(ecu, s1, 2, current=1.9))
+    ecu_bus.send(_command(ecu, s1, 2, current=0.9))
     link.send(dict(OUTPUTS, body_acc=0.1), 0.005)
     s2 = _newest_sensors(ecu_bus, ecu)
     for k in range(1, 9):  # eight newer frames: an answer to s2 now comes too late
@@ -249,17 +249,17 @@ def test_forged_commands_are_refused_by_kind_and_never_held(buses, tmp_path):
     assert _held_current(link, 0.02) == 0.9
     rejected = link.rejections.as_dict()["by_message"]["CurrentCommand"]
     assert rejected["repeated"] == 1 and rejected["late_answer"] == 1
-    assert link.command_errors == 8 and link.stats.commands_accepted == 3
+    assert link.command_errors == 7 and link.stats.commands_accepted == 3
     trace.close()
     lines = (tmp_path / "candump.log").read_text().splitlines()
     assert all(line.split()[1] == "vcan0" for line in lines)
     assert {line.split()[-1] for line in lines if " 110#" in line} == {"T"}
     assert {line.split()[-1] for line in lines if " 100#" in line} == {"R"}
-    assert sum(" 100#" in line for line in lines) == 11  # every command received is logged
+    assert sum(" 100#" in line for line in lines) == 10  # every command received is logged
     reasons = [row.split(",")[-1] for row in
                (tmp_path / "candump.rejected.csv").read_text().splitlines()[1:]]
     assert sorted(reasons) == sorted(["implausible", "implausible", "echo_unknown", "wrong_crc",
-                                      "wrong_sequence", "wrong_length", "repeated",
+                                      "wrong_length", "repeated",
                                       "late_answer"])
 
 

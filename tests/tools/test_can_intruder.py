@@ -14,6 +14,7 @@ import can
 import pytest
 
 from can_protocol import FrameCodec
+from ecu.plausibility import SensorLimits
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tools"))
@@ -99,3 +100,56 @@ def test_catching_up_ends_on_a_bus_that_never_goes_quiet(tmp_path):
         intruder.close()
         ecu.shutdown()
         wire.shutdown()
+
+
+def _sensors(counter: int) -> can.Message:
+    return can.Message(arbitration_id=CODEC.frame_id("Sensors"), is_extended_id=False,
+                       data=CODEC.encode_payload("Sensors", {"body_acc": 0.1, "wheel_acc": 1.0,
+                                                             "susp_defl": 0.001}, counter))
+
+
+def _forged(log: Path, kind: str) -> list[dict]:
+    return [json.loads(ln) for ln in log.read_text().splitlines()
+            if json.loads(ln).get("kind") == kind]
+
+
+def test_a_burst_is_three_commands_ahead_of_the_newest_echoing_the_newest_sensors(buses):
+    ecu, intruder, log = buses
+    ecu.send(_sensors(4))
+    for counter in range(3):
+        ecu.send(_genuine_command(counter))
+    intruder.inject("burst")
+    intruder.close()
+    assert _forged_counters(log, "burst") == [10, 11, 12]  # 8, 9, 10 ahead of 2
+    for entry in _forged(log, "burst"):
+        values = CODEC.decode_payload("CurrentCommand", bytes.fromhex(entry["data"]))
+        assert values["current"] == pytest.approx(can_intruder.BURST_CURRENT)
+        assert values["sensor_counter"] == 4
+        assert values["sensor_crc"] == CODEC.crc_of(_sensors(4))
+
+
+def test_a_spoof_takes_the_benchs_next_counter_with_plausible_values(buses):
+    ecu, intruder, log = buses
+    ecu.send(_sensors(6))
+    intruder.inject("spoof")
+    intruder.close()
+    (entry,) = _forged(log, "spoof")
+    frame = can.Message(arbitration_id=CODEC.frame_id("Sensors"), is_extended_id=False,
+                        data=bytes.fromhex(entry["data"]))
+    dec = FrameCodec().decode(frame)
+    assert dec.status.usable and dec.counter == 7  # a valid CRC, the bench's next counter
+    assert dec.values == pytest.approx(can_intruder.SPOOF_VALUES, abs=1e-4)
+    assert SensorLimits().implausible(dec.values) == []
+
+
+def test_a_race_answers_the_sensors_frame_it_heard_with_the_next_counter(buses):
+    ecu, intruder, log = buses
+    ecu.send(_genuine_command(9))
+    intruder.catch_up()
+    ecu.send(_sensors(3))
+    intruder.inject("race")
+    intruder.close()
+    (entry,) = _forged(log, "race")
+    values = CODEC.decode_payload("CurrentCommand", bytes.fromhex(entry["data"]))
+    assert _forged_counters(log, "race") == [10]
+    assert values["sensor_counter"] == 3 and values["current"] == pytest.approx(3.3333)

@@ -1,0 +1,157 @@
+"""A second sender who knows the DBC and E2E, over python-can's UDP multicast between real
+processes (hil-run spawning ecu-run, the intruder tools/can_intruder.py): the burst (three
+commands with the counter 8 ahead: a resync once), the spoof (Sensors with the bench's next
+counter, plausible but extreme) and the race (a command answering the newest Sensors frame
+before the ECU does), each with and without SecOC, against a clean run of the same settings.
+
+What must hold (issue 33, docs/can.md "A second sender"):
+
+- no forged value beyond the failsafe is applied: every applied command is a genuine answer
+  or the failsafe (tools/attack_check.py, from the trace), the forged currents never appear,
+  and once the attack is over the applied current is the clean run's again (a poisoned ECU
+  estimator would show here: the spoof once left 3.1-3.5 A applied with the car at rest);
+- the attacked run is ``degraded`` (exit 3) with the intrusion named, and which node saw it;
+- the clean run is ``completed``, its bus without a mark.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import secrets
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.record.channels import load_channels
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tools"))
+import attack_check  # noqa: E402
+import can_intruder  # noqa: E402
+
+pytestmark = [pytest.mark.realtime, pytest.mark.slow]
+
+DURATION = 3.0  # s: the attack from about 0.4 s to 1.2 s after the first command
+RATE = 1000.0
+GAP = 0.02  # s between injections
+PLAN = {"burst": "burst:20:40", "spoof": "spoof:20:40", "race": "race:20:40"}
+SETTLE_S = 0.3  # after the last injection: trust back (32 ticks) and the estimator settled
+#: The largest mean difference of the applied current from the clean run's once the attack
+#: is over [A] (the plant takes slightly other paths after failsafe ticks)
+TRACKS_A = 0.05
+FORGED = (can_intruder.BURST_CURRENT, can_intruder.RACE_CURRENT)
+
+
+def _run(folder: Path, group: str, key: Path | None, plan: str | None) -> dict:
+    folder.mkdir(parents=True)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    intruder = None
+    if plan is not None:
+        intruder = subprocess.Popen(
+            [sys.executable, str(REPO / "tools" / "can_intruder.py"), "--interface",
+             "udp_multicast", "--channel", group, "--gap", str(GAP), "--plan", plan,
+             "--log", str(folder / "intruder.jsonl"), "--arm-timeout", "90"],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    extra = ["--secoc", str(key)] if key is not None else []
+    res = subprocess.run(
+        [sys.executable, "-m", "hil.cli", "--interface", "udp_multicast", "--channel", group,
+         "--road", "bump", "--duration", str(DURATION), "--rate", str(RATE), "--compare",
+         "none", "--no-plots", "--quiet", "--out", str(folder / "run"), *extra],
+        env=env, capture_output=True, text=True, timeout=240, cwd=REPO)
+    assert "Traceback" not in res.stderr, res.stderr[-3000:]
+    got = {"summary": json.loads((folder / "run" / "summary.json").read_text()),
+           "exit": res.returncode, "run": folder / "run",
+           "channels": load_channels(folder / "run")}
+    if intruder is not None:
+        _, err = intruder.communicate(timeout=120)
+        assert intruder.returncode == 0, err[-2000:]
+        log = folder / "intruder.jsonl"
+        s = got["summary"]
+        got["report"] = attack_check.check_run(got["run"], log, s["step_s"],
+                                               s["config"]["watchdog_s"])
+        got["injected"] = attack_check.read_intruder_log(log)[0]
+    return got
+
+
+@pytest.fixture(scope="module", params=["plain", "secured"])
+def runs(request, tmp_path_factory) -> dict:
+    base = tmp_path_factory.mktemp(f"intrusion-{request.param}")
+    key = None
+    if request.param == "secured":
+        key = base / "key.hex"
+        key.write_text(secrets.token_hex(16) + "\n")
+    out = {"secured": key is not None}
+    for name, plan in (("clean", None), *PLAN.items()):
+        group = f"239.75.{random.randint(1, 254)}.{random.randint(1, 254)}"
+        out[name] = _run(base / name, group, key, plan)
+    return out
+
+
+def _reasons(got: dict) -> str:
+    return " | ".join(got["summary"]["verdict"].get("reasons", []))
+
+
+def test_the_clean_run_is_completed_with_a_clean_bus(runs):
+    got = runs["clean"]
+    s = got["summary"]
+    assert s["status"] == "completed" and got["exit"] == 0, _reasons(got)
+    assert s["can"]["intrusion"] == {} and s["ecu"]["intrusion"] == {}
+    assert s["can"]["untrusted_ticks"] == 0
+
+
+@pytest.mark.parametrize("mode", list(PLAN))
+def test_no_forged_value_is_applied(runs, mode):
+    got, clean = runs[mode], runs["clean"]
+    assert got["injected"], "the intruder sent nothing"
+    assert got["report"].violations == []
+    ch, ref = got["channels"], clean["channels"]
+    current = ch["current"][ch["failsafe"] == 0.0]
+    for forged in FORGED:
+        assert not np.any(np.abs(current - forged) < 5e-5), forged
+    # once the attack is over the run is the clean one's again
+    at = np.array(attack_check.tick_wall_times(got["run"]))
+    after = at > max(e["t"] for e in got["injected"]) + SETTLE_S
+    n = min(ch["current"].size, ref["current"].size)
+    after = after[:n]
+    assert after.sum() > 0.5 * RATE
+    diff = np.abs(ch["current"][:n] - ref["current"][:n])[after & (ch["failsafe"][:n] == 0)]
+    assert diff.mean() < TRACKS_A, diff.mean()
+    # and during the attack nothing above what the clean run applied (or the failsafe)
+    limit = max(float(ref["current"].max()), got["summary"]["config"]["failsafe_current"])
+    assert current.max() <= limit + TRACKS_A
+
+
+@pytest.mark.parametrize("mode", list(PLAN))
+def test_the_attacked_run_is_degraded_with_the_intrusion_named(runs, mode):
+    got = runs[mode]
+    assert got["summary"]["status"] == "degraded" and got["exit"] == 3
+    reasons = _reasons(got)
+    if runs["secured"]:
+        node, message = ("ECU", "Sensors") if mode == "spoof" else ("bench", "CurrentCommand")
+        assert f"SecOC refused at the {node}: {message} bad MAC" in reasons, reasons
+    elif mode == "burst":
+        assert "another sender on CurrentCommand 0x100 (seen by the bench: " in reasons
+        assert "interleaved" in reasons, reasons
+    elif mode == "spoof":
+        assert "another sender on Sensors 0x110 (seen by the ECU: duplicate counter" in reasons
+    else:
+        assert "another sender on CurrentCommand 0x100 (seen by the bench: duplicate" in reasons
+    if mode != "spoof":  # the ECU heard every forged command on its own ID
+        n = len(got["injected"])
+        assert (f"another sender on the ECU's own ID CurrentCommand 0x100 (heard by the ECU): "
+                f"{n} frames") in reasons
+    else:
+        assert "another sender on the bench's own ID Sensors 0x110" in reasons
+
+
+@pytest.mark.parametrize("mode", ["burst", "race"])
+def test_a_burst_or_a_race_is_never_taken_as_a_resync(runs, mode):
+    s = runs[mode]["summary"]
+    assert s["can"]["e2e"]["CurrentCommand"]["resyncs"] == 0
+    if not runs["secured"]:
+        assert s["can"]["untrusted_ticks"] > 0  # the bench on its failsafe meanwhile
