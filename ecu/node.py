@@ -661,6 +661,7 @@ class EcuNode:
             },
             "failsafe_entries": self.failsafe_entries,
             "untrusted_entries": self.untrusted_entries,
+            "burst_max": self.watch.burst_max(),
             "intrusion": self.watch.report(self.clock(), self._id_of(),
                                            self.wall_clock() - self.clock()),
             "failsafe_entries_held_up": self.failsafe_held_up,
