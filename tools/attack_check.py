@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -141,6 +142,28 @@ def tick_wall_times(run: Path) -> list[float]:
             if m.arbitration_id == sensors_id and not m.is_rx]
     n = int(load_channels(Path(run))["t"].size)
     return sent[len(sent) - n:]
+
+
+def against_clean(run: Path, clean: Path, injected: list[dict], forged: tuple[float, ...],
+                  settle_s: float) -> dict:
+    """The applied current of an attacked ``run`` against a ``clean`` run of the same
+    settings, from their channels: ``forged_applied``, the ticks off the failsafe whose
+    current is one of ``forged`` [A]; ``max_a`` of those ticks and the clean run's
+    ``clean_max_a``; ``after_mean_diff_a``, the mean difference [A] from the clean run over
+    the ``after_ticks`` off the failsafe from ``settle_s`` [s] after the last injection (an
+    ECU whose state a forgery poisoned would not come back)."""
+    ch, ref = load_channels(Path(run)), load_channels(Path(clean))
+    n = min(ch["current"].size, ref["current"].size)
+    current, on = ch["current"][:n], ch["failsafe"][:n] == 0.0
+    at = np.array(tick_wall_times(Path(run)))[:n]
+    after = on & (at > max(e["t"] for e in injected) + settle_s)
+    diff = np.abs(current - ref["current"][:n])[after]
+    return {"forged_applied": int(sum(np.count_nonzero(on & (np.abs(current - f) < 5e-5))
+                                      for f in forged)),
+            "max_a": float(current[on].max()) if on.any() else 0.0,
+            "clean_max_a": float(ref["current"].max()),
+            "after_mean_diff_a": float(diff.mean()) if diff.size else float("nan"),
+            "after_ticks": int(after.sum())}
 
 
 def flood_window(intruder_log: Path) -> tuple[float, float] | None:

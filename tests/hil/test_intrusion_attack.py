@@ -24,10 +24,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
-
-from hil.record.channels import load_channels
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tools"))
@@ -65,8 +62,7 @@ def _run(folder: Path, group: str, key: Path | None, plan: str | None) -> dict:
         env=env, capture_output=True, text=True, timeout=240, cwd=REPO)
     assert "Traceback" not in res.stderr, res.stderr[-3000:]
     got = {"summary": json.loads((folder / "run" / "summary.json").read_text()),
-           "exit": res.returncode, "run": folder / "run",
-           "channels": load_channels(folder / "run")}
+           "exit": res.returncode, "run": folder / "run"}
     if intruder is not None:
         _, err = intruder.communicate(timeout=120)
         assert intruder.returncode == 0, err[-2000:]
@@ -106,24 +102,17 @@ def test_the_clean_run_is_completed_with_a_clean_bus(runs):
 
 @pytest.mark.parametrize("mode", list(PLAN))
 def test_no_forged_value_is_applied(runs, mode):
-    got, clean = runs[mode], runs["clean"]
+    got = runs[mode]
     assert got["injected"], "the intruder sent nothing"
     assert got["report"].violations == []
-    ch, ref = got["channels"], clean["channels"]
-    current = ch["current"][ch["failsafe"] == 0.0]
-    for forged in FORGED:
-        assert not np.any(np.abs(current - forged) < 5e-5), forged
-    # once the attack is over the run is the clean one's again
-    at = np.array(attack_check.tick_wall_times(got["run"]))
-    after = at > max(e["t"] for e in got["injected"]) + SETTLE_S
-    n = min(ch["current"].size, ref["current"].size)
-    after = after[:n]
-    assert after.sum() > 0.5 * RATE
-    diff = np.abs(ch["current"][:n] - ref["current"][:n])[after & (ch["failsafe"][:n] == 0)]
-    assert diff.mean() < TRACKS_A, diff.mean()
-    # and during the attack nothing above what the clean run applied (or the failsafe)
-    limit = max(float(ref["current"].max()), got["summary"]["config"]["failsafe_current"])
-    assert current.max() <= limit + TRACKS_A
+    cmp = attack_check.against_clean(got["run"], runs["clean"]["run"], got["injected"],
+                                     FORGED, SETTLE_S)
+    assert cmp["forged_applied"] == 0, cmp
+    # once the attack is over the run is the clean one's again ...
+    assert cmp["after_ticks"] > 0.5 * RATE and cmp["after_mean_diff_a"] < TRACKS_A, cmp
+    # ... and during it nothing above what the clean run applied (or the failsafe)
+    failsafe = got["summary"]["config"]["failsafe_current"]
+    assert cmp["max_a"] <= max(cmp["clean_max_a"], failsafe) + TRACKS_A, cmp
 
 
 @pytest.mark.parametrize("mode", list(PLAN))
