@@ -15,7 +15,8 @@ kind                   seen when
                        other data (a genuine repeat carries the same bytes)
 ``too_fast``           the ID carries more frames than its cycle allows: a leaky bucket
                        that fills by one per frame and drains by one per cycle holds more
-                       than ``burst`` frames
+                       than ``burst`` frames (a silence banks the frames it owes, up to
+                       ``CREDIT_CYCLES``: a late sender catching up is no second sender)
 ``own_id``             a frame on an ID this node sends that it did not send
 ``bad_mac`` ...        SecOC refused it (``bad_mac``, ``not_secured``, ``replayed``,
                        ``untimely``): a sender without the key
@@ -43,7 +44,8 @@ from dataclasses import dataclass, field
 from can_protocol.codec import FrameCodec
 from can_protocol.e2e import E2EStatus, next_counter
 
-__all__ = ["ALIVE_CYCLES", "BURST_FRAMES", "CONFLICTS", "TRUST_AFTER", "Mark", "SenderWatch"]
+__all__ = ["ALIVE_CYCLES", "BURST_FRAMES", "CONFLICTS", "CREDIT_CYCLES", "TRUST_AFTER", "Mark",
+           "SenderWatch"]
 
 #: Usable frames in a row, no mark between them, that give an ID in conflict its trust back:
 #: two turns of the 4-bit counter, so that a second sender that shows itself less often than
@@ -54,6 +56,10 @@ TRUST_AFTER = 32
 #: frames it owes back to back, and the ECU answers each, so a stall of the bench shows as a
 #: burst of its length in cycles; 50 covers the stalls of tens of ms of a loaded host.
 BURST_FRAMES = 50
+#: Cycles of silence whose frames a sender may send late, back to back, without being too
+#: fast: the bench's ``queue`` strategy runs a stall's ticks back to back, and the ECU
+#: answers each (a stall of 0.3 s is 300 frames at once at 1 kHz).
+CREDIT_CYCLES = 1000
 #: Cycles the accepted sequence stays alive after its last usable frame (at least 20 ms).
 ALIVE_CYCLES = 20
 _ALIVE_MIN_S = 0.020
@@ -223,7 +229,7 @@ class SenderWatch:
     # -- inside ----------------------------------------------------------------------------
     def _rate(self, name: str, st: _IdState, t: float) -> bool:
         if st.level_t is not None:
-            st.level = max(0.0, st.level - max(0.0, t - st.level_t) / st.cycle_s)
+            st.level = max(-CREDIT_CYCLES, st.level - max(0.0, t - st.level_t) / st.cycle_s)
         st.level += 1.0
         st.level_t = t
         st.level_max = max(st.level_max, st.level)

@@ -137,12 +137,22 @@ def test_frames_faster_than_the_cycle_are_too_fast() -> None:
     assert not rx.watch.trusted("Cmd")
 
 
-def test_a_catch_up_burst_within_the_tolerance_is_not_too_fast() -> None:
+def test_a_late_sender_catching_up_is_not_too_fast_but_a_burst_beyond_the_tolerance_is() -> None:
     rx = Receiver()
     t = _play(rx, 100)
-    for k in range(100, 100 + BURST_FRAMES):  # a stall, then the frames it owed at once
-        rx.rx(k % 16, _genuine(k), t + 0.04 + (k - 100) * 1e-6)
+    # a stall of 300 cycles, then the 300 frames it owed back to back (a queued bench)
+    for k in range(100, 400):
+        rx.rx(k % 16, _genuine(k), t + 0.3 + (k - 100) * 1e-6)
     assert not rx.watch.seen()
+    # on a steady stream, a burst of BURST_FRAMES frames at once is within the tolerance ...
+    t = _play(rx, 2000, t + 0.301, k0=400)
+    for k in range(2400, 2400 + BURST_FRAMES):
+        rx.rx(k % 16, _genuine(k), t + (k - 2400) * 1e-6)
+    assert not rx.watch.seen()
+    # ... and a few more is too fast
+    for k in range(2400 + BURST_FRAMES, 2405 + BURST_FRAMES):
+        rx.rx(k % 16, _genuine(k), t + 1e-4)
+    assert rx.watch.report()["Cmd"]["marks"]["too_fast"]["count"] >= 3
 
 
 def test_a_frame_on_an_own_id_distrusts_the_linked_ids_and_secoc_refusals_only_count() -> None:
