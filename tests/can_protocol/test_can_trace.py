@@ -156,3 +156,53 @@ def test_cli_ambiguous_signal(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     _write_log(log, n=5)
     assert main(["plot", str(log), "counter", "-o", str(tmp_path / "x.png")]) == 1
     assert "Message.counter" in capsys.readouterr().err
+
+
+def test_stats_show_the_marks_of_a_second_sender(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """The bench's view (``T`` its own frames, ``R`` the others'): a burst of three commands
+    8 ahead, a command repeating a counter with other data, and a Sensors frame someone else
+    sent on the bench's own ID."""
+    codec, ecu = FrameCodec(), FrameCodec()
+    log = tmp_path / "candump.log"
+    writer = can.CanutilsLogWriter(str(log), channel="vcan0")
+    t0 = 1_700_000_000.0
+
+    def command(k: int, counter: int | None = None, current: float = 1.0) -> can.Message:
+        values = {"current": current, "c_demand": 2000.0, "sensor_counter": k % 16,
+                  "sensor_crc": 0, "ecu_state": 0, "sensors_ideal": 0}
+        if counter is None:
+            return ecu.encode("CurrentCommand", values, timestamp=t0 + k * PERIOD + 2e-4)
+        return can.Message(timestamp=t0 + k * PERIOD + 3e-4, arbitration_id=0x100,
+                           is_extended_id=False, data=codec.encode_payload(
+                               "CurrentCommand", dict(values, current=2.7183), counter))
+
+    for k in range(60):
+        sensors = codec.encode("Sensors", _sensors(k), timestamp=t0 + k * PERIOD)
+        sensors.is_rx = False
+        writer.on_message_received(sensors)
+        genuine = command(k)
+        writer.on_message_received(genuine)
+        if k == 20:
+            for i in range(3):
+                writer.on_message_received(command(k, (k + 8 + i) % 16))
+        if k == 40:
+            writer.on_message_received(command(k, k % 16))
+            spoof = codec.encode_payload("Sensors", _sensors(0), (k + 1) % 16)
+            writer.on_message_received(can.Message(timestamp=t0 + k * PERIOD + 4e-4,
+                                                   arbitration_id=0x110, is_extended_id=False,
+                                                   data=spoof))
+    writer.stop()
+    stats = trace_stats(read_trace(log))
+    assert stats[0x100].second_sender == {"interleaved": 3, "duplicate_counter": 1}
+    assert stats[0x110].second_sender == {"own_id": 1}
+    assert main(["stats", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"100\s+CurrentCommand\s+duplicate_counter 1, interleaved 3", out)
+    assert re.search(r"110\s+Sensors\s+own_id 1", out)
+
+
+def test_a_clean_trace_has_no_mark(tmp_path: Path) -> None:
+    log = tmp_path / "run.log"
+    _write_log(log)  # losses, a corrupted frame, a true repeat: one sender each
+    assert all(not st.second_sender for st in trace_stats(read_trace(log)).values())
