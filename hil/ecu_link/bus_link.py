@@ -167,15 +167,20 @@ class BusLink:
     # -- receiving -------------------------------------------------------------------------
     def _recv(self, timeout: float) -> can.Message | object | None:
         """One frame, None, or ``_UNREADABLE``; an empty socket tells the trace that every
-        frame received before this read is in it (it writes them in time order)."""
+        frame received before this read is in it (it writes them in time order). A frame
+        keeps the receive time the interface gave it (the kernel's on SocketCAN and UDP
+        multicast), else gets the time it was read, each frame its own."""
         before = time.time()
         try:
             msg = self.bus.recv(timeout)
         except can.CanOperationError:  # a datagram that is no frame: counted, never fatal
             self.rejections.count_undecodable()
             return _UNREADABLE
-        if msg is None and self.trace is not None:
-            self.trace.settle(before)
+        if msg is None:
+            if self.trace is not None:
+                self.trace.settle(before)
+        elif not msg.timestamp:  # an interface that stamps nothing: the time it was read
+            msg.timestamp = time.time()
         return msg
 
     def _receive(self, msg: can.Message) -> None:

@@ -181,3 +181,29 @@ def test_the_trace_keeps_each_frames_receive_time_in_time_order(tmp_path):
     finally:
         bench.shutdown()
         ecu_bus.shutdown()
+
+
+def test_a_frame_without_a_receive_time_gets_the_time_it_was_read():
+    channel = f"no-stamp-{time.monotonic_ns()}"
+    bench, ecu_bus = (can.Bus(interface="virtual", channel=channel) for _ in range(2))
+    plain_recv = bench.recv
+
+    def recv_unstamped(timeout=None):
+        msg = plain_recv(timeout)
+        if msg is not None:
+            msg.timestamp = 0.0
+        return msg
+
+    bench.recv = recv_unstamped
+    try:
+        link = BusLink(bench, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=1.0,
+                       policy=ReceptionPolicy(drain_s=1.0))
+        ecu_bus.send(FrameCodec().encode("EcuStatus", {
+            "ecu_state": 0, "sensors_ideal": 0, "controller_id": 1, "fault_codes": 0,
+            "crc_errors": 0, "lost_frames": 0, "repeated_frames": 0, "failsafe_entries": 0}))
+        before = time.time()
+        msg = link._recv(0.1)
+        assert before <= msg.timestamp <= time.time()
+    finally:
+        bench.shutdown()
+        ecu_bus.shutdown()
