@@ -16,7 +16,9 @@ kind                   seen when
 ``too_fast``           the ID carries more frames than its cycle allows: a leaky bucket
                        that fills by one per frame and drains by one per cycle holds more
                        than ``burst`` frames (a silence banks the frames it owes, up to
-                       ``CREDIT_CYCLES``: a late sender catching up is no second sender)
+                       ``CREDIT_CYCLES``: a late sender catching up is no second sender);
+                       then the bucket starts again from empty (a genuine stream keeps
+                       its level: it would stay over for ever)
 ``own_id``             a frame on an ID this node sends that it did not send
 ``bad_mac`` ...        SecOC refused it (``bad_mac``, ``not_secured``, ``replayed``,
                        ``untimely``): a sender without the key
@@ -233,7 +235,10 @@ class SenderWatch:
         st.level += 1.0
         st.level_t = t
         st.level_max = max(st.level_max, st.level)
-        return st.level > self.burst + 1.0 and self._mark(name, Mark.TOO_FAST, t)
+        if st.level <= self.burst + 1.0:
+            return False
+        st.level = 0.0  # the frames ahead of the cycle are counted: a new budget from here
+        return self._mark(name, Mark.TOO_FAST, t)
 
     def _mark(self, name: str, mark: Mark, t: float, n: int = 1) -> bool:
         """Count ``n`` frames of ``mark`` on ``name`` at ``t``; True (a conflict, for

@@ -245,8 +245,9 @@ class BusLink:
     def _untrusted(self, dec: Decoded, msg: can.Message, name: str) -> None:
         """A frame that passed E2E on an ID in conflict: it keeps the sequence, a command
         that answers a Sensors frame ends the wait for an answer (the ECU is alive), and
-        nothing of it is used."""
-        self.codec.keep_in_sequence(dec)
+        nothing of it is used. The sequence stays alive from its arrival: E2E must not take
+        the other sender's sequence for a restart meanwhile."""
+        self.codec.keep_in_sequence(dec, msg.timestamp)
         if name == _COMMAND:
             counter, crc = int(dec.values["sensor_counter"]), int(dec.values["sensor_crc"])
             if self._history.match(counter, crc, msg.timestamp)[0] in (Echo.PENDING,

@@ -34,7 +34,8 @@ def bus_reasons(can: dict, ecus: list[dict], step_s: float | None,
                 commands_named: bool = False) -> list[str]:
     """Why the bus of a run was not clean, from the bench's ``can`` summary and the ECUs'
     summaries, node by node (``step_s`` [s]: the tick; ``commands_named``: the bench's
-    refused commands are named already, beside the gap they left)."""
+    refused commands are named already, beside the gap they left; SecOC's are named
+    anyway)."""
     reasons = []
     for part, who in ((can, "the bench"), *((e, "the ECU") for e in ecus)):
         reasons += _intrusion_reasons(part, who, step_s)
@@ -87,12 +88,11 @@ def _refusal_reasons(part: dict, who: str, skip_commands: bool) -> list[str]:
     rejected = part.get("rejected") or {}
     secoc, other = [], []
     for message, kinds in sorted((rejected.get("by_message") or {}).items()):
-        if skip_commands and message == "CurrentCommand":
-            continue
+        named = skip_commands and message == "CurrentCommand"
         for kind, n in sorted(kinds.items()):
             if kind in SECOC_KINDS:
                 secoc.append(f"{message} {SECOC_KINDS[kind]} {n}")
-            elif kind not in TIMING_KINDS | _INTRUSION_KINDS:
+            elif not named and kind not in TIMING_KINDS | _INTRUSION_KINDS:
                 other.append(f"{message} {kind.replace('_', ' ')} {n}")
     foreign = rejected.get("foreign_ids") or {}
     other += [f"foreign ID {key} {n}" for key, n in sorted(foreign.items())]

@@ -132,9 +132,15 @@ def test_frames_faster_than_the_cycle_are_too_fast() -> None:
     for k in range(200):
         rx.rx(k % 16, _genuine(k), k * CYCLE / 4)
     marks = rx.watch.report()["Cmd"]["marks"]
-    first = round((BURST_FRAMES + 1) / 0.75)  # frames before the bucket runs over
-    assert marks["too_fast"]["count"] == pytest.approx(200 - first, abs=2)
-    assert not rx.watch.trusted("Cmd")
+    # frame k holds 1 + 0.75 k: over BURST_FRAMES + 1 from k = 67 on; counted, the bucket
+    # starts again from empty and runs over 68 or 69 frames later (0.75 * 68 is 51 within
+    # rounding); the next would be past the stream
+    assert BURST_FRAMES == 50
+    assert marks["too_fast"]["count"] == 2
+    assert marks["too_fast"]["first_s"] == pytest.approx(67 * CYCLE / 4)
+    assert marks["too_fast"]["last_s"] == pytest.approx(135.5 * CYCLE / 4, abs=CYCLE / 4)
+    # each a conflict: 32 clean frames give the trust back, the next excess takes it again
+    assert rx.watch.report()["Cmd"]["entries"] == 2
 
 
 def test_a_late_sender_catching_up_is_not_too_fast_but_a_burst_beyond_the_tolerance_is() -> None:
@@ -152,7 +158,7 @@ def test_a_late_sender_catching_up_is_not_too_fast_but_a_burst_beyond_the_tolera
     # ... and a few more is too fast
     for k in range(2400 + BURST_FRAMES, 2405 + BURST_FRAMES):
         rx.rx(k % 16, _genuine(k), t + 1e-4)
-    assert rx.watch.report()["Cmd"]["marks"]["too_fast"]["count"] >= 3
+    assert rx.watch.report()["Cmd"]["marks"]["too_fast"]["count"] == 1
 
 
 def test_a_frame_on_an_own_id_distrusts_the_linked_ids_and_secoc_refusals_only_count() -> None:

@@ -29,10 +29,11 @@ import can_intruder  # noqa: E402
 pytestmark = pytest.mark.guest
 
 RATE = 100.0
-DURATION = 12.0  # s: the plan ends about 6 s after the first command; the rest recovery
+DURATION = 12.0  # s: the plan ends about 6.6 s after the first command; the rest recovery
 GAP = 0.04
-PLAN = "burst:20:15,spoof:70:15,race:120:15"
-SETTLE_S = 1.0  # trust back after 32 ticks (0.32 s at 100 Hz), the estimator settled
+#: the intruder arms at the first command, 1 s of standstill (and a slow guest) before tick 0
+PLAN = "burst:50:15,spoof:100:15,race:150:15"
+SETTLE_S = 1.5  # trust back after 32 ticks (0.32 s at 100 Hz), the car at rest again
 TRACKS_A = 0.05
 FORGED = (can_intruder.BURST_CURRENT, can_intruder.RACE_CURRENT)
 RUNS = ("clean", "attacked", "clean-secured", "attacked-secured")

@@ -33,13 +33,16 @@ import can_intruder  # noqa: E402
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
-DURATION = 3.0  # s: the attack from about 0.4 s to 1.2 s after the first command
+DURATION = 4.0  # s: the attack from about 0.6 s to 1.4 s of the ticks (after 1 s standstill)
 RATE = 1000.0
 GAP = 0.02  # s between injections
-PLAN = {"burst": "burst:20:40", "spoof": "spoof:20:40", "race": "race:20:40"}
-SETTLE_S = 0.3  # after the last injection: trust back (32 ticks) and the estimator settled
+#: the intruder arms at the first command, 1 s of standstill before tick 0: slot 80 of 20 ms
+PLAN = {"burst": "burst:80:40", "spoof": "spoof:80:40", "race": "race:80:40"}
+#: After the last injection: trust back (32 ticks), the car back at rest after the bump (the
+#: failsafe ticks send the plant along another path for a while: 0.3 A apart for 0.7 s)
+SETTLE_S = 1.0
 #: The largest mean difference of the applied current from the clean run's once the attack
-#: is over [A] (the plant takes slightly other paths after failsafe ticks)
+#: is over and the car at rest [A] (a poisoned ECU applied 3.1-3.5 A there, the clean 0 A)
 TRACKS_A = 0.05
 FORGED = (can_intruder.BURST_CURRENT, can_intruder.RACE_CURRENT)
 
