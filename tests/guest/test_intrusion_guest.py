@@ -22,6 +22,8 @@ from pathlib import Path
 import pytest
 from qemu_guest import REPO_ROOT, project_command
 
+from hil.config import flat_config
+
 sys.path.insert(0, str(REPO_ROOT / "tools"))
 import attack_check  # noqa: E402
 import can_intruder  # noqa: E402
@@ -92,7 +94,7 @@ def guest_runs(guest_script_once) -> dict:
                 (folder / "intruder.out").read_text()[-2000:])
             s, log = got["summary"], folder / "intruder.jsonl"
             got["report"] = attack_check.check_run(got["run"], log, s["step_s"],
-                                                   s["config"]["watchdog_s"])
+                                                   flat_config(s["config"])["watchdog_s"])
             got["injected"] = attack_check.read_intruder_log(log)[0]
         out[name] = got
     return out
@@ -122,7 +124,7 @@ def test_no_forged_value_is_applied_on_vcan0(guest_runs, secured):
                                      SETTLE_S)
     assert cmp["forged_applied"] == 0, cmp
     assert cmp["after_ticks"] > RATE and cmp["after_mean_diff_a"] < TRACKS_A, cmp
-    failsafe = got["summary"]["config"]["failsafe_current"]
+    failsafe = flat_config(got["summary"]["config"])["failsafe_current"]
     assert cmp["max_a"] <= max(cmp["clean_max_a"], failsafe) + TRACKS_A, cmp
 
 

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import pytest
 
+from hil.config import flat_config
+
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tools"))
 import attack_check  # noqa: E402
@@ -72,7 +74,7 @@ def _run(folder: Path, group: str, key: Path | None, plan: str | None) -> dict:
         log = folder / "intruder.jsonl"
         s = got["summary"]
         got["report"] = attack_check.check_run(got["run"], log, s["step_s"],
-                                               s["config"]["watchdog_s"])
+                                               flat_config(s["config"])["watchdog_s"])
         got["injected"] = attack_check.read_intruder_log(log)[0]
     return got
 
@@ -114,7 +116,7 @@ def test_no_forged_value_is_applied(runs, mode):
     # once the attack is over the run is the clean one's again ...
     assert cmp["after_ticks"] > 0.5 * RATE and cmp["after_mean_diff_a"] < TRACKS_A, cmp
     # ... and during it nothing above what the clean run applied (or the failsafe)
-    failsafe = got["summary"]["config"]["failsafe_current"]
+    failsafe = flat_config(got["summary"]["config"])["failsafe_current"]
     assert cmp["max_a"] <= max(cmp["clean_max_a"], failsafe) + TRACKS_A, cmp
 
 
