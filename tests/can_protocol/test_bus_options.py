@@ -137,7 +137,8 @@ def test_a_bus_that_came_up_classic_is_refused_for_fd():
     fd_bus.shutdown()
 
 
-STATUS = {"bench_state": 1, "sim_time": 0.0, "overruns": 0, "cmd_e2e_errors": 0}
+STATUS = {"bench_state": 1, "untrusted_sender": 0, "sim_time": 0.0, "overruns": 0,
+          "cmd_e2e_errors": 0}
 
 
 def test_the_codec_sends_the_format_of_the_bus():
