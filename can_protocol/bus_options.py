@@ -63,10 +63,27 @@ COMMAND_LINE = "command line"
 PYTHON_CAN_CONFIG = "python-can configuration (file or CAN_* environment)"
 
 
+#: What each of python-can's bus options does here (its own help is generic).
+_HELP = {
+    "bitrate": "nominal (arbitration) bit rate [bit/s]: the bus-load check's, and the "
+               "interface's where its bus class takes one (default 500000 for the check)",
+    "fd": "CAN FD: every frame both nodes send is a CAN FD frame, with bit rate switch when "
+          "the data phase is faster; refused where the interface has no CAN FD",
+    "data_bitrate": "CAN FD data-phase bit rate [bit/s] (needs --fd or --secoc; default "
+                    "2000000 for the bus-load check)",
+    "timing": "python-can's bit timing, e.g. f_clock=8000000 brp=1 tseg1=5 tseg2=2 sjw=1 "
+              "nof_samples=1, or nom_*/data_* ones with --fd; refused where the interface "
+              "takes none",
+    "bus_kwargs": "keyword arguments of the interface's bus class, e.g. port=43117 "
+                  "hop_limit=1 for udp_multicast, app_name=... for vector; refused where the "
+                  "bus class names no such parameter (and ignores the rest); recorded",
+}
+
+
 def add_bus_options(parser: argparse.ArgumentParser, group_title: str | None = None) -> None:
     """python-can's bus options on ``parser`` (``can.cli.add_bus_arguments``); the interface
-    is checked by :meth:`CanBusOptions.check_interface_name` (one line naming the valid ones)
-    rather than by argparse's choices."""
+    is checked by :meth:`CanBusOptions.resolved` (one line naming the valid ones) rather than
+    by argparse's choices."""
     add_bus_arguments(parser, group_title=group_title)
     for action in parser._actions:
         if action.dest == "interface":
@@ -74,9 +91,8 @@ def add_bus_options(parser: argparse.ArgumentParser, group_title: str | None = N
             action.metavar = "INTERFACE"
             action.help = (f"python-can interface: {', '.join(sorted(can.VALID_INTERFACES))} "
                            "(left out: python-can's config file or CAN_INTERFACE)")
-        elif action.dest == "bus_kwargs":
-            action.help += (" Refused where the interface's bus class names no such "
-                            "parameter and ignores the rest; recorded in summary.json.")
+        elif action.dest in _HELP:
+            action.help = _HELP[action.dest]
 
 
 def timing_from_dict(values: Mapping[str, int] | None) -> can.BitTiming | can.BitTimingFd | None:

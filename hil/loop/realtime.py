@@ -95,6 +95,9 @@ class RealtimeSession:
               if options.fd else "")
         say(f"bus: {self.choice.interface} '{self.choice.channel}'{fd} ({self.choice.reason})"
             f"; {load.summary()}")
+        if self.choice.unchecked:
+            say(f"bus: note: python-can's '{self.choice.interface}' bus class reads its own "
+                f"keyword arguments; {', '.join(self.choice.unchecked)} handed over unchecked")
         summary["can"] = {**self.choice.to_json(),
                           "bus_load_percent": round(100 * load.load, 2)}
         self.bus: can.BusABC = open_bus(self.choice)
