@@ -38,6 +38,7 @@ def measure_udp(count: int = 2000, period_s: float = 0.002, secoc_key: bytes | N
         extra = ["--watchdog-ms", "1000"]
         if secoc_key is not None:
             (Path(tmp) / "key.hex").write_text(secoc_key.hex() + "\n")
+            (Path(tmp) / "key.hex").chmod(0o600)  # a key file others can read is refused
             extra += ["--secoc", str(Path(tmp) / "key.hex")]
         ecu = EcuProcess(choice, controller="mixed", sensors="estimated",
                          rate_hz=1.0 / period_s, log_path=Path(tmp) / "ecu.log",

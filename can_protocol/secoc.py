@@ -22,6 +22,7 @@ two more signals), for tools that decode a trace of secured frames.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import enum
 import hmac
@@ -41,11 +42,14 @@ __all__ = [
     "AUTHENTIC_LENGTH",
     "FV_BYTES",
     "MAC_BYTES",
+    "READABLE_KEY_OPTION",
     "SECURED_LENGTH",
     "SecOc",
     "SecOcKeyError",
     "SecOcStatus",
     "Verified",
+    "add_readable_key_option",
+    "key_of_options",
     "load_key",
     "parse_key",
     "secured_database",
@@ -79,15 +83,51 @@ def parse_key(text: str, where: str = "the key") -> bytes:
     return key
 
 
-def load_key(path: str | Path) -> bytes:
-    """Read a key file (see :func:`parse_key`); one-line :class:`SecOcKeyError` otherwise."""
+#: The option of every command that loads a key (hil-run, ecu-run, can-trace) to accept a
+#: key file that group or others may open.
+READABLE_KEY_OPTION = "--secoc-readable-key-ok"
+#: The permission bits that open a file to its group or to others.
+_OPEN_BITS = 0o077
+
+
+def load_key(path: str | Path, readable_ok: bool = False) -> bytes:
+    """Read a key file (see :func:`parse_key`); one-line :class:`SecOcKeyError` otherwise.
+
+    As ssh refuses a private key that others can read, a key file whose permissions let its
+    group or others at it (any of the bits 0o077) is refused before it is read, unless
+    ``readable_ok`` (:data:`READABLE_KEY_OPTION`). No message ever holds the key.
+    """
     p = Path(path)
     try:
+        mode = p.stat().st_mode & 0o7777
+        if mode & _OPEN_BITS and not readable_ok:
+            raise SecOcKeyError(f"the SecOC key file '{p}' is open to its group or others "
+                                f"(mode {mode:04o}); make it private (chmod 600 '{p}') or "
+                                f"accept it with {READABLE_KEY_OPTION}")
         text = p.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         why = getattr(exc, "strerror", None) or type(exc).__name__
         raise SecOcKeyError(f"cannot read the SecOC key file '{p}': {why}") from None
     return parse_key(text, f"the SecOC key file '{p}'")
+
+
+def add_readable_key_option(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """Add :data:`READABLE_KEY_OPTION` (dest ``secoc_readable_key_ok``) to a command that
+    loads a ``--secoc`` key file."""
+    parser.add_argument(READABLE_KEY_OPTION, dest="secoc_readable_key_ok", action="store_true",
+                        help="accept a --secoc key file that its group or others can read "
+                             "(refused otherwise, as ssh refuses such a private key)")
+
+
+def key_of_options(path: str | Path | None, readable_ok: bool) -> bytes | None:
+    """The key of ``--secoc PATH`` (None without one); :data:`READABLE_KEY_OPTION` without a
+    key file is refused in one line."""
+    if path is None:
+        if readable_ok:
+            raise SecOcKeyError(f"{READABLE_KEY_OPTION} applies to a --secoc key file; give "
+                                "--secoc KEYFILE or drop it")
+        return None
+    return load_key(path, readable_ok)
 
 
 class SecOcStatus(enum.StrEnum):

@@ -70,7 +70,22 @@ def read_trace(path: str | Path) -> list[can.Message]:
         ) from None
     except Exception as exc:  # python-can readers raise assorted errors on garbage
         raise TraceError(f"cannot parse {p}: {type(exc).__name__}: {exc}") from None
+    if not out and p.stat().st_size and not _is_bus_logging(p):
+        raise TraceError(f"{p} is not a CAN trace: no frame in it (give a candump -L log, "
+                         ".asc/.blf/.csv/.trc, or MDF4 bus logging such as a run's trace.mf4; "
+                         "a run's channels.mf4 holds its channels, not frames)")
     return out
+
+
+def _is_bus_logging(path: Path) -> bool:
+    """Whether an MDF4 file holds CAN bus logging (a trace with no frame yet is a trace)."""
+    if path.suffix.lower() != ".mf4":
+        return False
+    from asammdf import MDF  # heavy; only for an MDF4 file without a frame
+
+    with MDF(path) as mdf:
+        return any(ch.name.startswith("CAN_DataFrame") for group in mdf.groups
+                   for ch in group.channels)
 
 
 def rejects_path(log: str | Path) -> Path:

@@ -12,7 +12,8 @@
 ``--secoc KEYFILE`` verifies the MAC and freshness of secured frames (without it they are read
 from their authentic part, unverified). ``stats`` also counts the refusals a bench logged
 beside the trace (``LOG`` with the suffix ``.rejected.csv``), per ID and reason.
-Errors end as one line ``can-trace: error: ...`` and exit status 1 (``--debug``: traceback).
+Errors (a file that is not a trace, a bad key file, ...) end as one line
+``can-trace: error: ...`` and exit status 2 (``--debug``: traceback).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from collections.abc import Sequence
 
 from can_protocol.codec import load_database
 from can_protocol.errors import CanProtocolError
-from can_protocol.secoc import load_key, secured_database
+from can_protocol.secoc import add_readable_key_option, key_of_options, secured_database
 from can_protocol.trace import (
     decode_trace,
     iter_table,
@@ -50,7 +51,7 @@ def _load_db(args: argparse.Namespace):
 
 
 def _key(args: argparse.Namespace) -> bytes | None:
-    return load_key(args.secoc) if args.secoc else None
+    return key_of_options(args.secoc or None, args.secoc_readable_key_ok)
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
@@ -131,7 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--dbc", default=None, help="DBC file (default: the shipped one)")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--secoc", metavar="KEYFILE",
-                        help="verify SecOC frames with this key (32 hex digits on one line)")
+                        help="verify SecOC frames with this key (32 hex digits on one line, "
+                             "readable by its owner only)")
+    add_readable_key_option(parser)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("decode", help="table of physical values per frame")
@@ -160,12 +163,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``can-trace``; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
+        _key(args)  # a key file that is refused is refused before any trace is read
         return int(args.func(args))
     except CanProtocolError as exc:
         if args.debug:
             raise
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     except BrokenPipeError:  # e.g. piped into head
         return 0
 

@@ -29,7 +29,7 @@ import can
 from can_protocol import CanProtocolError, FrameCodec, load_database
 from can_protocol.bus_options import CanBusOptions, add_bus_options, check_interface, check_opened
 from can_protocol.errors import BusOptionError
-from can_protocol.secoc import SecOc, load_key
+from can_protocol.secoc import SecOc, add_readable_key_option, key_of_options
 from can_protocol.transport import open_bus
 from ecu.core import EcuCore
 from ecu.errors import EcuError, ParameterError
@@ -120,8 +120,10 @@ def _add_model_file_arguments(ecu: argparse._ArgumentGroup) -> None:
     ecu.add_argument(
         "--secoc", type=Path, default=None, metavar="KEYFILE",
         help="authenticated CAN FD frames (AUTOSAR SecOC, AES-128 CMAC) with the key in "
-             "KEYFILE (32 hex digits on one line); frames without a valid MAC are refused",
+             "KEYFILE (32 hex digits on one line, readable by its owner only); frames "
+             "without a valid MAC are refused",
     )
+    add_readable_key_option(ecu)
     ecu.add_argument(
         "--no-mr-model",
         action="store_true",
@@ -241,7 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             receive_spin=_receive_spin(args),
         )
         core = _build_core(args)
-        secoc = SecOc(load_key(args.secoc)) if args.secoc is not None else None
+        key = key_of_options(args.secoc, args.secoc_readable_key_ok)
+        secoc = SecOc(key) if key is not None else None
         options = _bus_options(args)
         codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
                            frame_format=options.frame_format())

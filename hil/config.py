@@ -25,7 +25,7 @@ from typing import Any
 
 from can_protocol.bus_options import CanBusOptions, timing_from_dict
 from can_protocol.reception import ECHO_WINDOW
-from can_protocol.secoc import SecOcKeyError, load_key
+from can_protocol.secoc import SecOcKeyError, key_of_options
 from ecu.errors import EcuError
 from ecu.laws import check_law_options
 from hil.errors import ConfigError
@@ -204,17 +204,17 @@ class BusOptions:
     force_bus_load: bool = False
     dbc: Path | None = None
     secoc_key: Path | None = None  # SecOC key file (32 hex digits): authenticated CAN FD frames
+    secoc_readable_key_ok: bool = False  # accept a key file its group or others can read
     frame_scaling: bool = True  # offline: every frame through the DBC's scaling
 
     def check_bus(self, offline: bool) -> None:
-        """Refuse a SecOC key offline or one that cannot be read."""
-        if self.secoc_key is None:
-            return
-        if offline:
+        """Refuse a SecOC key offline, one that cannot be read or that others can read (unless
+        ``secoc_readable_key_ok``)."""
+        if self.secoc_key is not None and offline:
             raise ConfigError("--secoc authenticates CAN frames; an --offline run has no "
                               "bus (drop one of them)")
         try:
-            load_key(self.secoc_key)
+            key_of_options(self.secoc_key, self.secoc_readable_key_ok)
         except SecOcKeyError as exc:
             raise ConfigError(f"--secoc: {exc}") from None
 

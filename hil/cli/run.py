@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from can_protocol.bus_options import CanBusOptions, add_bus_options
+from can_protocol.secoc import add_readable_key_option
 from hil.config import (
     DEFAULT_CATCH_UP_LAG,
     DEFAULT_OVERRUN_LIMIT_PER_10K,
@@ -181,7 +182,9 @@ def _add_bus(p: argparse.ArgumentParser) -> None:
                      help="run even when the bus would be loaded beyond 100 %%")
     bus.add_argument("--secoc", dest="secoc_key", type=Path, metavar="KEYFILE",
                      help="authenticated frames (AUTOSAR SecOC, AES-128 CMAC, CAN FD) on both "
-                          "sides, key file: 32 hex digits on one line (see docs/can.md)")
+                          "sides, key file: 32 hex digits on one line, readable by its owner "
+                          "only (see docs/can.md)")
+    add_readable_key_option(bus)
 
 
 def _add_faults(p: argparse.ArgumentParser) -> None:
@@ -262,7 +265,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
         ecu_period_s=None if args.ecu_period_ms is None else args.ecu_period_ms / 1e3,
         ecu_receive_spin_s=(None if args.ecu_receive_spin_us is None
                             else args.ecu_receive_spin_us * 1e-6),
-        secoc_key=args.secoc_key, trace_channel=args.trace_channel,
+        secoc_key=args.secoc_key, secoc_readable_key_ok=args.secoc_readable_key_ok,
+        trace_channel=args.trace_channel,
         full_trace=args.full_trace, bus_monitor=not args.no_bus_monitor)
 
 

@@ -160,11 +160,12 @@ class ReceptionPolicy:
 
     @classmethod
     def for_run(cls, plant_parameters: Mapping[str, float], h: float,
-                secoc_key: Path | None = None,
+                secoc_key: Path | None = None, readable_ok: bool = False,
                 ecu_period_s: float | None = None) -> ReceptionPolicy:
         """The policy of a run: the plant's limits, a read budget of a quarter of the step
-        ``h`` [s], SecOC with the key of ``secoc_key`` when given, commands every tick (or
-        every ``ecu_period_s`` [s] when that is shorter)."""
-        secoc = SecOc(load_key(secoc_key)) if secoc_key is not None else None
+        ``h`` [s], SecOC with the key of ``secoc_key`` when given (``readable_ok``: also
+        from a file its group or others can read), commands every tick (or every
+        ``ecu_period_s`` [s] when that is shorter)."""
+        secoc = SecOc(load_key(secoc_key, readable_ok)) if secoc_key is not None else None
         return cls(CommandLimits.from_parameters(plant_parameters), secoc,
                    drain_s=DEFAULT_DRAIN_SHARE * h, cycle_s=min(h, ecu_period_s or h))

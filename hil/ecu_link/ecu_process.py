@@ -11,6 +11,7 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
+from can_protocol.secoc import READABLE_KEY_OPTION
 from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice
 from hil.ecu_link.offline_ecu import vehicle_parameters
@@ -119,6 +120,7 @@ class EcuSupervisor:
         args += ["--coefficients", str(c.coefficients)] if c.coefficients else []
         args += ["--dbc", str(c.dbc)] if c.dbc else []
         args += ["--secoc", str(c.secoc_key)] if c.secoc_key else []
+        args += [READABLE_KEY_OPTION] if c.secoc_key and c.secoc_readable_key_ok else []
         args += ["--realtime", str(ECU_PRIORITY)] if c.realtime_setup else []
         if c.ecu_receive_spin_s is not None:
             args += ["--receive-spin-us", repr(c.ecu_receive_spin_s * 1e6)]

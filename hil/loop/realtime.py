@@ -204,7 +204,9 @@ def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler
                        config.failsafe_current, plan.c_passive, config.watchdog_s,
                        config.faults, capacity=plan.n_ticks + 64,
                        policy=ReceptionPolicy.for_run(plan.fmu_params, plan.h,
-                                                      config.secoc_key, config.ecu_period_s))
+                                                      config.secoc_key,
+                                                      config.secoc_readable_key_ok,
+                                                      ecu_period_s=config.ecu_period_s))
         state["link"] = link
         needs = frozenset(TRUE_VEL_SIGNALS) if config.sensors == "ideal" else frozenset()
         loop = PlantLoop(plant, plan.road.height, link, session.recorder, plan.h,

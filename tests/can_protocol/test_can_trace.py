@@ -8,11 +8,14 @@ import sys
 from pathlib import Path
 
 import can
+import numpy as np
 import pytest
+from asammdf import MDF, Signal
 
 from can_protocol import FrameCodec, database_path
 from can_protocol.trace import decode_trace, read_trace, trace_stats
 from can_protocol.trace_cli import main
+from hil.record.mdf import CAN_FRAME_DTYPE, write_can_frames
 
 PERIOD = 0.001
 
@@ -146,7 +149,7 @@ def test_cli_one_line_errors(
     log = tmp_path / "bad.log"
     if content is not None:
         log.write_text(content)
-    assert main(["stats", str(log)]) == 1
+    assert main(["stats", str(log)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("can-trace: error:") and pattern in err and "\n" not in err
 
@@ -154,7 +157,7 @@ def test_cli_one_line_errors(
 def test_cli_ambiguous_signal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     log = tmp_path / "run.log"
     _write_log(log, n=5)
-    assert main(["plot", str(log), "counter", "-o", str(tmp_path / "x.png")]) == 1
+    assert main(["plot", str(log), "counter", "-o", str(tmp_path / "x.png")]) == 2
     assert "Message.counter" in capsys.readouterr().err
 
 
@@ -206,3 +209,27 @@ def test_a_clean_trace_has_no_mark(tmp_path: Path) -> None:
     log = tmp_path / "run.log"
     _write_log(log)  # losses, a corrupted frame, a true repeat: one sender each
     assert all(not st.second_sender for st in trace_stats(read_trace(log)).values())
+
+
+def test_a_file_that_is_not_a_trace_is_refused(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """A run's channels.mf4 (MDF4 without CAN bus logging) and text without a frame are
+    refused in one line, exit 2; an empty log and an MDF4 trace of 0 frames are traces."""
+    channels = tmp_path / "channels.mf4"
+    with MDF(version="4.10") as mdf:
+        mdf.append([Signal(np.arange(5.0), np.arange(5) * 1e-3, name="body_acc", unit="m/s2")])
+        mdf.save(channels)
+    junk = tmp_path / "notes.asc"
+    junk.write_text("these are notes, not frames\n")
+    for path in (channels, junk):
+        assert main(["stats", str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("can-trace: error:") and "\n" not in err
+        assert f"{path} is not a CAN trace: no frame in it" in err
+    empty_log = tmp_path / "empty.log"
+    empty_log.write_text("")
+    no_frames = write_can_frames(tmp_path / "trace.mf4", np.empty(0, CAN_FRAME_DTYPE),
+                                 np.empty(0), None, "vcan0")
+    for path in (empty_log, no_frames):
+        assert main(["stats", str(path)]) == 0
+        assert capsys.readouterr().out.startswith("0 frames, 0 IDs")

@@ -120,6 +120,7 @@ def test_bad_keys_are_one_line_errors(text: str) -> None:
 def test_key_files(tmp_path) -> None:
     path = tmp_path / "key.hex"
     path.write_text("  2B7E151628AED2A6ABF7158809CF4F3C \n")
+    path.chmod(0o600)
     assert load_key(path) == KEY
     with pytest.raises(SecOcKeyError, match="cannot read the SecOC key file"):
         load_key(tmp_path / "missing.hex")

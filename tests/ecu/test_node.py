@@ -526,6 +526,7 @@ def test_cli_one_line_error_for_a_bad_key_file(tmp_path, capsys) -> None:
 
     bad = tmp_path / "key.hex"
     bad.write_text("not a key\n")
+    bad.chmod(0o600)
     assert main(["--interface", "virtual", "--channel", "x", "--secoc", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("ecu-run: error:") and "32 hex digits" in err and "\n" not in err

@@ -65,6 +65,7 @@ def _attacked(folder: Path, secured: bool) -> dict:
     if secured:
         key = folder / "key.hex"
         key.write_text(secrets.token_hex(16) + "\n")
+        key.chmod(0o600)  # a key file others can read is refused
         extra = ["--secoc", str(key)]
     log = folder / "intruder.jsonl"
     intruder = subprocess.Popen(
