@@ -79,8 +79,8 @@ def guest_runs(guest_script_once) -> dict:
     import plant_fmu
 
     plant_fmu.fmu_path("quarter_car", 2)  # built on the host: the guest's root is read-only
-    script = _payload(sys.executable).replace(
-        "#!/bin/sh\n", f"#!/bin/sh\necho {secrets.token_hex(16)} > /run/out/key.hex\n", 1)
+    key = f"(umask 077; echo {secrets.token_hex(16)} > /run/out/key.hex)"  # private: 0600
+    script = _payload(sys.executable).replace("#!/bin/sh\n", f"#!/bin/sh\n{key}\n", 1)
     result = guest_script_once(script, timeout_s=1500).check()
     out = {}
     for name in RUNS:

@@ -86,6 +86,7 @@ def runs(request, tmp_path_factory) -> dict:
     if request.param == "secured":
         key = base / "key.hex"
         key.write_text(secrets.token_hex(16) + "\n")
+        key.chmod(0o600)  # a key file others can read is refused
     out = {"secured": key is not None}
     for name, plan in (("clean", None), *PLAN.items()):
         group = f"239.75.{random.randint(1, 254)}.{random.randint(1, 254)}"
