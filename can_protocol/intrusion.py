@@ -8,9 +8,11 @@ receive time:
 =====================  ==================================================================
 kind                   seen when
 =====================  ==================================================================
-``interleaved``        frames out of sequence (a counter jump beyond the maximum step)
+``interleaved``        frames out of sequence (a counter jump ahead, beyond the maximum step)
                        came, and then the accepted sequence went on: two sequences on one
-                       ID (the count is the out-of-sequence frames)
+                       ID (the count is the out-of-sequence frames). A frame *behind* the
+                       accepted counter is a late one of the same sender (delayed, reordered:
+                       E2E refuses it), no mark
 ``duplicate_counter``  a frame repeats the counter of a usable frame of the same ID, with
                        other data (a genuine repeat carries the same bytes)
 ``too_fast``           the ID carries more frames than its cycle allows: a leaky bucket
@@ -44,7 +46,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
 from can_protocol.codec import FrameCodec
-from can_protocol.e2e import E2EStatus, next_counter
+from can_protocol.e2e import COUNTER_MODULO, E2EStatus, next_counter
 
 __all__ = ["ALIVE_CYCLES", "BURST_FRAMES", "CONFLICTS", "CREDIT_CYCLES", "TRUST_AFTER", "Mark",
            "SenderWatch"]
@@ -65,6 +67,9 @@ CREDIT_CYCLES = 1000
 #: Cycles the accepted sequence stays alive after its last usable frame (at least 20 ms).
 ALIVE_CYCLES = 20
 _ALIVE_MIN_S = 0.020
+#: Counter steps ahead of the accepted one that a frame out of sequence may be (half the
+#: range); further is behind: a late frame of the same sender.
+_AHEAD = COUNTER_MODULO // 2
 
 
 class Mark(enum.StrEnum):
@@ -99,6 +104,7 @@ class _IdState:
     alive_s: float
     data_of: dict[int, bytes] = field(default_factory=dict)  # counter -> its usable frame
     last_usable: float | None = None
+    last_counter: int = 0  # the counter of the last usable frame
     out_of_sequence: int = 0  # frames beyond the maximum step since the last usable one
     candidate: int = -1  # the counter of the last of them
     level: float = 0.0  # the leaky bucket [frames]
@@ -159,8 +165,10 @@ class SenderWatch:
             elif alive and st.data_of.get(counter, data) != data:
                 conflict |= self._mark(name, Mark.DUPLICATE_COUNTER, t)
         elif status is E2EStatus.WRONG_SEQUENCE:
-            st.out_of_sequence += 1
-            st.candidate = counter
+            ahead = (counter - st.last_counter) % COUNTER_MODULO <= _AHEAD
+            if ahead or new_run:  # a late frame, behind the accepted one, is no sequence
+                st.out_of_sequence += 1
+                st.candidate = counter
         elif status.usable:
             if (status is not E2EStatus.RESYNC and st.out_of_sequence and alive
                     and not new_run):
@@ -168,6 +176,7 @@ class SenderWatch:
             st.out_of_sequence = 0
             st.data_of[counter] = data
             st.last_usable = t
+            st.last_counter = counter
         if conflict:
             self._distrust(st, t)
         elif status.usable and st.since is not None:

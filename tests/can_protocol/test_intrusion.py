@@ -65,6 +65,15 @@ def test_losses_and_a_restart_of_the_one_sender_leave_no_mark() -> None:
     assert rx.used[-1] == _genuine(1049)
 
 
+def test_a_late_frame_of_the_one_sender_is_no_second_sequence() -> None:
+    rx = Receiver()
+    t = _play(rx, 40)
+    # frame 35 held back 5 cycles (a delay fault, a reordering): 5 behind, refused by E2E
+    assert rx.rx(35 % 16, _genuine(35), t) is E2EStatus.WRONG_SEQUENCE
+    _play(rx, 40, t + CYCLE, k0=40)
+    assert not rx.watch.seen() and rx.watch.trusted("Cmd")
+
+
 def test_a_burst_in_its_own_sequence_is_interleaving_and_never_followed() -> None:
     rx = Receiver()
     t = _play(rx, 40)
