@@ -208,8 +208,11 @@ class BusOptions:
     frame_scaling: bool = True  # offline: every frame through the DBC's scaling
 
     def check_bus(self, offline: bool) -> None:
-        """Refuse a SecOC key offline, one that cannot be read or that others can read (unless
-        ``secoc_readable_key_ok``)."""
+        """Refuse a CAN database that no frame goes through, a SecOC key offline, one that
+        cannot be read or that others can read (unless ``secoc_readable_key_ok``)."""
+        if self.dbc is not None and offline and not self.frame_scaling:
+            raise ConfigError("--dbc scales the frames; with --no-frame-scaling an --offline "
+                              "run has none (drop one of them)")
         if self.secoc_key is not None and offline:
             raise ConfigError("--secoc authenticates CAN frames; an --offline run has no "
                               "bus (drop one of them)")
@@ -258,6 +261,9 @@ class RecordingOptions:
                ("passive", "none"))
         if self.trace_format is not None:
             choose("--trace-format", self.trace_format, choices.trace_formats)
+        if self.overwrite and self.out is None:
+            raise ConfigError("--overwrite applies to the folder given with --out; the "
+                              "default run folder is always a new one")
         if self.full_trace and not self.bus_monitor:
             raise ConfigError("--full-trace is written by the bus monitor; drop "
                               "--no-bus-monitor")
@@ -340,6 +346,14 @@ class FaultPlan:
             raise ConfigError("--restart-ecu-after restarts a killed ECU; add --kill-ecu-at")
         if self.freeze_for is not None and self.freeze_sensors_at is None:
             raise ConfigError("--freeze-for is how long --freeze-sensors-at lasts; add it")
+        default = FaultPlan()
+        if not self.any_frame_fault:
+            for name, flag in (("direction", "--fault-direction"), ("seed", "--fault-seed")):
+                if getattr(self, name) != getattr(default, name):
+                    raise ConfigError(f"{flag} applies to the frame faults (--drop, --corrupt, "
+                                      "--duplicate, --delay); add one or drop it")
+        if self.delay_s != default.delay_s and not self.delay:
+            raise ConfigError("--delay-ms is the delay of the frames --delay holds; add --delay")
 
     @property
     def any_frame_fault(self) -> bool:
@@ -362,6 +376,22 @@ class FaultOptions:
         self.faults.validate(choices.fault_directions)
         if self.faults.active and offline:
             raise ConfigError("fault injection needs a real-time run; drop --offline")
+
+
+#: The fields that only a real-time run reads, with their flags: given (not their default)
+#: for an offline run they are refused.
+REALTIME_ONLY = {
+    "interface": "--interface", "channel": "--channel", "bitrate": "--bitrate", "fd": "--fd",
+    "data_bitrate": "--data-bitrate", "timing": "--timing", "bus_kwargs": "--bus-kwargs",
+    "force_bus_load": "--force-bus-load", "ecu": "--ecu",
+    "ecu_start_timeout_s": "--ecu-start-timeout", "ecu_receive_spin_s": "--ecu-receive-spin-us",
+    "trace_format": "--trace-format", "trace_channel": "--log-channel",
+    "full_trace": "--full-trace", "bus_monitor": "--no-bus-monitor",
+    "max_overruns": "--max-overruns", "overrun_strategy": "--overrun-strategy",
+    "overrun_limit_per_10k": "--overrun-limit", "catch_up": "--catch-up",
+    "catch_up_lag": "--catch-up-lag", "realtime_setup": "--no-rt-setup", "floor_s": "--floor"}
+#: The fields that only an offline run reads: given for a real-time run they are refused.
+OFFLINE_ONLY = {"offline_loop": "--offline-loop", "frame_scaling": "--no-frame-scaling"}
 
 
 #: Section name (as in ``summary.json``) -> its class, in the order of the data flow.
@@ -388,6 +418,16 @@ class RunConfig(FaultOptions, RealtimeOptions, RecordingOptions, BusOptions, Ecu
         self.check_recording(choices)
         self.check_realtime(choices)
         self.check_faults(choices, self.offline)
+        self._check_mode_options()
+
+    def _check_mode_options(self) -> None:
+        """Refuse an option of the other mode (real time or offline) given for this one."""
+        defaults = RunConfig()
+        wrong, mode = ((REALTIME_ONLY, "a real-time run; drop it or --offline") if self.offline
+                       else (OFFLINE_ONLY, "an --offline run; drop it or add --offline"))
+        for name, flag in wrong.items():
+            if getattr(self, name) != getattr(defaults, name):
+                raise ConfigError(f"{flag} applies only to {mode}")
 
     def by_section(self) -> dict[str, dict[str, Any]]:
         """The options as JSON by section (paths as text, the fault plan as a table), as

@@ -9,7 +9,6 @@ stops or diverges, an ECU crash), the folder keeps what was recorded up to then.
 from __future__ import annotations
 
 import datetime as _dt
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -29,6 +28,7 @@ from hil.loop.plan import RunPlan
 from hil.loop.realtime import check_loop_bus_load, run_realtime
 from hil.plant.factory import bench_start_values, default_fmu, plant_parameters
 from hil.record.channels import load_channels
+from hil.record.folder import check_folder, empty_folder
 from hil.record.metrics import compare_with_baseline, metrics_span, run_metrics
 from hil.record.plots import plot_run
 from hil.record.spectra import spectra_summary
@@ -40,26 +40,13 @@ from hil.sensors import report_sensors, sensor_model
 Say = Callable[[str], None]
 
 
-def check_folder(out: Path | None, overwrite: bool = False) -> None:
-    """Refuse (ConfigError, nothing touched) a run folder that is a file, or a folder that
-    holds anything unless ``overwrite``."""
-    if out is None:
-        return
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out '{out}' is a file, not a folder; choose another")
-    if out.is_dir() and not overwrite and any(out.iterdir()):
-        raise ConfigError(f"--out '{out}' is not empty; choose a new folder, or give "
-                          "--overwrite to remove its contents first")
-
-
 def prepare_folder(out: Path | None, road: str, controller: str,
                    overwrite: bool = False) -> Path:
     """Create the run folder (default: runs/<timestamp>_<road>_<controller>); with
     ``overwrite`` an existing folder's contents are removed first (a run refuses any other
     folder that is not empty before, :func:`check_folder`)."""
     if out is not None and overwrite and Path(out).is_dir():
-        _empty(Path(out))
+        empty_folder(Path(out))
     if out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{stamp}_{road}_{controller}"
@@ -79,18 +66,6 @@ def prepare_folder(out: Path | None, road: str, controller: str,
     return out
 
 
-def _empty(folder: Path) -> None:
-    """Remove what ``folder`` holds (ConfigError, one line, when it cannot)."""
-    try:
-        for entry in folder.iterdir():
-            if entry.is_dir() and not entry.is_symlink():
-                shutil.rmtree(entry)
-            else:
-                entry.unlink()
-    except OSError as exc:
-        raise ConfigError(f"--overwrite: cannot empty '{folder}' ({exc.strerror})") from exc
-
-
 def make_run_road(config: RunConfig) -> Road:
     """The road of the run, with the speed given (else the road's own), the seed and the
     duration."""
@@ -101,11 +76,14 @@ def make_run_road(config: RunConfig) -> Road:
 
 def plan_run(config: RunConfig) -> RunPlan:
     """The checks before a run, in order: the options, the run folder (empty, or
-    ``overwrite``), the road, the plant's checks (:data:`hil.check.PLANT_CHECKS`: the file,
-    the mapping, the roles, its start), the bus (:func:`_bus_checks`); the plan of the run
-    (no folder made yet). Raises ConfigError (one line) at the first problem."""
+    ``overwrite``), the CAN database, the road, the plant's checks
+    (:data:`hil.check.PLANT_CHECKS`: the file, the mapping, the roles, its start), the bus
+    (:func:`_bus_checks`); the plan of the run (no folder made yet). Raises ConfigError
+    (one line) at the first problem."""
     config.validate(CHOICES)
     check_folder(config.out, config.overwrite)
+    if config.dbc is not None:  # both modes' frames go through it
+        load_database(config.dbc)
     road = make_run_road(config)
     duration = config.duration if config.duration is not None else road.default_duration
     n_ticks = int(round(duration * config.rate_hz))
@@ -127,10 +105,8 @@ def plan_run(config: RunConfig) -> RunPlan:
 
 
 def _bus_checks(config: RunConfig) -> BusChoice:
-    """What a real-time run's bus needs before any work: the CAN database read, the frames'
-    load within the bit rate, the bus chosen and opened once (its interface and library)."""
-    if config.dbc is not None:
-        load_database(config.dbc)
+    """What a real-time run's bus needs before any work: the frames' load within the bit
+    rate, the bus chosen and opened once (its interface and library)."""
     choice = choose_bus(config.bus_options(), private_group=config.ecu == "spawn",
                         needs_fd=config.secoc_key is not None)
     check_loop_bus_load(config, choice.options, lambda _line: None)

@@ -87,9 +87,9 @@ CAUSES: tuple[Cause, ...] = (
           {"frame_scaling": True, "sensor_model": "typical",
            "ecu_compute_delay_s": ECU_DELAY_S, "ecu_period_s": ECU_PERIOD_S}),
     Cause("hil_perfect", "real time, perfect sensors (the bench's own timing)",
-          {"offline": False}),
+          {"offline": False, "frame_scaling": True}),  # the bus's frames are always scaled
     Cause("hil_all", "real time, all together (typical sensors, ECU delay and clock)",
-          {"offline": False, "sensor_model": "typical",
+          {"offline": False, "frame_scaling": True, "sensor_model": "typical",
            "ecu_compute_delay_s": ECU_DELAY_S, "ecu_period_s": ECU_PERIOD_S}),
 )
 

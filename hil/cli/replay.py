@@ -45,7 +45,11 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.add_argument("--trace", type=Path,
                    help="the trace to replay (default: candump.log, else trace.mf4)")
     p.add_argument("--out", type=Path,
-                   help="folder for replay.json and replay.csv (default: the run folder)")
+                   help="folder of its own for replay.json and replay.csv (default: a new "
+                        "<run>_replay beside the run; one that is not empty is refused "
+                        "unless --overwrite)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --out: remove the folder's old contents first")
     p.add_argument("--no-rt-setup", action="store_true",
                    help="external: send without SCHED_FIFO and mlockall")
     add_bus_options(p, "CAN bus of an external ECU (python-can's options; left out: python-can's "
@@ -82,6 +86,6 @@ def run(args: argparse.Namespace) -> int:
                           "opens no bus")
     report = replay_run(args.run_folder, ecu=args.ecu, controller=args.controller,
                         tolerances=dict(args.tolerance), trace=args.trace, bus_options=bus,
-                        out=args.out, realtime=not args.no_rt_setup)
+                        out=args.out, overwrite=args.overwrite, realtime=not args.no_rt_setup)
     _print(report)
     return exit_code(report)

@@ -9,6 +9,7 @@ from pathlib import Path
 from can_protocol.bus_options import CanBusOptions
 from hil.ecu_link.bus_choice import choose_bus, open_bus
 from hil.errors import ConfigError
+from hil.record.folder import check_folder, empty_folder, folder_beside
 from hil.replay.answers import BENCH_FRAMES, first_answered, pair_answers
 from hil.replay.clock import ecu_clock
 from hil.replay.compare import check_tolerances, compare, write_report
@@ -42,18 +43,37 @@ def _external(run: RecordedRun, feed: list, bus_options: CanBusOptions, say: Say
         bus.shutdown()
 
 
+def replay_folder(run: Path, out: Path | None, overwrite: bool) -> Path:
+    """The folder a replay of ``run`` writes into (checked, not made): ``out``, refused when
+    it is or holds the run, or holds anything without ``overwrite``; else a new folder beside
+    the run."""
+    if out is None:
+        if overwrite:
+            raise ConfigError("--overwrite applies to the folder given with --out; the "
+                              "default replay folder is always a new one")
+        return folder_beside(run, "replay")
+    out = Path(out)
+    if out.resolve() == run.resolve() or run.resolve().is_relative_to(out.resolve()):
+        raise ConfigError(f"--out '{out}' holds the run being replayed; a replay writes into "
+                          "a folder of its own")
+    check_folder(out, overwrite)
+    return out
+
+
 def replay_run(folder: Path, *, ecu: str = "in-process", controller: str | None = None,
                tolerances: Mapping[str, float] | None = None, trace: Path | None = None,
                bus_options: CanBusOptions | None = None, out: Path | None = None,
-               realtime: bool = True, say: Say = print) -> dict:
-    """Replay the run in ``folder`` to an ECU; return (and write to ``out``, default the
-    run folder) the report of :func:`hil.replay.compare.compare`."""
+               overwrite: bool = False, realtime: bool = True, say: Say = print) -> dict:
+    """Replay the run in ``folder`` to an ECU; return (and write to a folder of its own:
+    ``out``, empty or ``overwrite``, default a new ``<run>_replay`` beside the run) the report
+    of :func:`hil.replay.compare.compare`."""
     if ecu not in ECU_KINDS:
         raise ConfigError(f"--ecu takes {' or '.join(ECU_KINDS)}, not '{ecu}'")
     if ecu == "external" and controller:
         raise ConfigError("--controller applies to --ecu in-process; an external ECU runs "
                           "its own law")
     tolerances = check_tolerances(tolerances or {})
+    out = replay_folder(Path(folder), out, overwrite)
     run = load_run(Path(folder), trace)
     codec = run.codec()
     start = first_answered(run.frames, codec)
@@ -83,7 +103,8 @@ def replay_run(folder: Path, *, ecu: str = "in-process", controller: str | None 
                    "controller": law, "recorded_controller": run.ecu_parameters["law"],
                    "ecu_parameters_from": run.ecu_source, "frames_left_out": start,
                    "sensor_frames_at_the_end_left_out": tail, "bus": bus})
-    path = write_report(Path(out) if out else run.folder, report, recorded.head(keep),
-                        replayed.head(keep), sim)
+    if overwrite and out.is_dir():
+        empty_folder(out)
+    path = write_report(out, report, recorded.head(keep), replayed.head(keep), sim)
     report["report"] = str(path)
     return report

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -70,6 +71,30 @@ def test_another_controller_differs_and_a_wide_tolerance_accepts_it(run_folder, 
                "--tolerance", "current=3.5", "--out", tmp_path / "t")
     assert res.returncode == 0, res.stdout + res.stderr
     assert _report(tmp_path / "t")["verdict"] == "within tolerance"
+
+
+@pytest.mark.realtime
+def test_each_replay_writes_into_a_folder_of_its_own(run_folder, tmp_path):
+    before = sorted(p.name for p in run_folder.iterdir())
+    beside = [run_folder.with_name(f"{run_folder.name}_replay{n}") for n in ("", "_2")]
+    for folder in beside:
+        shutil.rmtree(folder, ignore_errors=True)
+    for folder in beside:  # the second replay does not overwrite the first
+        res = _hil("replay", run_folder)
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert f"report: {folder / 'replay.json'}" in res.stdout
+        assert _report(folder)["verdict"] == "identical"
+    assert sorted(p.name for p in run_folder.iterdir()) == before  # the run left as it was
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "old.txt").write_text("another replay's file")
+    for out, words in ((used, "is not empty"), (run_folder, "holds the run being replayed")):
+        res = _hil("replay", run_folder, "--out", out, timeout=60)
+        assert res.returncode == 2 and res.stderr.count("\n") == 1 and words in res.stderr
+    assert (used / "old.txt").is_file() and not (used / "replay.json").exists()
+    res = _hil("replay", run_folder, "--out", used, "--overwrite")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert sorted(p.name for p in used.iterdir()) == ["replay.csv", "replay.json"]
 
 
 @pytest.mark.realtime
