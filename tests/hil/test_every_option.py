@@ -32,6 +32,7 @@ import pytest
 
 from can_protocol.trace_cli import build_parser as can_trace_parser
 from ecu.cli import build_parser as ecu_run_parser
+from hil.cli import SUBCOMMANDS
 from hil.cli import build_parser as hil_run_parser
 from hil.cli import main as hil_run
 from hil.cli.run import config_from_args
@@ -77,6 +78,7 @@ class Raises:
 @dataclass(frozen=True)
 class Covered:
     test: str
+    mention: str | None = None  # what the test gives it as, when not the flag itself
 
 
 GAP = "GAP"  # no test shows the option's effect yet (see the module docstring)
@@ -198,6 +200,8 @@ HIL_RUN = {
     "--no-frame-scaling": Recorded(("--no-frame-scaling",), "bus", "frame_scaling", False),
     "--force-bus-load": RealtimeOnly(("--force-bus-load",), "bus", "force_bus_load", True),
     "--secoc": Refused(("--secoc", "/nonexistent.key", "--offline"), "--secoc"),
+    "--secoc-readable-key-ok": Refused(("--secoc-readable-key-ok",),
+                                       "applies to a --secoc key file"),
     "--drop": Refused(("--drop", "0.1", "--offline"), "fault injection needs a real-time run"),
     "--corrupt": Refused(("--corrupt", "0.1", "--offline"), "needs a real-time run"),
     "--duplicate": Refused(("--duplicate", "0.1", "--offline"), "needs a real-time run"),
@@ -287,12 +291,16 @@ OTHERS = {
     "ecu-run --watchdog-ms": GAP, "ecu-run --failsafe-period-ms": GAP,
     "ecu-run --coefficients": GAP, "ecu-run --dbc": GAP,
     "ecu-run --secoc": GAP,
+    "ecu-run --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
+                                               "READABLE_KEY_OPTION"),
     "ecu-run --no-mr-model": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --realtime": GAP,
     "ecu-run --receive-spin-us": GAP,
     "ecu-run --summary": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --debug": GAP,
     "can-trace --dbc": GAP, "can-trace --debug": GAP, "can-trace --secoc": GAP,
+    "can-trace --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
+                                                 "READABLE_KEY_OPTION"),
     "can-trace decode --csv": GAP, "can-trace stats --json": Covered("tests/bench/test_smoke.py"),
     "can-trace plot --output": GAP,
     "plant-fmu path --model": Covered("tests/plant_fmu/test_build.py"),
@@ -312,9 +320,12 @@ def _options(prog: str, parser: argparse.ArgumentParser):
 
 
 def every_option() -> set[str]:
-    """Every option of the four commands, as "prog [subcommand] --flag"."""
-    parsers = (("hil-run", hil_run_parser()), ("ecu-run", ecu_run_parser()),
-               ("can-trace", can_trace_parser()), ("plant-fmu", plant_fmu_parser()))
+    """Every option of the four commands, as "prog [subcommand] --flag" (each of hil-run's
+    subcommands loaded in turn: hil-run loads only the one it runs)."""
+    parsers = (("hil-run", hil_run_parser([])),
+               *(("hil-run", hil_run_parser([c.name])) for c in SUBCOMMANDS),
+               ("ecu-run", ecu_run_parser()), ("can-trace", can_trace_parser()),
+               ("plant-fmu", plant_fmu_parser()))
     return {f"{prog} {flag}" for name, parser in parsers for prog, flag in _options(name, parser)}
 
 
@@ -414,6 +425,9 @@ def test_an_option_shown_elsewhere_is_given_by_that_test(option):
     assert isinstance(check, Covered), f"{option}: no test shows its effect yet"
     flag = option.split()[-1]
     text = (REPO / check.test).read_text()
+    if check.mention is not None:
+        assert check.mention in text, (option, check)
+        return
     assert f'"{flag}"' in text or f"'{flag}'" in text or f"{flag} " in text, (option, check)
 
 
