@@ -197,6 +197,8 @@ def _write_up(plan: RunPlan, summary: dict, data: dict, baseline: dict | None,
         summary["psd"] = spectra_summary(plan.folder, channels,
                                          channels_of(base_data) if base_data else None,
                                          plan.fmu_params)
+        if "warning" in summary["psd"]:
+            summary.setdefault("warnings", []).append(summary["psd"]["warning"])
     verdict = verdict_of(summary, plan.config.overrun_limit_per_10k)
     summary["status"] = verdict.status
     summary["verdict"] = verdict.to_json()

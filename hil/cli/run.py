@@ -326,6 +326,8 @@ def _print_spectra(summary: dict) -> None:
     if not bands:
         return
     print(f"\nPSD band RMS ({psd['method']}; the spectra in {psd['file']})")
+    if psd.get("warning"):
+        print(f"warning: {psd['warning']}")
     for band, b in bands.items():
         print(f"  {band.replace('_', ' ')} band {b['from_hz']:.2f}-{b['to_hz']:.2f} Hz")
         for label, key, fmt in PSD_ROWS:

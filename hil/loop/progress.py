@@ -8,15 +8,41 @@ import threading
 from collections.abc import Callable
 
 from hil.ecu_link.bus_link import BusLink
-from hil.loop.scheduler import RealtimeScheduler
+from hil.loop.scheduler import RealtimeScheduler, TickRecord
 from hil.loop.tick import PlantLoop
 
 PERIOD_S = 0.5  # wall-clock time between two progress lines
 
 
+class WorstLateness:
+    """The worst lateness of the ticks recorded so far [ns], read a window at a time (each
+    tick's lateness is read once, however seldom a line is written)."""
+
+    def __init__(self) -> None:
+        self.seen = 0
+        self.worst_ns = 0
+
+    def update(self, rec: TickRecord) -> int:
+        """Take in the ticks recorded since the last call; the worst lateness since the
+        start [ns]."""
+        if rec.ticks > self.seen:
+            self.worst_ns = max(self.worst_ns, int(rec.lateness_ns[self.seen:rec.ticks].max()))
+            self.seen = rec.ticks
+        return self.worst_ns
+
+
+def progress_text(t: float, duration_s: float, overruns: int, worst_ns: int,
+                  failsafe_ticks: int) -> str:
+    """One progress line: simulated time [s], overruns, the worst lateness since the start,
+    failsafe ticks."""
+    return (f"t = {t:7.2f} / {duration_s:.2f} s  overruns {overruns}  worst lateness since "
+            f"the start {worst_ns / 1e3:8.1f} us  failsafe ticks {failsafe_ticks}")
+
+
 class ProgressLine(threading.Thread):
     """Reads the loop's counters (never writes them) and writes one line: simulated time,
-    overruns, the worst lateness since the last line, failsafe ticks.
+    overruns, the worst lateness since the start, failsafe ticks (on a terminal every
+    :data:`PERIOD_S`, else every fourth of them).
 
     Start it before the real-time set-up (it stays an ordinary thread, not SCHED_FIFO) and
     :meth:`stop` it after the run.
@@ -29,19 +55,16 @@ class ProgressLine(threading.Thread):
         self.say = say
         self._done = threading.Event()
         self._tty = sys.stderr.isatty()
-        self._seen = 0
+        self._worst = WorstLateness()
         self.lines = 0
 
     def run(self) -> None:
         while not self._done.wait(PERIOD_S):
             rec = self.sched.record
-            if rec is None or rec.ticks == self._seen:
+            if rec is None or rec.ticks == self._worst.seen:
                 continue
-            window = rec.lateness_ns[self._seen:rec.ticks]
-            self._seen = rec.ticks
-            line = (f"t = {self.loop.last_t:7.2f} / {self.duration_s:.2f} s  overruns "
-                    f"{rec.overruns}  worst lateness {window.max() / 1e3:8.1f} us  failsafe "
-                    f"ticks {self.link.stats.failsafe_ticks}")
+            line = progress_text(self.loop.last_t, self.duration_s, rec.overruns,
+                                 self._worst.update(rec), self.link.stats.failsafe_ticks)
             self.lines += 1
             if self._tty:
                 sys.stderr.write("\r" + line)

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import numpy as np
 
 from hil.config import flat_config
 from hil.record.run_events import SPAN_LABELS, Span, focus_window, headline, run_spans
-from hil.record.spectra import run_spectra, suspension_bands
+from hil.record.spectra import MIN_SEGMENTS, run_spectra, suspension_bands
 from hil.record.timing_plot import plot_lateness
 
 WIDTH_IN, DPI = 7.2, 110
@@ -204,6 +205,13 @@ def _psd_figure(plt, channels: Mapping[str, np.ndarray],
     axes[-1].set_xticks(ticks, [f"{x:g}" for x in ticks])
     method = (summary.get("psd") or {}).get("method", "Welch")
     axes[-1].set_xlabel(f"frequency [Hz]   ({method})")
+    segments = (summary.get("psd") or {}).get("segments")
+    if segments is not None and segments < MIN_SEGMENTS:
+        axes[0].text(0.99, 0.96, f"warning: {segments} Welch segment(s) averaged (fewer than "
+                     f"{MIN_SEGMENTS}): each line scatters by about "
+                     f"{100 / math.sqrt(segments):.0f} %", transform=axes[0].transAxes,
+                     ha="right", va="top", color="C3", fontsize=7,
+                     bbox={"facecolor": "white", "edgecolor": "C3", "alpha": 0.9})
     fig.suptitle(_title(summary, "PSDs", _psd_headline(summary)), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)

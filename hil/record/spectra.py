@@ -20,18 +20,29 @@ from hil.record.comfort import ComfortError
 SPECTRUM_SIGNALS: dict[str, str] = {"body_acc": "m/s2", "tire_load": "N", "susp_defl": "m"}
 PSD_NAME = "psd.csv"
 SEGMENT_S = 8.0  # Welch segment [s]: 0.125 Hz lines, 14 averages on a 60 s road
+#: Fewer Welch segments than this and the summary, the printed table and the figure warn:
+#: each line of a PSD averaged over K segments scatters by about 1/sqrt(K) (35 % at 8).
+MIN_SEGMENTS = 8
 _CSV_MAX_HZ = 100.0
 #: The vehicle of the paper's Table 2, for bands when the plant does not give its own.
 _TABLE2 = {"ms": 317.5, "mu": 45.4, "ks": 20000.0, "ku": 192000.0}
+
+
+def welch_segments(n_samples: int, fs: float, segment_s: float = SEGMENT_S) -> tuple[int, int]:
+    """(samples a segment, segments averaged) of :func:`welch_psd` on ``n_samples`` samples
+    at ``fs`` [Hz]: segments of ``segment_s`` [s] (shorter records: one, the whole record),
+    each starting half a segment after the one before."""
+    n = int(min(n_samples, round(segment_s * fs)))
+    return n, (1 + (n_samples - n) // (n - n // 2) if n > 1 else 0)
 
 
 def welch_psd(x: np.ndarray, fs: float, segment_s: float = SEGMENT_S
               ) -> tuple[np.ndarray, np.ndarray]:
     """One-sided Welch PSD of ``x`` (unit u): frequencies [Hz] and PSD [u^2/Hz], Hann
     segments of ``segment_s`` [s] (shorter records: the whole record), half overlap, mean
-    removed."""
+    removed (:func:`welch_segments` says how many segments it averages)."""
     a = np.asarray(x, dtype=float)
-    n = int(min(a.size, round(segment_s * fs)))
+    n, _ = welch_segments(a.size, fs, segment_s)
     if n < 16:
         raise ComfortError(f"a PSD needs at least 16 samples, got {a.size}")
     from scipy.signal import welch  # lazy: scipy costs ~0.5 s of every hil-run's start
@@ -110,11 +121,25 @@ def spectra_summary(folder: Path, channels: Mapping[str, np.ndarray],
     base = run_spectra(baseline) if baseline is not None else None
     bands = suspension_bands(params)
     _write_csv(Path(folder) / PSD_NAME, run, base or None)
-    return {"file": PSD_NAME, "method": f"Welch, Hann, {SEGMENT_S:g} s segments, half overlap",
-            "resolution_hz": float(run["f"][1] - run["f"][0]), "bands": bands,
-            "band_rms": _band_part(run, base or None, bands),
-            "peak_hz": {name: float(run["f"][1:][np.argmax(run[name][1:])])
-                        for name in SPECTRUM_SIGNALS if name in run}}
+    t = np.asarray(channels["t"], float)
+    fs = (t.size - 1) / float(t[-1] - t[0])
+    n, segments = welch_segments(t.size, fs)
+    segment_s = round(n / fs, 6)
+    out = {"file": PSD_NAME,
+           "method": (f"Welch, Hann, {segment_s:g} s segments, half overlap, {segments} "
+                      f"averaged"),
+           "segments": segments, "segment_s": segment_s,
+           "resolution_hz": float(run["f"][1] - run["f"][0]), "bands": bands,
+           "band_rms": _band_part(run, base or None, bands),
+           "peak_hz": {name: float(run["f"][1:][np.argmax(run[name][1:])])
+                       for name in SPECTRUM_SIGNALS if name in run}}
+    if segments < MIN_SEGMENTS:
+        needed = SEGMENT_S * (1 + (MIN_SEGMENTS - 1) / 2)
+        out["warning"] = (f"the PSD averages {segments} Welch segment(s) of {segment_s:g} s (a "
+                          f"{t[-1] - t[0]:.3g} s record): each of its lines scatters by about "
+                          f"{100 / math.sqrt(segments):.0f} % and the band RMS are made of "
+                          f"them; {MIN_SEGMENTS} segments need {needed:g} s (--duration)")
+    return out
 
 
 def _write_csv(path: Path, run: Mapping[str, np.ndarray],

@@ -17,11 +17,19 @@ import math
 
 import numpy as np
 import pytest
+from scipy.signal import spectrogram
 
 from hil.config import RunConfig
 from hil.record.comfort import ComfortError, comfort_metrics, wk_response, wk_weight
 from hil.record.metrics import METRIC_KEYS, summarize
-from hil.record.spectra import band_rms, run_spectra, suspension_bands, welch_psd
+from hil.record.spectra import (
+    MIN_SEGMENTS,
+    band_rms,
+    run_spectra,
+    suspension_bands,
+    welch_psd,
+    welch_segments,
+)
 from hil.run import execute
 
 NOMINAL_HZ = [0.1, 0.125, 0.16, 0.2, 0.25, 0.315, 0.4, 0.5, 0.63, 0.8, 1.0, 1.25, 1.6, 2.0,
@@ -139,3 +147,29 @@ def test_random_road_run_reports_band_rms_and_writes_psd_csv(tmp_path):
     assert band_rms(f, p, b["from_hz"], b["to_hz"]) == pytest.approx(body["run"], rel=1e-3)
     # and no more than the whole signal's RMS
     assert body["run"] < s["metrics"]["body_acc_rms"]
+
+
+@pytest.mark.parametrize("seconds", [0.5, 8.0, 10.0, 36.0, 60.0, 61.3])
+def test_welch_segments_are_those_scipy_cuts(seconds):
+    """The count the summary reports is the number of segments scipy's own segmentation
+    (a spectrogram with the same segment and overlap) cuts from the record."""
+    fs = 1000.0
+    x = np.random.default_rng(3).normal(size=int(seconds * fs))
+    n, count = welch_segments(x.size, fs)
+    assert count == spectrogram(x, fs=fs, nperseg=n, noverlap=n // 2)[1].size
+
+
+@pytest.mark.parametrize("duration, segments", [(10.0, 1), (36.0, 8), (60.0, 14)])
+def test_a_random_road_psd_says_how_many_segments_and_warns_when_few(tmp_path, duration,
+                                                                      segments):
+    s = execute(RunConfig(road="iso8608", offline=True, duration=duration, compare=None,
+                          out=tmp_path / "r", plots=False, quiet=True), say=lambda _: None)
+    psd = s["psd"]
+    assert psd["segments"] == segments and psd["segment_s"] == 8.0
+    assert f"{segments} averaged" in psd["method"]
+    if segments < MIN_SEGMENTS:
+        assert psd["warning"].startswith(f"the PSD averages {segments} Welch segment(s)")
+        assert "about 100 %" in psd["warning"] and "need 36 s" in psd["warning"]
+        assert psd["warning"] in s["warnings"]
+    else:
+        assert "warning" not in psd and psd.get("warning") not in s.get("warnings", [])
