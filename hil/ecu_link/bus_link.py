@@ -85,6 +85,11 @@ class BusLink:
         self._own = {codec.frame_id(n): n for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
         self.stats.kernel_filter = set_receive_filter(bus, [*self._consumed, *self._own])
         self._echoes = OwnEchoes() if hears_own_frames(bus) else None
+        # the commands' sequence is alive while the watchdog holds: E2E follows a new one
+        # (a restarted ECU) only after a silence longer than that (at 100 Hz the DBC's
+        # 20 ms are two cycles, and a slow guest's gaps let a burst pass for a restart)
+        cmd = codec.checkers[_COMMAND]
+        cmd.timeout = max(cmd.timeout, watchdog_s)
         self.watch = SenderWatch.for_codec(codec, [*self._consumed.values(),
                                                    *self._own.values()],
                                            self.policy.cycle_s,

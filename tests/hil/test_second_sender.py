@@ -48,7 +48,9 @@ def _tick(link, ecu_bus, codec, k, current=2.0, extra=()):
     genuine = codec.encode("CurrentCommand", values)
     ecu_bus.send(genuine)
     for make in extra:
-        ecu_bus.send(make(values, codec.counter_of(genuine)))
+        frame = make(values, codec.counter_of(genuine))
+        if frame is not None:
+            ecu_bus.send(frame)
     cmd = link.command(k * 1e-3)
     return None if cmd.failsafe else round(cmd.current, 4)
 
@@ -204,6 +206,30 @@ def test_a_frame_without_a_receive_time_gets_the_time_it_was_read():
         before = time.time()
         msg = link._recv(0.1)
         assert before <= msg.timestamp <= time.time()
+    finally:
+        bench.shutdown()
+        ecu_bus.shutdown()
+
+
+def test_a_burst_after_a_gap_shorter_than_the_watchdog_is_no_restart():
+    """At 100 Hz with a 200 ms watchdog (the guest's settings) the ECU's commands may pause
+    for more than the DBC's 20 ms; a burst then is still no restart of the ECU."""
+    channel = f"slow-{time.monotonic_ns()}"
+    bench, ecu_bus = (can.Bus(interface="virtual", channel=channel) for _ in range(2))
+    try:
+        link = BusLink(bench, FrameCodec(), None, False, 1.0, 1600.0, watchdog_s=0.2,
+                       policy=ReceptionPolicy(drain_s=1.0, cycle_s=0.01))
+        codec = FrameCodec()
+        last = {}
+        for k in range(5):
+            _tick(link, ecu_bus, codec, k, extra=[lambda v, c: last.update(v=v, c=c)])
+        time.sleep(0.05)  # the ECU late by 5 cycles, then the burst before its next answer
+        for i in range(3):
+            ecu_bus.send(_forged(codec, last["v"], last["c"] + 8 + i))
+        applied = [_tick(link, ecu_bus, codec, k) for k in range(5, 10)]
+        assert FORGED not in applied
+        assert link.codec.counters["CurrentCommand"]["resyncs"] == 0
+        assert link.watch.report()["CurrentCommand"]["marks"]["interleaved"]["count"] == 3
     finally:
         bench.shutdown()
         ecu_bus.shutdown()
