@@ -12,9 +12,12 @@ import pytest
 from hil.cli import MAIN_RUN, SUBCOMMANDS, build_parser
 
 REPO = Path(__file__).resolve().parents[2]
-#: Modules a subcommand or the run brings and --help must not load.
+#: Modules a subcommand or the run brings and --help must not load: the run (the plant and
+#: fmpy, the loop compiled or not, the sensors, scipy), the studies and their libraries.
 HEAVY = ("hil.run", "hil.check", "paper", "mr_rig", "sweep", "dask", "distributed",
-         "matplotlib", "hil.cli.bench", *(c.module for c in SUBCOMMANDS))
+         "matplotlib", "fmpy", "scipy", "native_lib", "hil.plant.factory", "hil.plant.fmu",
+         "hil.loop.tick", "hil.loop.compiled", "hil.loop.realtime", "hil.sensors",
+         "hil.cli.bench", *(c.module for c in SUBCOMMANDS))
 
 PROBE = """
 import sys
@@ -24,7 +27,8 @@ try:
 except SystemExit as stop:
     print("exit", stop.code)
 print(" ".join(sorted(m for m in sys.modules if m.split(".")[0] in
-                      ("hil", "paper", "mr_rig", "sweep", "dask", "distributed", "matplotlib"))))
+                      ("hil", "paper", "mr_rig", "sweep", "dask", "distributed", "matplotlib",
+                       "fmpy", "scipy", "native_lib"))))
 """
 
 
