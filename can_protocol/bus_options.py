@@ -28,7 +28,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -40,6 +40,7 @@ from can.interface import _get_class_for_interface
 from can_protocol.busload import DEFAULT_BITRATE, FD_DATA_BITRATE
 from can_protocol.codec import FrameFormat
 from can_protocol.errors import BusOptionError
+from can_protocol.transport import open_bus
 
 __all__ = [
     "BUS_OPTION_KEYS",
@@ -49,6 +50,8 @@ __all__ = [
     "add_bus_options",
     "check_interface",
     "check_opened",
+    "node_options",
+    "open_checked",
     "timing_from_dict",
 ]
 
@@ -320,6 +323,30 @@ def _check_fd_mtu(path: Path, channel: str) -> None:
     if mtu < CANFD_MTU:
         raise BusOptionError(f"--fd: SocketCAN {channel} carries classic frames only (MTU "
                              f"{mtu}); `ip link set {channel} mtu {CANFD_MTU}` makes it CAN FD")
+
+
+def node_options(options: CanBusOptions, needs_fd: bool = False) -> CanBusOptions:
+    """A node's bus (an ECU, an intruder) from the options it was given: resolved with
+    python-can's configuration, CAN FD with ``needs_fd``, an interface required, checked
+    against it (BusOptionError, one line)."""
+    options = options.resolved()
+    if needs_fd:
+        options = replace(options, fd=True)
+    if options.interface is None:
+        raise BusOptionError("no CAN interface: give --interface (and --channel), or set "
+                             "python-can's config file or CAN_INTERFACE")
+    check_interface(options)
+    return options
+
+
+def open_checked(options: CanBusOptions, receive_ids: Iterable[int] | None = None
+                 ) -> can.BusABC:
+    """The bus of ``options`` opened with every one of them (:func:`open_bus`, with its
+    kernel filter for ``receive_ids``), refused when it came up without the CAN FD asked for
+    (:func:`check_opened`)."""
+    bus = open_bus(receive_ids, **options.can_kwargs())
+    check_opened(bus, options)
+    return bus
 
 
 def check_opened(bus: can.BusABC, options: CanBusOptions) -> None:

@@ -24,13 +24,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import can
-
 from can_protocol import CanProtocolError, FrameCodec, load_database
-from can_protocol.bus_options import CanBusOptions, add_bus_options, check_interface, check_opened
-from can_protocol.errors import BusOptionError
+from can_protocol.bus_options import CanBusOptions, add_bus_options, node_options, open_checked
 from can_protocol.secoc import SecOc, add_readable_key_option, key_of_options
-from can_protocol.transport import open_bus
 from ecu.core import EcuCore
 from ecu.errors import EcuError, ParameterError
 from ecu.factory import build_core
@@ -162,25 +158,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _bus_options(args: argparse.Namespace) -> CanBusOptions:
-    """python-can's bus options of the command line with its configuration file and
-    environment, CAN FD for SecOC; refused in one line where the interface cannot take them."""
-    options = CanBusOptions.from_namespace(args).resolved()
-    if args.secoc is not None:
-        options = dataclasses.replace(options, fd=True)  # secured frames are CAN FD
-    if options.interface is None:
-        raise BusOptionError("no CAN interface: give --interface (and --channel), or set "
-                             "python-can's config file or CAN_INTERFACE")
-    check_interface(options)
-    return options
-
-
-def _open_bus(options: CanBusOptions) -> can.BusABC:
-    bus = open_bus(**options.can_kwargs())
-    check_opened(bus, options)
-    return bus
-
-
 def _name_value(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     try:
@@ -245,10 +222,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         core = _build_core(args)
         key = key_of_options(args.secoc, args.secoc_readable_key_ok)
         secoc = SecOc(key) if key is not None else None
-        options = _bus_options(args)
+        # python-can's options and configuration; secured frames are CAN FD
+        options = node_options(CanBusOptions.from_namespace(args), args.secoc is not None)
         codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
                            frame_format=options.frame_format())
-        bus = _open_bus(options)
+        bus = open_checked(options)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
             raise

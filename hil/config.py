@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from can_protocol.bus_options import CanBusOptions, timing_from_dict
+from can_protocol.bus_options import BUS_OPTION_KEYS, CanBusOptions, timing_from_dict
 from can_protocol.reception import ECHO_WINDOW
 from can_protocol.secoc import SecOcKeyError, key_of_options
 from ecu.errors import EcuError
@@ -208,8 +208,15 @@ class BusOptions:
     frame_scaling: bool = True  # offline: every frame through the DBC's scaling
 
     def check_bus(self, offline: bool) -> None:
-        """Refuse a CAN database that no frame goes through, a SecOC key offline, one that
-        cannot be read or that others can read (unless ``secoc_readable_key_ok``)."""
+        """Refuse python-can's bus options offline, a CAN database that no frame goes
+        through, a SecOC key offline, one that cannot be read or that others can read (unless
+        ``secoc_readable_key_ok``)."""
+        given = self.bus_options().sources
+        if offline and given:
+            flags = ", ".join("--bus-kwargs " + k if k not in BUS_OPTION_KEYS
+                              else "--" + k.replace("_", "-") for k in given)
+            raise ConfigError(f"{flags}: python-can's bus options apply to a real-time run; an "
+                              "--offline run has no bus (drop one of them)")
         if self.dbc is not None and offline and not self.frame_scaling:
             raise ConfigError("--dbc scales the frames; with --no-frame-scaling an --offline "
                               "run has none (drop one of them)")

@@ -60,7 +60,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -69,11 +69,14 @@ sys.modules.setdefault("asammdf", None)  # python-can's MF4 writer: start-up we 
 import can  # noqa: E402
 
 from can_protocol import CanProtocolError, FrameCodec  # noqa: E402
-from can_protocol.bus_options import CanBusOptions, add_bus_options, check_interface  # noqa: E402
+from can_protocol.bus_options import (  # noqa: E402
+    CanBusOptions,
+    add_bus_options,
+    node_options,
+    open_checked,
+)
 from can_protocol.e2e import COUNTER_MODULO, next_counter  # noqa: E402
-from can_protocol.errors import BusOptionError  # noqa: E402
 from can_protocol.secoc import AUTHENTIC_LENGTH, FV_BYTES, MAC_BYTES, SECURED_LENGTH  # noqa: E402
-from can_protocol.transport import open_bus  # noqa: E402
 
 FLOOD_ID = 0x555
 FORGED_CURRENT = 1.2345  # A: a value the bench must never apply
@@ -384,14 +387,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     codec = FrameCodec()  # it listens to the two messages it forges, nothing else
     try:
-        options = CanBusOptions.from_namespace(args).resolved()
-        if options.interface == "socketcan":  # hear CAN FD frames (SecOC, --fd) too
-            options = replace(options, fd=True)
-        if options.interface is None:
-            raise BusOptionError("no CAN interface: give --interface and --channel")
-        check_interface(options)
-        bus = open_bus(receive_ids=(codec.frame_id("CurrentCommand"),
-                                    codec.frame_id("Sensors")), **options.can_kwargs())
+        given = CanBusOptions.from_namespace(args)
+        # on SocketCAN an FD socket, to hear CAN FD frames (SecOC, --fd) too
+        options = node_options(given, needs_fd=given.resolved().interface == "socketcan")
+        bus = open_checked(options, receive_ids=(codec.frame_id("CurrentCommand"),
+                                                 codec.frame_id("Sensors")))
     except CanProtocolError as exc:
         print(f"can_intruder: error: {exc}", file=sys.stderr)
         return 2

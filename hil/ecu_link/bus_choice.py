@@ -20,9 +20,8 @@ from pathlib import Path
 
 import can
 
-from can_protocol.bus_options import COMMAND_LINE, CanBusOptions, check_interface, check_opened
+from can_protocol.bus_options import COMMAND_LINE, CanBusOptions, check_interface, open_checked
 from can_protocol.errors import BusUnavailableError
-from can_protocol.transport import open_bus as open_can_bus
 from hil.errors import ConfigError
 
 UDP_DEFAULT_GROUP = "239.74.163.2"  # python-can's default IPv4 group
@@ -151,9 +150,7 @@ def _check_socketcan(channel: str) -> None:
 def open_bus(choice: BusChoice) -> can.BusABC:
     """Open the chosen bus with every one of its options (BusUnavailableError, one line,
     when it will not open or comes up without the CAN FD it was asked for)."""
-    bus = open_can_bus(**choice.options.can_kwargs())
-    check_opened(bus, choice.options)
-    return bus
+    return open_checked(choice.options)
 
 
 def _run_tool(cmd: list[str]) -> subprocess.CompletedProcess:

@@ -35,10 +35,10 @@ from pathlib import Path
 
 import can
 
-from can_protocol.bus_options import CanBusOptions, add_bus_options, check_opened
+from can_protocol.bus_options import CanBusOptions, add_bus_options, open_checked
 from can_protocol.errors import CanProtocolError
 from can_protocol.reception import id_key
-from can_protocol.transport import enlarge_receive_buffer, open_bus, socket_drops
+from can_protocol.transport import enlarge_receive_buffer, socket_drops
 from rt_process import child_setup, module_argv, stop_child
 
 READY = "bus-monitor: ready"
@@ -154,8 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
     try:
-        bus = open_bus(**options.can_kwargs())
-        check_opened(bus, options)
+        bus = open_checked(options)
     except CanProtocolError as exc:
         print(f"bus-monitor: error: {exc}", file=sys.stderr)
         return 2

@@ -105,6 +105,8 @@ def test_ecu_run_takes_its_bus_from_the_environment(tmp_path, python_can_sources
      "--bus-kwargs app_name: python-can's 'udp_multicast' interface takes no such parameter"),
     (["--interface", "virtual", "--channel", "x", "--fd"], "has no CAN FD"),
     (["--data-bitrate", "4000000"], "--data-bitrate is the CAN FD data phase; add --fd"),
+    (["--offline", "--fd", "--bus-kwargs", "port=43117"],
+     "--fd, --bus-kwargs port: python-can's bus options apply to a real-time run"),
 ])
 def test_options_the_interface_cannot_take_are_refused_before_any_work(args, says, tmp_path,
                                                                        python_can_sources):
