@@ -213,6 +213,7 @@ def test_report_renders_what_the_runs_measured(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.guest
+@pytest.mark.timeout(1800)  # may build the guest's image first, then boots it (300 s to run)
 def test_bus_round_trip_in_guest():
     res = bus_latency.measure_guest(count=10, period_s=0.02, timeout_s=300)
     if "skipped" in res:
