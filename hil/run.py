@@ -38,6 +38,8 @@ from hil.road import Road, make_road
 from hil.sensors import report_sensors, sensor_model
 
 Say = Callable[[str], None]
+#: Failsafe entries and exits an offline summary lists.
+_EVENTS_SAID = 20
 
 
 def prepare_folder(out: Path | None, road: str, controller: str,
@@ -155,6 +157,14 @@ def run_offline(plan: RunPlan, summary: dict, say: Say) -> dict:
                           "loop": data["_loop"]}
     if link.scaling is not None:  # the frames' DBC scaling saturates as on the bus
         summary["can"] = {"saturated": dict(link.scaling.codec.saturated)}
+    counts = link.watchdog.counts
+    if counts.watchdog_trips:  # the bench's watchdog, as in real time
+        summary.setdefault("can", {}).update(
+            watchdog_trips=counts.watchdog_trips, failsafe_ticks=counts.failsafe_ticks,
+            failsafe_events=counts.failsafe_events[:_EVENTS_SAID])
+    refused = link.refusals.to_json()
+    if refused:
+        summary["ecu_refused"] = refused
     report_sensors(summary, data.get("_sensors"), say)
     if data["_stop"]:
         summary["stop"] = data["_stop"]

@@ -20,14 +20,15 @@ from dataclasses import dataclass, field
 import can
 import numpy as np
 
-from can_protocol import ECU_STATES, FrameCodec
+from can_protocol import ECU_STATES, EcuFault, FrameCodec
 from can_protocol.codec import Decoded
 from can_protocol.intrusion import Mark, SenderWatch
 from can_protocol.reception import OwnEchoes, Reject, Rejections, reject_of_status
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from can_protocol.transport import hears_own_frames, set_receive_filter
-from hil.ecu_link.command import ActuatorCommand
+from hil.ecu_link.command import ActuatorCommand, BenchWatchdog
 from hil.ecu_link.command_checks import Echo, ReceptionPolicy, SensorHistory
+from hil.ecu_link.ecu_refusals import EcuRefusals
 from hil.ecu_link.fault_injection import FaultPlan, FrameFaults, frame_faults
 from hil.errors import EcuProcessError
 from hil.record.trace import TraceRecorder
@@ -39,6 +40,8 @@ _COMMAND = "CurrentCommand"
 #: A forged Sensors frame on the bench's own ID makes the ECU's answers suspect (without
 #: SecOC: with it the ECU refuses the forgery itself).
 _LINKED = {"Sensors": (_COMMAND,), "SensorsTrueVel": (_COMMAND,)}
+#: A sensor value below this share of its limit is accepted whatever the frame's rounding.
+_NEAR = 0.999
 
 
 @dataclass
@@ -80,6 +83,9 @@ class BusLink:
         self.watchdog_s = watchdog_s
         self.policy = policy or ReceptionPolicy()
         self.stats = BusLinkStats(turnaround_s=np.zeros(capacity))
+        self.watchdog = BenchWatchdog(watchdog_s, self.failsafe, self.stats)
+        #: the Sensors frames sent that the ECU refuses as implausible (it answers none)
+        self.refusals = EcuRefusals()
         self.rejections = Rejections(trace.reject if trace is not None else None)
         self._consumed = {codec.frame_id(n): n for n in ("CurrentCommand", "EcuStatus")}
         self._own = {codec.frame_id(n): n for n in ("Sensors", "SensorsTrueVel", "BenchStatus")}
@@ -98,8 +104,6 @@ class BusLink:
         self._history = SensorHistory(self.policy.echo_window)
         self._held: ActuatorCommand | None = None
         self._held_rx_ns = 0
-        self._last_valid_t = 0.0
-        self._in_failsafe = False
         self._fresh = False
         self._gave_up = False  # a wait for an answer timed out; no waiting until one comes
         self.faults = faults or FaultPlan()
@@ -110,16 +114,28 @@ class BusLink:
     def send(self, outputs: Mapping[str, float], t: float) -> None:
         outputs = self._maybe_frozen(outputs, t)
         # a value beyond the DBC's range is saturated and counted (codec.saturated)
-        msg = self.codec.encode("Sensors", {n: outputs[n] for n in SENSOR_SIGNALS},
-                                strict=False)
+        values = {n: outputs[n] for n in SENSOR_SIGNALS}
+        msg = self.codec.encode("Sensors", values, strict=False)
         self._history.sent(self.codec.counter_of(msg), self.codec.crc_of(msg), time.time())
-        if not self._transmit(msg):
-            # the bench's own fault injection dropped or corrupted it: no answer will come,
-            # and a late tick must not wait a watchdog time for one
+        refused = self._refused("Sensors", values, msg, t)
+        if not self._transmit(msg) or refused:
+            # the bench's own fault injection dropped or corrupted it, or the ECU refuses it
+            # as implausible: no answer will come, and a late tick must not wait for one
             self._history.stop_awaiting()
         if self.ideal_sensors:
-            self._transmit(self.codec.encode(
-                "SensorsTrueVel", {n: outputs[n] for n in TRUE_VEL_SIGNALS}, strict=False))
+            vel = {n: outputs[n] for n in TRUE_VEL_SIGNALS}
+            msg = self.codec.encode("SensorsTrueVel", vel, strict=False)
+            self._refused("SensorsTrueVel", vel, msg, t)
+            self._transmit(msg)
+
+    def _refused(self, frame: str, values: Mapping[str, float], msg: can.Message,
+                 t: float) -> bool:
+        """Whether the ECU refuses ``msg`` (``values`` as ``frame``) as implausible; counted in
+        :attr:`refusals` from the values as the frame carries them."""
+        limits = self.refusals.limits
+        if all(abs(v) < _NEAR * limits.limit(n) for n, v in values.items()):
+            return False  # far inside the range (a NaN is not, and is decoded)
+        return self.refusals.refused(frame, self.codec.decode_payload(frame, msg.data), t)
 
     def _maybe_frozen(self, outputs: Mapping[str, float], t: float) -> Mapping[str, float]:
         """Fault injection: from ``freeze_sensors_at`` on, keep sending the same values."""
@@ -320,7 +336,9 @@ class BusLink:
 
     def start(self, outputs: Mapping[str, float], t: float, timeout_s: float = 15.0,
               waiting_note: Callable[[], None] | None = None) -> None:
-        """Send the initial sensor frame until the ECU answers (it proves the ECU is up)."""
+        """Send the initial sensor frame until the ECU answers (it proves the ECU is up), or
+        until its status says it refuses that frame as implausible (the run then starts on
+        the failsafe, as an offline run of the same plant does, until the ECU answers)."""
         deadline = time.monotonic() + timeout_s
         next_note = time.monotonic() + 2.0
         while time.monotonic() < deadline:
@@ -331,14 +349,33 @@ class BusLink:
                 if msg is not None and msg is not _UNREADABLE:
                     self._receive(msg)
                 if self._held is not None:
-                    self._last_valid_t = t
+                    self.watchdog.last_valid_t = t
                     self.stats.turnaround_n = 0
+                    return
+                if self.refusals.frames and self._ecu_faults() & EcuFault.IMPLAUSIBLE:
+                    self.watchdog.last_valid_t = t
                     return
             if waiting_note is not None and time.monotonic() > next_note:
                 waiting_note()
                 next_note = time.monotonic() + 2.0
-        raise EcuProcessError(f"no answer from the ECU within {timeout_s:.0f} s on the bus; "
-                       "is ecu-run started on the same interface and channel?")
+        raise EcuProcessError(self._no_answer(timeout_s))
+
+    def _ecu_faults(self) -> EcuFault:
+        """The fault bits of the last EcuStatus frame (none yet: no bits)."""
+        return EcuFault(int((self.stats.ecu_status or {}).get("fault_codes", 0)))
+
+    def _no_answer(self, timeout_s: float) -> str:
+        """Why the ECU gave no first answer: silent, or up (its status frames came) and
+        refusing the frames, with its fault bits."""
+        if self.stats.ecu_status is None:
+            return (f"no answer from the ECU within {timeout_s:.0f} s on the bus; is ecu-run "
+                    "started on the same interface and channel?")
+        faults = self._ecu_faults()
+        said = "|".join(f.name for f in EcuFault if f and f in faults) or "none"
+        refused = self.rejections.as_dict().get("by_message") or {}
+        return (f"the ECU is up (its EcuStatus frames come) but answered none of the Sensors "
+                f"frames sent for {timeout_s:.0f} s; its fault bits: {said}"
+                + (f"; the bench refused of its frames: {refused}" if refused else ""))
 
     def wait_for_answer(self, timeout_s: float, lag: int = 0) -> bool:
         """Block until the ECU is at most ``lag`` Sensors frames behind (0: the last one is
@@ -374,39 +411,25 @@ class BusLink:
             return self._distrusted(t)
         if self._distrusting:
             self._distrusting = False
-            self._event(t, "trusted again: failsafe left")
-        if self._fresh:  # a valid command came since the last tick (drained or awaited)
-            self._last_valid_t = t
-            self._fresh = False
-        if self._held is None or t - self._last_valid_t > self.watchdog_s + 1e-12:
-            if not self._in_failsafe:
-                self.stats.watchdog_trips += 1
-                self._in_failsafe = True
-                self._event(t, "failsafe entered")
-            self.stats.failsafe_ticks += 1
-            return self.failsafe
-        if self._in_failsafe:
-            self._in_failsafe = False
-            self._event(t, "failsafe left")
+            self.watchdog.event(t, "trusted again: failsafe left")
+        fresh, self._fresh = self._fresh, False  # a valid command came (drained or awaited)
+        cmd = self.watchdog.command(t, fresh, self._held)
+        if cmd is self.failsafe:
+            return cmd
         self.stats.commands_used += 1
-        held = self._held
-        held.age_s = (time.perf_counter_ns() - self._held_rx_ns) * 1e-9
-        return held
+        cmd.age_s = (time.perf_counter_ns() - self._held_rx_ns) * 1e-9
+        return cmd
 
     def _distrusted(self, t: float) -> ActuatorCommand:
         """The failsafe of a tick while the commands' ID is in conflict: the watchdog does
         not count it (the ECU was not silent)."""
         if not self._distrusting:
             self._distrusting = True
-            self._event(t, "another sender on CurrentCommand: failsafe")
+            self.watchdog.event(t, "another sender on CurrentCommand: failsafe")
         self._held, self._fresh = None, False
-        self._last_valid_t = t
+        self.watchdog.last_valid_t = t
         self.stats.untrusted_ticks += 1
         return self.failsafe
-
-    def _event(self, t: float, what: str) -> None:
-        if len(self.stats.failsafe_events) < 10_000:
-            self.stats.failsafe_events.append((round(t, 6), what))
 
     def read_backlog(self, max_s: float = 0.5, max_frames: int = 100_000) -> int:
         """After the last tick: read what still waits in the socket (the trace and the

@@ -8,7 +8,8 @@ from collections.abc import Collection, Mapping
 from can_protocol import FrameCodec
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu.timing import CommandQueue, EcuTiming, TaskClock
-from hil.ecu_link.command import ActuatorCommand
+from hil.ecu_link.command import ActuatorCommand, BenchWatchdog
+from hil.ecu_link.ecu_refusals import EcuRefusals
 
 #: The signals of the CurrentCommand frame that the plant applies.
 _APPLIED = frozenset({"current", "c_demand"})
@@ -41,7 +42,8 @@ class InProcessLink:
     """
 
     def __init__(self, core: object, dt: float, ideal_sensors: bool,
-                 scaling: FrameScaling | None = None, timing: EcuTiming | None = None):
+                 scaling: FrameScaling | None = None, timing: EcuTiming | None = None,
+                 watchdog: BenchWatchdog | None = None):
         self.core = core
         self.dt = dt
         self.names = SENSOR_SIGNALS + (TRUE_VEL_SIGNALS if ideal_sensors else ())
@@ -56,10 +58,16 @@ class InProcessLink:
         self._latest: dict[str, float] | None = None
         self._cmd = ActuatorCommand(0.0, 0.0)
         self.stats: dict = {}
+        #: the frames the ECU refuses as implausible (it computes nothing for them)
+        self.refusals = EcuRefusals()
+        #: the bench's watchdog over the ECU's commands, as BusLink keeps it
+        self.watchdog = watchdog or BenchWatchdog()
+        self._last_vel: dict[str, float] | None = None  # the last true velocities accepted
 
     def start(self, outputs: Mapping[str, float], t: float) -> None:
         if not self.timing.event_driven:
             self._tasks = TaskClock(self.timing.period, t, self.timing.phase)
+        self.watchdog.last_valid_t = t
         self.send(outputs, t)
 
     def _run_tasks(self, until: float) -> None:
@@ -72,16 +80,42 @@ class InProcessLink:
 
     def command(self, t: float) -> ActuatorCommand:
         self._run_tasks(t)
+        fresh = False
         for cmd in self._queue.due(t):
             self._cmd = cmd
-        return self._cmd
+            fresh = True
+        return self.watchdog.command(t, fresh, self._cmd)
 
     def send(self, outputs: Mapping[str, float], t: float) -> None:
-        measurement = self._received(outputs)
+        self.take(self._received(outputs), t)
+
+    def take(self, measurement: dict[str, float], t: float) -> None:
+        """The ECU's side of a sample sent at ``t`` [s]: ``measurement`` as the frames carry
+        it. As ecu-run's node does: a Sensors frame it refuses as implausible is not computed
+        (nor kept as the newest sample); a SensorsTrueVel frame it accepts gives the last true
+        velocities, which replace those of a refused one (none yet: the node's failsafe
+        answer)."""
+        if not self.timing.event_driven:
+            self._run_tasks(t - self.dt)  # the tasks before this sample arrived
+        refused = self.refusals.refused("Sensors", {n: measurement[n] for n in SENSOR_SIGNALS},
+                                        t)
+        vel_refused = False
+        if self.ideal_sensors:
+            vel = {n: measurement[n] for n in TRUE_VEL_SIGNALS}
+            vel_refused = self.refusals.refused("SensorsTrueVel", vel, t)
+            if not vel_refused:
+                self._last_vel = vel
+        if refused:
+            return
+        if vel_refused:
+            if self._last_vel is None:
+                failsafe = self.watchdog.failsafe
+                self._hold(failsafe.current, failsafe.c_demand, t - self.dt)
+                return
+            measurement = {**measurement, **self._last_vel}
         if self.timing.event_driven:
             self._compute(measurement, t - self.dt, self.dt)
         else:
-            self._run_tasks(t - self.dt)  # the tasks before this sample arrived
             self._latest = measurement
 
     def _received(self, outputs: Mapping[str, float]) -> dict[str, float]:
@@ -98,7 +132,11 @@ class InProcessLink:
     def _compute(self, measurement: Mapping[str, float], at: float, dt: float) -> None:
         """One ECU computation started at ``at`` [s]; its command leaves after the delay."""
         cmd = self.core.step(measurement, dt)
-        current, c_demand = cmd.current, cmd.c_demand
+        self._hold(cmd.current, cmd.c_demand, at)
+
+    def _hold(self, current: float, c_demand: float, at: float) -> None:
+        """The ECU's answer computed at ``at`` [s], as the CurrentCommand frame carries it,
+        leaves after the compute delay."""
         if self.scaling is not None:
             got = self.scaling.through("CurrentCommand", {"current": current,
                                                           "c_demand": c_demand},

@@ -3,6 +3,7 @@ built the same way ``ecu-run`` builds it."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 from can_protocol import FrameCodec, load_database
@@ -11,6 +12,7 @@ from ecu.factory import build_core
 from ecu.params import SuspensionParams
 from ecu.timing import EcuTiming
 from hil.config import RunConfig
+from hil.ecu_link.command import ActuatorCommand, BenchWatchdog
 from hil.ecu_link.in_process import FrameScaling, InProcessLink
 
 #: FMU parameter name -> SuspensionParams field.
@@ -40,9 +42,14 @@ def ecu_timing(config: RunConfig, h: float) -> EcuTiming:
 
 def offline_link(config: RunConfig, core: EcuCore, h: float) -> InProcessLink:
     """The in-process link of an offline run: the DBC's scaling of every frame (unless
-    ``frame_scaling`` is off) and the ECU's timing in simulated time."""
+    ``frame_scaling`` is off), the ECU's timing in simulated time, and the bench's watchdog
+    as in real time (its failsafe: ``config.failsafe_current`` and the core's c_passive, the
+    plant's)."""
     scaling = None
     if config.frame_scaling:
         codec = FrameCodec(load_database(config.dbc)) if config.dbc else FrameCodec()
         scaling = FrameScaling(codec)
-    return InProcessLink(core, h, config.sensors == "ideal", scaling, ecu_timing(config, h))
+    watchdog = BenchWatchdog(config.watchdog_s, ActuatorCommand(
+        config.failsafe_current, core.params.c_passive, math.inf, True))
+    return InProcessLink(core, h, config.sensors == "ideal", scaling, ecu_timing(config, h),
+                         watchdog)

@@ -45,6 +45,7 @@ _N_READ = 6
 _CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
           3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
 _STOP_DO_STEP, _STOP_NOT_FINITE, _STOP_TERMINATE, _STOP_EARLY, _STOP_QUEUE_FULL = 2, 4, 5, 6, 7
+_STOP_IMPLAUSIBLE = 8
 _d, _i32, _i64, _u32, _p = (ctypes.c_double, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint,
                             ctypes.c_void_p)
 
@@ -64,7 +65,7 @@ class _Loop(ctypes.Structure):
                 ("out_offset", _d * _N_OUT_MAX), ("meas_slot", _i32 * _N_READ),
                 ("with_ecu", _i32), ("with_scaling", _i32), ("sensor", SensorStruct * 3),
                 ("frame", _Signal * _N_READ), ("command", _Signal * 2),
-                ("h", _d)]
+                ("h", _d), ("limit", _d * _N_READ)]
 
 
 class _Command(ctypes.Structure):
@@ -79,12 +80,14 @@ class _Timing(ctypes.Structure):
                 ("pad", _i32), ("compute_delay", _d),
                 ("period", _d), ("origin", _d), ("j", _i64), ("latest", _d * _N_READ),
                 ("head", _i32), ("count", _i32), ("release", _d * _QUEUE),
-                ("queued", _Command * _QUEUE), ("applied", _Command)]
+                ("queued", _Command * _QUEUE), ("applied", _Command), ("last_valid", _d),
+                ("accepted", _d * _N_READ), ("has_accepted", _i32), ("pad2", _i32)]
 
 
 class _Stop(ctypes.Structure):
     _fields_ = [("call", _i32), ("status", _i32), ("done", _i64), ("last_time", _d),
-                ("y", _d * _N_OUT_MAX), ("saturated", _i64 * (_N_READ + 2))]
+                ("y", _d * _N_OUT_MAX), ("saturated", _i64 * (_N_READ + 2)),
+                ("meas", _d * _N_READ)]
 
 
 _library: ctypes.CDLL | None = None
@@ -183,11 +186,15 @@ class CompiledLoop:
             self._read = [(f, n) for f, sigs in _frames_read(self.core.ideal) for n in sigs]
             self.struct.with_ecu, self.struct.n_meas = 1, len(self._read)
             self.struct.meas_slot[: len(self._read)] = [names.index(n) for _, n in self._read]
+            self.struct.limit[: len(self._read)] = [link.refusals.limits.limit(n)
+                                                    for _, n in self._read]
             self._scaling_in(link)
         self.timing = _Timing(applied=_Command(*_as_tuple(link._cmd)))
         if self.core is not None:
             self._timing_in(link)
         self.stop = _Stop()
+        #: where the Python ticks took over: the ECU refused a sample (None: C throughout)
+        self.python_from: str | None = None
 
     def _binding_in(self, loop: PlantLoop) -> None:
         """The plant's variables, the roles they play and their units (PlantLoop's)."""
@@ -208,6 +215,10 @@ class CompiledLoop:
         """The link's timing, its pending commands and its newest sample into C."""
         t, timing = self.timing, link.timing
         t.compute_delay = timing.compute_delay
+        t.last_valid = link.watchdog.last_valid_t
+        if link._last_vel is not None:  # only the true velocities of it are used
+            t.has_accepted = 1
+            t.accepted[: len(self._read)] = [link._last_vel.get(n, 0.0) for _, n in self._read]
         if link._tasks is not None:
             t.own_period, t.period = 1, link._tasks.period
             t.origin, t.j = link._tasks.origin, link._tasks.j
@@ -223,6 +234,10 @@ class CompiledLoop:
         """The command applied, the pending ones and the task clock back into the link."""
         t = self.timing
         link._cmd = _command(t.applied)
+        link.watchdog.last_valid_t = t.last_valid
+        if t.has_accepted and link.ideal_sensors:
+            link._last_vel = {n: t.accepted[i] for i, (_, n) in enumerate(self._read)
+                              if n in TRUE_VEL_SIGNALS}
         slots = [(t.head + i) % _QUEUE for i in range(t.count)]
         link._queue.replace([(t.release[j], _command(t.queued[j])) for j in slots])
         if link._tasks is not None:
@@ -259,8 +274,18 @@ class CompiledLoop:
                 ctypes.byref(self.stop))
         finally:
             self._hand_back()
-        if call:
+        if call == _STOP_IMPLAUSIBLE:  # the ECU refuses a sample: the rest as link.send does
+            i = int(self.stop.done)
+            self.link.take(self._refused(), float(times[i]))
+            for t, reading in readings[i + 1:]:
+                self.link.send(reading, t)
+            self.python_from = f"the standstill's sample at t = {times[i]:g} s"
+        elif call:
             raise RuntimeError("the compiled loop's command queue overflowed before tick 0")
+
+    def _refused(self) -> dict[str, float]:
+        """The sample the ECU refused, as it read it (C's ``stop.meas``)."""
+        return {n: float(self.stop.meas[i]) for i, (_, n) in enumerate(self._read)}
 
     def road(self, n_ticks: int) -> np.ndarray:
         """Road heights [m] at the start of ticks 0 .. n_ticks, as the Python tick asks."""
@@ -273,6 +298,9 @@ class CompiledLoop:
         recorder, loop = self.loop.recorder, self.loop
         if recorder.data.shape[1] != 6 + len(OUTPUT_ROLES) + len(REQUIRED_OUTPUTS):
             raise ValueError("the recorder's channels are not the tick's row")
+        if self.python_from is not None:  # the link's watchdog may hold the failsafe now
+            self._python_ticks(0, n_ticks)
+            return
         road = self.road(n_ticks)
         front_end = self.loop.sensors
         sensors = [CompiledSensor(front_end.channels.get(name) if front_end else None,
@@ -297,8 +325,19 @@ class CompiledLoop:
             for sensor in sensors:
                 sensor.hand_back()
             self._hand_back()
-        if self.stop.call:
+        if self.stop.call == _STOP_IMPLAUSIBLE:
+            k = int(self.stop.done)  # tick k - 1 is done but for the ECU's part
+            self.link.take(self._refused(), k * loop.h)
+            self.python_from = f"tick {k - 1}"
+            self._python_ticks(k, n_ticks)
+        elif self.stop.call:
             self._raise(self.stop.done)
+
+    def _python_ticks(self, k0: int, n_ticks: int) -> None:
+        """Ticks k0 .. n_ticks - 1 in Python (after the ECU refused a sample: its refusals
+        and the bench's watchdog are the link's, in Python)."""
+        for k in range(k0, n_ticks):
+            self.loop.tick(k)
 
     def _raise(self, k: int) -> None:
         """The error the Python tick raises where the C loop stopped, at tick ``k``."""

@@ -57,6 +57,9 @@ def _step_all(plan: RunPlan, recorder: ChannelRecorder,
             if compiled is not None:
                 compiled.standstill(readings[1:])
                 compiled.run(plan.n_ticks)
+                if compiled.python_from is not None:
+                    out["_loop"] = (f"python (from {compiled.python_from} on, compiled "
+                                    "before: the ECU refused a sample as implausible)")
             else:
                 for t, reading in readings[1:]:
                     link.send(reading, t)

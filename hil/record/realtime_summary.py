@@ -38,6 +38,9 @@ def fill_realtime_summary(summary: dict, stop: dict | None, interrupts: object,
     alive = [s for s in ecu_summaries if s is not None]
     if alive:
         summary["ecu"] = alive[-1] if len(ecu_summaries) == 1 else ecu_summaries
+    refused = link.refusals.to_json(alive) if link is not None else None
+    if refused:
+        summary["ecu_refused"] = refused
     if config.faults.active and link is not None:
         summary["faults"] = _faults(link, session.codec, ecu_summaries, config, events, rec)
 

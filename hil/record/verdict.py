@@ -4,8 +4,9 @@
 - ``degraded`` (exit 3, or 0 with ``--accept-degraded``): it reached its end, but real time
   held only in part: overruns above the limit (default 100 per 10,000 ticks, 1 %), failsafe
   ticks, watchdog trips, command frames lost or rejected, sensor values saturated to the
-  DBC's range, or an ECU process that died; or its bus was not clean: a second sender seen
-  by either node, any frame SecOC or another check refused (:mod:`hil.record.bus_verdict`).
+  DBC's range, sensor frames the ECU refused as implausible, an ECU process that died; or
+  its bus was not clean: a second sender seen by either node, any frame SecOC or another
+  check refused (:mod:`hil.record.bus_verdict`).
 - ``stopped`` (exit 4; 130 when the user stopped it): the plant ended the run (FMU Discard or
   terminate, an output NaN or Inf), the user did (SIGINT/SIGTERM), or the overrun policy
   (``--max-overruns``); with the reason and the simulated time.
@@ -86,9 +87,11 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
             reasons.append(silences_text(silences))
             steal = steal_text(rt.get("platform_s"))
             reasons += [steal] if steal else []
+    reasons += ecu_refusal_reasons(summary.get("ecu_refused"))
     ecus = ecu_summaries(summary.get("ecu"))
     commands = _command_frame_reasons(can, command_id_intruded(can, ecus))
-    reasons += commands + bus_reasons(can, ecus, summary.get("step_s"), bool(commands))
+    reasons += commands + bus_reasons(can, without_out_of_range(ecus, summary.get(
+        "ecu_refused")), summary.get("step_s"), bool(commands))
     saturated = can.get("saturated") or {}
     if saturated:
         reasons.append("sensor values saturated to the DBC range: " + ", ".join(
@@ -98,6 +101,71 @@ def degradation_reasons(summary: dict, overrun_limit_per_10k: float) -> list[str
         if event.get("fault") == "ECU process killed":
             reasons.append(f"ECU process killed at t = {event['t']:g} s (fault injection)")
     return reasons
+
+
+def ecu_refusal_reasons(refused: dict | None) -> list[str]:
+    """The sensor frames the ECU refused as implausible (``summary["ecu_refused"]``, see
+    :mod:`hil.ecu_link.ecu_refusals`), in words: how many, which signal beyond which range,
+    when, and what the ECU itself counted."""
+    if not refused:
+        return []
+    counted = refused.get("ecu_counted")
+    frames = refused.get("frames") or {f: k["implausible"] for f, k in (counted or {}).items()
+                                       if k.get("implausible")}
+    ranges = refused.get("accepted_range") or {}
+    signals = ", ".join(f"{name} beyond {ranges.get(name, '?')} in {n}"
+                        for name, n in (refused.get("by_signal") or {}).items())
+    text = (" and ".join(f"{n} {frame} frames" for frame, n in frames.items())
+            + f" outside the range the ECU accepts ({signals}; ecu/plausibility.py), refused "
+            "by it as implausible (a refused Sensors frame is not answered)")
+    if refused.get("first_at_s") is not None:
+        text += f", t = {refused['first_at_s']:g} .. {refused['last_at_s']:g} s"
+    if counted is not None:
+        own = {f: k.get("implausible", 0) for f, k in counted.items() if k.get("implausible")}
+        others = {kind: n for k in counted.values() for kind, n in k.items()
+                  if kind != "implausible"}
+        if own != frames or others:
+            text += " (the ECU counted " + (", ".join(
+                f"{n} {frame}" for frame, n in own.items()) or "none") + " as implausible"
+            if others:
+                text += ", and refused " + ", ".join(
+                    f"{n} {kind.replace('_', ' ')}" for kind, n in sorted(others.items())) + (
+                    " first by their E2E check: a refused frame leaves the counter "
+                    "sequence where it was")
+            text += ")"
+    return [text]
+
+
+#: How the ECU refuses a frame the bench sent outside its range: as implausible, or first by
+#: its E2E counter check (a refused frame leaves the counter sequence where it was).
+_OUT_OF_RANGE_KINDS = ("implausible", "repeated", "wrong_sequence")
+
+
+def without_out_of_range(ecus: list[dict], refused: dict | None) -> list[dict]:
+    """The ECU summaries without the refusals ``refused`` (``summary["ecu_refused"]``)
+    accounts for, named by :func:`ecu_refusal_reasons`: each frame the bench sent outside
+    the ECU's range once, as implausible first, else as refused by its counter check; what
+    is left is the bus's (:func:`hil.record.bus_verdict.bus_reasons`)."""
+    left = dict((refused or {}).get("frames") or {})
+    if not any(left.values()):
+        return ecus
+    out = []
+    for ecu in ecus:
+        rejected = ecu.get("rejected") or {}
+        by_message = {}
+        for message, kinds in (rejected.get("by_message") or {}).items():
+            kinds = dict(kinds)
+            for kind in _OUT_OF_RANGE_KINDS:
+                take = min(kinds.get(kind, 0), left.get(message, 0))
+                if take:
+                    kinds[kind] -= take
+                    left[message] -= take
+                if kind in kinds and not kinds[kind]:
+                    del kinds[kind]
+            if kinds:
+                by_message[message] = kinds
+        out.append({**ecu, "rejected": {**rejected, "by_message": by_message}})
+    return out
 
 
 def ecu_summaries(ecu: object) -> list[dict]:

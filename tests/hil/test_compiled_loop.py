@@ -136,8 +136,11 @@ def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path, s
                "sensors": sensors}
     ref, ref_link = offline(tmp_path, "python", **options)
     got, got_link = offline(tmp_path, "auto", **options)
-    assert got["_loop"] == "compiled"
+    # a saturated value is beyond the range the ECU accepts too: C counts the sample it
+    # saturates, and the Python ticks take over there (the ECU refuses it)
+    assert got["_loop"].startswith("python (from tick ") and "compiled before" in got["_loop"]
     assert_same_rows(ref, got)
+    assert got_link.refusals.to_json() == ref_link.refusals.to_json() is not None
     counts = ref_link.scaling.codec.saturated
     expected = {"Sensors.body_acc", "Sensors.wheel_acc", "Sensors.susp_defl"}
     if sensors == "ideal":

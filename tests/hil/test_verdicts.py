@@ -366,5 +366,11 @@ def test_an_offline_run_whose_frames_saturate_is_degraded_with_the_counts(tmp_pa
     assert s["can"]["saturated"]["Sensors.susp_defl"] == int(np.sum(np.abs(defl) > 0.32767))
     assert s["status"] == "degraded"
     assert any("Sensors.susp_defl" in r for r in s["verdict"]["reasons"])
-    assert s["offline"]["loop"] == ("compiled" if loop == "auto" else "python (asked for)")
-    assert ("compiled ticks" if loop == "auto" else "Python ticks (asked for)") in res.stdout
+    # the deflection is beyond what the ECU accepts too: it refuses those frames, and the
+    # compiled ticks hand over to the Python ones there
+    assert s["offline"]["loop"].startswith("python (from tick " if loop == "auto"
+                                           else "python (asked for)")
+    assert any("outside the range the ECU accepts (" in r and "susp_defl beyond +-0.25 m in "
+               in r for r in s["verdict"]["reasons"])
+    assert ("Python ticks (from tick " if loop == "auto" else "Python ticks (asked for)"
+            ) in res.stdout

@@ -27,7 +27,7 @@ typedef int (*fmi3_do_step_fn)(void *, double, double, bool, bool *, bool *, boo
 enum { HIL_N_IN = 4, HIL_MAX_OUT = 16 };
 /* What stopped a block of ticks early (hil_loop_stop.call). */
 enum { STOP_NONE, STOP_SET_REAL, STOP_DO_STEP, STOP_GET_REAL, STOP_NOT_FINITE,
-       STOP_TERMINATE, STOP_EARLY_RETURN, STOP_QUEUE_FULL };
+       STOP_TERMINATE, STOP_EARLY_RETURN, STOP_QUEUE_FULL, STOP_IMPLAUSIBLE };
 enum { FMI_WARNING = 1 };  /* fmi2Warning = fmi3Warning: worse ends the run (as fmpy) */
 
 /* One DBC signal's scaling (can_protocol.codec.FrameCodec._raw and _scaled). */
@@ -55,6 +55,8 @@ typedef struct {
                                              the true velocities in SensorsTrueVel) */
     hil_signal command[2];                /* CurrentCommand: current, c_demand */
     double h;
+    double limit[ECU_N_MEAS_IDEAL];       /* the largest magnitude the ECU accepts of each
+                                             value it reads (ecu.plausibility.SensorLimits) */
 } hil_loop;
 
 /* The command a tick applies (hil.ecu_link.command.ActuatorCommand). */
@@ -75,6 +77,10 @@ typedef struct {
     double release[HIL_QUEUE];
     hil_command queued[HIL_QUEUE];
     hil_command applied;                   /* what the plant applies */
+    double last_valid;                     /* [s] the tick a command last came (watchdog) */
+    double accepted[ECU_N_MEAS_IDEAL];     /* the last sample the ECU accepted (its true
+                                              velocities replace refused ones) */
+    int32_t has_accepted, pad2;
 } hil_timing;
 
 typedef struct {
@@ -83,6 +89,7 @@ typedef struct {
     double last_time;                     /* FMI 3.0 terminate or early return: its time */
     double y[HIL_MAX_OUT];               /* the outputs of the tick that stopped, if read */
     int64_t saturated[ECU_N_MEAS_IDEAL + 2];  /* the frame signals, then current, c_demand */
+    double meas[ECU_N_MEAS_IDEAL];        /* STOP_IMPLAUSIBLE: what the ECU read and refuses */
 } hil_loop_stop;
 
 /* FrameCodec.quantize of one signal (strict=False, a finite or infinite value). */
@@ -163,18 +170,35 @@ static int32_t link_command(const hil_loop *L, ecu_core *core, hil_timing *T, do
     const int32_t call = run_tasks(L, core, T, t, stop);
     while (T->count > 0 && T->release[T->head] <= t) {
         T->applied = T->queued[T->head];
+        T->last_valid = t;
         T->head = (T->head + 1) % HIL_QUEUE;
         T->count -= 1;
     }
     return call;
 }
 
-/* InProcessLink.send: the sample of time t [s] to the ECU. */
+/* SensorLimits.implausible: a value the ECU refuses (not finite, or beyond its limit). */
+static bool implausible(const hil_loop *L, const double *meas)
+{
+    for (int i = 0; i < L->n_meas; i++)
+        if (!(isfinite(meas[i]) && fabs(meas[i]) <= L->limit[i])) return true;
+    return false;
+}
+
+/* InProcessLink.send: the sample of time t [s] to the ECU. STOP_IMPLAUSIBLE (nothing done
+ * with it, what the ECU read in stop->meas) when the ECU refuses a value: InProcessLink.take
+ * does what the ECU does then. */
 static int32_t link_send(const hil_loop *L, ecu_core *core, hil_timing *T,
                          const double *measured, const double *y, double t, hil_loop_stop *stop)
 {
     double meas[ECU_N_MEAS_IDEAL];
     received(L, measured, y, meas, stop);
+    if (implausible(L, meas)) {
+        for (int i = 0; i < L->n_meas; i++) stop->meas[i] = meas[i];
+        return STOP_IMPLAUSIBLE;
+    }
+    for (int i = 0; i < L->n_meas; i++) T->accepted[i] = meas[i];
+    T->has_accepted = 1;
     if (!T->own_period) return compute(L, core, T, meas, t - L->h, L->h, stop);
     const int32_t call = run_tasks(L, core, T, t - L->h, stop);
     for (int i = 0; i < L->n_meas; i++) T->latest[i] = meas[i];
@@ -184,15 +208,20 @@ static int32_t link_send(const hil_loop *L, ecu_core *core, hil_timing *T,
 
 /* The standstill before tick 0 (hil.loop.offline: link.send of each reading): n samples,
  * what the sensors measured (n x ECU_N_MEAS) and the plant's outputs (n x n_out, for the
- * true velocities) at times[i] [s]. 0, or STOP_QUEUE_FULL. */
+ * true velocities) at times[i] [s]. 0, or STOP_QUEUE_FULL, or STOP_IMPLAUSIBLE at the
+ * sample stop->done (not sent). */
 int32_t hil_standstill(hil_loop *L, ecu_core *core, hil_timing *T, const double *measured,
                        const double *y, const double *times, int64_t n, hil_loop_stop *stop)
 {
     T->standstill = 1;
     int32_t call = STOP_NONE;
-    for (int64_t i = 0; i < n && call == STOP_NONE; i++)
+    int64_t i = 0;
+    for (; i < n; i++) {
         call = link_send(L, core, T, measured + i * ECU_N_MEAS, y + i * L->n_out, times[i],
                          stop);
+        if (call != STOP_NONE) break;
+    }
+    stop->done = i;
     T->standstill = 0;
     return call;
 }
@@ -277,7 +306,8 @@ static void record(const hil_loop *L, double *row, double t_next, double zr_end,
  * needed). Rows go to rows[(k - k0) * n_cols ...]; T is the link's timing and the command
  * the plant holds, in and out.
  * Returns the number of ticks completed (fewer than k1 - k0 when stop->call is set), also
- * added to stop->done. */
+ * added to stop->done; after STOP_IMPLAUSIBLE the last of them is complete but for the ECU's
+ * part of its sample (stop->meas). */
 int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k0,
                       int64_t k1, double *rows, hil_timing *T, hil_loop_stop *stop)
 {
@@ -303,6 +333,10 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
         }
         if (L->with_ecu) {
             call = link_send(L, core, T, measured, y, t_next, stop);
+            if (call == STOP_IMPLAUSIBLE) {  /* the tick is done but for the ECU's part */
+                record(L, rows + (k - k0) * n_cols, t_next, zr_end, y, &cmd, measured);
+                return stopped(stop, call, k - k0 + 1);
+            }
             if (call != STOP_NONE) return stopped(stop, call, k - k0);
         }
         record(L, rows + (k - k0) * n_cols, t_next, zr_end, y, &cmd, measured);
