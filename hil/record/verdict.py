@@ -128,10 +128,10 @@ def ecu_refusal_reasons(refused: dict | None) -> list[str]:
             text += " (the ECU counted " + (", ".join(
                 f"{n} {frame}" for frame, n in own.items()) or "none") + " as implausible"
             if others:
-                text += ", and refused " + ", ".join(
-                    f"{n} {kind.replace('_', ' ')}" for kind, n in sorted(others.items())) + (
-                    " first by their E2E check: a refused frame leaves the counter "
-                    "sequence where it was")
+                text += (f", and refused {sum(others.values())} more first by an earlier "
+                         "check (" + ", ".join(f"{kind.replace('_', ' ')} {n}" for kind, n in
+                                               sorted(others.items()))
+                         + "): a refused frame leaves the counter sequence where it was")
             text += ")"
     return [text]
 

@@ -14,6 +14,7 @@ import pytest
 from ecu.plausibility import SensorLimits
 from hil.check import plant_checks
 from hil.record.channels import load_channels
+from hil.record.verdict import ecu_refusal_reasons, without_out_of_range
 
 sys.path.insert(0, str(Path(__file__).parent / "fmus"))
 import builders  # noqa: E402
@@ -142,5 +143,28 @@ def test_real_time_ends_as_offline_does_and_says_why_the_ecu_refused(ball, tmp_p
     reasons = rt["verdict"]["reasons"]
     assert any("outside the range the ECU accepts (susp_defl beyond +-0.25 m" in r
                and "the ECU counted" in r for r in reasons), reasons
+    # the ECU's refusals of those frames are not named again as frames the bus carried wrong
+    assert not any("frames refused at the ECU" in r and "implausible" in r for r in reasons)
     assert rt["can"]["saturated"]["Sensors.susp_defl"] >= off["can"]["saturated"][
         "Sensors.susp_defl"]
+
+
+def test_the_ecus_refusals_the_bench_explains_are_not_named_again_as_the_buss():
+    # 100 frames sent outside the range: the ECU refused 90 as implausible and 10 first by
+    # its counter check; 3 more wrong-sequence frames and a CRC error are the bus's
+    refused = {"frames": {"Sensors": 100}, "by_signal": {"susp_defl": 100},
+               "accepted_range": {"susp_defl": "+-0.25 m"}, "first_at_s": -1.0,
+               "last_at_s": 0.5, "ecu_counted": {"Sensors": {
+                   "implausible": 90, "repeated": 4, "wrong_sequence": 9, "wrong_crc": 1}}}
+    ecu = {"rejected": {"by_message": {"Sensors": refused["ecu_counted"]["Sensors"]},
+                        "foreign_ids": {}, "undecodable": 0}}
+    left = without_out_of_range([ecu], refused)[0]["rejected"]["by_message"]
+    assert left == {"Sensors": {"wrong_sequence": 3, "wrong_crc": 1}}
+    assert ecu["rejected"]["by_message"]["Sensors"]["implausible"] == 90  # not changed
+    [reason] = ecu_refusal_reasons(refused)
+    assert reason.startswith("100 Sensors frames outside the range the ECU accepts (susp_defl "
+                             "beyond +-0.25 m in 100; ecu/plausibility.py)")
+    assert "t = -1 .. 0.5 s" in reason and "the ECU counted 90 Sensors as implausible" in reason
+    assert "refused 14 more first by an earlier check (repeated 4, wrong crc 1, wrong " \
+           "sequence 9)" in reason
+    assert without_out_of_range([ecu], None) == [ecu] and ecu_refusal_reasons(None) == []
