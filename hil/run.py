@@ -23,16 +23,18 @@ from hil.ecu_link.in_process import ConstantLink
 from hil.ecu_link.offline_ecu import build_offline_core, offline_link
 from hil.errors import ConfigError
 from hil.kinds import CHOICES
+from hil.loop.interrupts import deferred_interrupts, stop_words
 from hil.loop.offline import run_plant_offline
 from hil.loop.plan import RunPlan
 from hil.loop.realtime import check_loop_bus_load, run_realtime
 from hil.plant.factory import bench_start_values, default_fmu, plant_parameters
 from hil.record.channels import load_channels
 from hil.record.folder import check_folder, empty_folder
-from hil.record.metrics import compare_with_baseline, metrics_span, run_metrics
+from hil.record.metrics import baseline_comparison, cut_channels, metrics_span, run_metrics
 from hil.record.plots import plot_run
+from hil.record.recovery import process_identity
 from hil.record.spectra import spectra_summary
-from hil.record.summary import write_summary
+from hil.record.summary import set_phase, write_summary
 from hil.record.verdict import Verdict, failed, stopped, verdict_of
 from hil.road import Road, make_road
 from hil.sensors import report_sensors, sensor_model
@@ -123,6 +125,7 @@ def _first_summary(plan: RunPlan) -> dict:
         "status": "running",
         "phase": "baseline" if config.compare == "passive" else "start-up",
         "started": _dt.datetime.now().isoformat(timespec="seconds"),
+        "process": process_identity(),  # who writes this folder: hil-run recover asks
         "config": config.by_section(),
         "fmu": str(plan.fmu),
         "road": plan.road.describe(),
@@ -147,7 +150,7 @@ def run_offline(plan: RunPlan, summary: dict, say: Say) -> dict:
     summary["ecu"] = {"parameters": core.parameters()}
     say(f"offline: {config.controller} on {config.damper} damper, {plan.n_ticks} steps of "
         f"{plan.h * 1e3:g} ms")
-    summary["phase"] = "run"
+    set_phase(plan.folder, summary, "run")
     link = offline_link(config, core, plan.h)
     t_wall = time.perf_counter()
     data = run_plant_offline(plan, lambda plant: link, core.needs)
@@ -180,11 +183,11 @@ def channels_of(data: dict) -> dict:
     return {n: v for n, v in data.items() if not n.startswith("_")}
 
 
-def _baseline_part(plan: RunPlan, base: dict, c_range: tuple[float, float]) -> dict:
-    """The baseline's metrics, its own verdict and the span it covers."""
+def _baseline_part(plan: RunPlan, base: dict) -> dict:
+    """The baseline's own verdict and how far it recorded (its metrics come with the run's,
+    over the span both cover: :func:`hil.record.metrics.baseline_comparison`)."""
     channels = channels_of(base)
-    part = {"controller": "passive", "metrics": run_metrics(channels, *c_range),
-            "span": metrics_span(channels, plan.duration)}
+    part = {"controller": "passive", "recorded": metrics_span(channels, plan.duration)}
     stop = base["_stop"]
     verdict = stopped(stop["by"], stop["reason"], stop["at_s"]) if stop else Verdict("completed")
     part["verdict"] = verdict.to_json()
@@ -193,19 +196,23 @@ def _baseline_part(plan: RunPlan, base: dict, c_range: tuple[float, float]) -> d
 
 def _write_up(plan: RunPlan, summary: dict, data: dict, baseline: dict | None,
               base_data: dict | None, c_range: tuple[float, float]) -> None:
-    """Metrics (marked partial when the run ended early), the comparison, the verdict."""
-    summary["phase"] = "write-up"
+    """Metrics (marked partial when the run ended early), the comparison with the baseline
+    over the span both cover, the verdict."""
+    set_phase(plan.folder, summary, "write-up")
     channels = channels_of(data)
     summary["metrics"] = run_metrics(channels, *c_range)
     summary["metrics_span"] = metrics_span(channels, plan.duration)
     summary["ticks_recorded"] = int(channels["t"].size)
+    base_channels = None
     if baseline is not None:
         summary["baseline"] = baseline
-        baseline["change_percent"] = compare_with_baseline(
-            channels, channels_of(base_data), c_range, summary["metrics"], baseline["metrics"])
+        base_channels = channels_of(base_data)
+        baseline.update(baseline_comparison(channels, base_channels, c_range,
+                                            summary["metrics"], plan.duration))
+        if "span" in baseline:  # the PSDs of the same span too
+            base_channels = cut_channels(base_channels, baseline["span"]["to_s"])
     if plan.road.random_road and channels["t"].size:
-        summary["psd"] = spectra_summary(plan.folder, channels,
-                                         channels_of(base_data) if base_data else None,
+        summary["psd"] = spectra_summary(plan.folder, channels, base_channels,
                                          plan.fmu_params)
         if "warning" in summary["psd"]:
             summary.setdefault("warnings", []).append(summary["psd"]["warning"])
@@ -236,36 +243,79 @@ def _finish(plan: RunPlan, summary: dict, verdict: Verdict | None = None) -> Non
 def execute(config: RunConfig, say: Say = print) -> dict:
     """Run the bench as configured; return (and write) the summary, whose ``status`` is the
     verdict (:mod:`hil.record.verdict`). An error after the run folder exists is written
-    as a ``failed`` verdict with its phase, then raised."""
-    plan = plan_run(config)
-    plan = replace(plan, folder=prepare_folder(config.out, config.road, config.controller,
-                                               config.overwrite))
+    as a ``failed`` verdict with its phase, then raised. Ctrl-C or SIGTERM at any moment
+    after that is written as a ``stopped`` verdict (by the user, with the phase and, once
+    ticks ran, the simulated time), then raised as KeyboardInterrupt: what was recorded up
+    to then stays in the folder."""
+    try:
+        plan = plan_run(config)
+    except KeyboardInterrupt as exc:
+        exc.add_note("before the run folder was made: nothing was run")
+        raise
+    with deferred_interrupts():  # a folder is never left without its summary
+        plan = replace(plan, folder=prepare_folder(config.out, config.road, config.controller,
+                                                   config.overwrite))
+        summary = _first_summary(plan)
+        if plan.notes:
+            summary["warnings"] = list(plan.notes)
+        write_summary(plan.folder, summary)
     say(f"run folder: {plan.folder}")
     for note in plan.notes:
         say(f"warning: {note}")
-    summary = _first_summary(plan)
-    if plan.notes:
-        summary["warnings"] = list(plan.notes)
-    write_summary(plan.folder, summary)
-    c_range = (plan.fmu_params.get("c_min", 1200.0), plan.fmu_params.get("c_max", 3500.0))
     try:
-        baseline = base_data = None
-        if config.compare == "passive":
-            say("baseline: passive damper on the same road (offline)")
-            base_data = run_baseline(plan)
-            baseline = _baseline_part(plan, base_data, c_range)
-        data = (run_offline(plan, summary, say) if config.offline
-                else run_realtime(plan, summary, say))
-        _write_up(plan, summary, data, baseline, base_data, c_range)
-        _plots(plan, summary, data, baseline is not None)
-        _finish(plan, summary)
-    except KeyboardInterrupt:
-        _finish(plan, summary, stopped("user", "interrupted (Ctrl-C) in phase "
-                                       + summary.get("phase", "?"), None))
+        late = _run_phases(plan, summary, say)
+    except KeyboardInterrupt as exc:
+        with deferred_interrupts(reraise=False):
+            verdict = user_stop(summary, exc)
+            _finish(plan, summary, verdict)
+        exc.add_note(f"{verdict.line()}; written to {plan.folder / 'summary.json'}")
         raise
     except BaseException as exc:
         phase = summary.get("phase", "run")
-        _finish(plan, summary, failed(phase, str(exc) or type(exc).__name__))
+        with deferred_interrupts(reraise=False):
+            _finish(plan, summary, failed(phase, str(exc) or type(exc).__name__))
         exc.add_note(f"phase {phase}; written to {plan.folder / 'summary.json'}")
         raise
+    if late is not None:
+        late.add_note(f"as the verdict was written; the run {summary['status']}")
+        raise late
     return summary
+
+
+def _run_phases(plan: RunPlan, summary: dict, say: Say) -> KeyboardInterrupt | None:
+    """The baseline, the run, the write-up and the figures; the verdict written. A Ctrl-C
+    that came while it was written is returned (the verdict stands)."""
+    config = plan.config
+    c_range = (plan.fmu_params.get("c_min", 1200.0), plan.fmu_params.get("c_max", 3500.0))
+    baseline = base_data = None
+    if config.compare == "passive":
+        say("baseline: passive damper on the same road (offline)")
+        base_data = run_baseline(plan)
+        if base_data.get("_interrupt") is not None:  # Ctrl-C in the baseline
+            raise base_data["_interrupt"]
+        baseline = _baseline_part(plan, base_data)
+    data = (run_offline(plan, summary, say) if config.offline
+            else run_realtime(plan, summary, say))
+    with deferred_interrupts():  # the metrics and the verdict of what ran, whole
+        _write_up(plan, summary, data, baseline, base_data, c_range)
+    _plots(plan, summary, data, baseline is not None)
+    with deferred_interrupts(reraise=False) as held:
+        _finish(plan, summary)
+    return held.first
+
+
+def user_stop(summary: dict, exc: BaseException | None = None) -> Verdict:
+    """The verdict of a run the user stopped (Ctrl-C or SIGTERM) in its current phase; the
+    simulated time when ticks were recorded."""
+    stop = summary.get("stop") or {}
+    if stop.get("by") == "user":  # the loop stopped after a tick and said when
+        return stopped("user", stop["reason"], stop.get("at_s"))
+    phase = summary.get("phase", "start-up")
+    reason = f"interrupted ({stop_words(exc)}) in phase {phase}"
+    if phase != "write-up" or "verdict" not in summary:
+        return stopped("user", reason, None)
+    own = Verdict(**summary["verdict"])  # the run's own verdict, kept beside the stop
+    verdict = stopped("user", reason + ": the run had ended, its records and metrics are "
+                      "complete; the figures were not drawn", own.at_s)
+    verdict.reasons += own.reasons
+    return verdict

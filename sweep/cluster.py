@@ -16,6 +16,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 
+from hil.loop.interrupts import deferred_interrupts
 from sweep.errors import SweepError
 
 #: How long to wait for the scheduler to answer, and for its first worker [s].
@@ -39,30 +40,41 @@ def _dashboard(client: object) -> str | None:
     return client.dashboard_link if served else None
 
 
-def _local(workers: int | None) -> object:
+def _local(workers: int | None) -> tuple[object, bool]:
+    """A local cluster of ``workers`` processes, and whether Ctrl-C came while it started."""
     from distributed import LocalCluster  # heavy; loaded only when a sweep runs
 
     n = workers or os.cpu_count() or 1
     dashboard = {"dashboard_address": ":0"} if _has_bokeh() else {
         "scheduler_kwargs": {"dashboard": False}}
-    with _workers_ignore_ctrl_c():
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            silence_logs=logging.ERROR, **dashboard)
+    with _workers_ignore_ctrl_c() as held:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               silence_logs=logging.ERROR, **dashboard)
+    return cluster, held["interrupted"]
 
 
 @contextlib.contextmanager
-def _workers_ignore_ctrl_c() -> Iterator[None]:
+def _workers_ignore_ctrl_c() -> Iterator[dict]:
     """Ignore SIGINT while the worker processes start, so they inherit that: Ctrl-C on the
     terminal reaches the whole process group, and the client alone should act on it (it
-    cancels the runs and stops the workers)."""
+    cancels the runs and stops the workers). The client's own threads block it meanwhile
+    (a blocked signal is never discarded as ignored, Linux's rule), so a Ctrl-C then is
+    held, not lost: taken from the pending signals, it is ``held["interrupted"]``, for the
+    caller to act on once the cluster is in hand (and can be closed)."""
+    held = {"interrupted": False}
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield held
         return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        yield
+        yield held
     finally:
+        if signal.SIGINT in signal.sigpending():
+            signal.sigwait({signal.SIGINT})
+            held["interrupted"] = True
         signal.signal(signal.SIGINT, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def check_workers(workers: int | None) -> None:
@@ -79,40 +91,44 @@ def open_client(workers: int | None, scheduler: str | None,
     from distributed import Client  # heavy; loaded only when a sweep runs
 
     check_workers(workers)
-    cluster = None
+    cluster = client = None
     try:
-        if scheduler:
-            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
-        else:
-            cluster = _local(workers)
-            client = Client(cluster)
-    except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address
-        if cluster is not None:
-            cluster.close()
-        where = scheduler or "the local cluster"
-        raise SweepError(f"cannot reach the Dask scheduler at {where} ({exc}); is "
-                         "`dask scheduler` running there?") from exc
-    try:
+        interrupted = False
+        try:
+            if scheduler:
+                client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+            else:
+                cluster, interrupted = _local(workers)
+                client = Client(cluster)
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: not an address
+            where = scheduler or "the local cluster"
+            raise SweepError(f"cannot reach the Dask scheduler at {where} ({exc}); is "
+                             "`dask scheduler` running there?") from exc
+        if interrupted:
+            raise KeyboardInterrupt
         _wait_for_workers(client, scheduler, say)
         dashboard = _dashboard(client)
         if dashboard:
             say(f"Dask dashboard: {dashboard}")
         yield client
     finally:
-        _close(client, cluster)
+        with deferred_interrupts():  # the workers stopped whatever came; then Ctrl-C
+            _close(client, cluster)
 
 
-def _close(client: object, cluster: object | None) -> None:
+def _close(client: object | None, cluster: object | None) -> None:
     """Close the client, and the local cluster with its workers' logs quiet (a run still
     going is cut short: that is what stopping means, not an error)."""
     logger = logging.getLogger("distributed")
     level = logger.level
     if cluster is not None:
-        with contextlib.suppress(Exception):
-            client.run(quiet_shutdown)
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.run(quiet_shutdown)
         quiet_shutdown()
-    with contextlib.suppress(Exception):
-        client.close(timeout=10)
+    if client is not None:
+        with contextlib.suppress(Exception):
+            client.close(timeout=10)
     if cluster is not None:
         with contextlib.suppress(Exception):
             cluster.close(timeout=10)

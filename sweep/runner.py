@@ -5,7 +5,8 @@ Each run is one Dask task keyed by the run's key; the shipped files are one task
 own that every run depends on, so a worker fetches them once and the scheduler can
 recompute them if the worker holding them dies. A worker that dies takes no result with it:
 the scheduler gives its tasks to the others, and a result is stored when its future
-resolves, once. Ctrl-C cancels what is left, then writes the table of what finished.
+resolves, once. Ctrl-C at any moment (the cluster starting, the runs, the cluster stopping)
+cancels what is left, then writes the table of what finished, Ctrl-C held meanwhile.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from hil.loop.interrupts import deferred_interrupts
 from hil.record.summary import json_default
 from hil.record.verdict import failed
 from sweep.cluster import open_client
@@ -106,21 +108,24 @@ def run_sweep(plan: SweepPlan, out: Path, *, workers: int | None = None,
     say(f"sweep: {len(plan.runs)} runs, {len(done)} already done in {store.out}, "
         f"{len(todo)} to run")
     progress = Progress(len(plan.runs), len(done), stream)
-    completed, wall = True, 0.0
-    if todo:
-        with open_client(workers, scheduler, say) as client:
-            progress.t0 = progress.clock()
-            t0 = time.perf_counter()
-            completed = _collect(client, _submit(client, plan, todo, keep_runs), store,
-                                 progress)
-            wall = time.perf_counter() - t0
-    progress.finish()
-    rows = build_rows(plan.runs, store.stored())
-    result = SweepResult("completed" if completed else "interrupted", len(plan.runs),
-                         len(done), progress.ran, sum(r["status"] == "failed" for r in rows),
-                         wall, rows, store.out,
-                         1e3 * store.save_s / store.saved if store.saved else None)
-    result.files = _write_outputs(result, plan, started, scheduler)
+    completed, t0 = True, time.perf_counter()
+    try:
+        if todo:
+            with open_client(workers, scheduler, say) as client:
+                progress.t0, t0 = progress.clock(), time.perf_counter()
+                completed = _collect(client, _submit(client, plan, todo, keep_runs), store,
+                                     progress)
+    except KeyboardInterrupt:  # while the cluster started or stopped: what finished stays
+        completed = False
+    wall = time.perf_counter() - t0 if todo else 0.0
+    with deferred_interrupts(reraise=False):  # the table of what finished, whole
+        progress.finish()
+        rows = build_rows(plan.runs, store.stored())
+        result = SweepResult("completed" if completed else "interrupted", len(plan.runs),
+                             len(done), progress.ran,
+                             sum(r["status"] == "failed" for r in rows), wall, rows, store.out,
+                             1e3 * store.save_s / store.saved if store.saved else None)
+        result.files = _write_outputs(result, plan, started, scheduler)
     return result
 
 

@@ -5,9 +5,11 @@ Without a subcommand ``hil-run`` runs the bench (options :mod:`hil.cli.run`, the
 :mod:`hil.cli.bench`); the subcommands are ``check`` (validate a plant FMU and its mapping),
 ``vcan-setup`` (create vcan0, needs root), ``characterize`` (the MR damper rig and the
 inverse-model fit), ``experiment`` (reproduce the paper), ``sweep`` (a grid of offline runs on
-Dask, :mod:`hil.cli.sweep`) and ``replay`` (feed a recorded run's sensor frames to an ECU and
-compare its commands). Errors end as one line ``hil-run: error: ...`` with exit code 2;
-``--debug`` shows the traceback.
+Dask, :mod:`hil.cli.sweep`), ``replay`` (feed a recorded run's sensor frames to an ECU and
+compare its commands) and ``recover`` (close the folder of a run that was killed). Errors end
+as one line ``hil-run: error: ...`` with exit code 2; ``--debug`` shows the traceback. Ctrl-C
+or SIGTERM at any moment ends it with one line and exit 130 (:mod:`hil.cli.starting` while it
+loads).
 
 The commands are a registry (:data:`SUBCOMMANDS`, :data:`MAIN_RUN`): each names its module,
 which :func:`importlib.import_module` loads only when that command runs. ``hil-run --help``
@@ -17,6 +19,10 @@ own modules (``tests/layout`` reads the table as imports of this module).
 """
 
 from __future__ import annotations
+
+from hil.cli import starting  # first: a Ctrl-C while the rest loads ends in one line
+
+# isort: split
 
 import argparse
 import importlib
@@ -28,9 +34,10 @@ from can_protocol.errors import CanProtocolError
 from ecu.errors import EcuError
 from hil.cli import run
 from hil.cli.common import OneLineErrorParser, debug_option, exit_process
+from hil.cli.starting import PROG
 from hil.errors import HilError
-
-PROG = "hil-run"
+from hil.loop.interrupts import raise_on_sigterm, stop_words
+from hil.record.verdict import EXIT_USER_STOP
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,7 @@ SUBCOMMANDS: tuple[Command, ...] = (
     Command("sweep", "hil.cli.sweep",
             "run a grid of offline runs on Dask (this machine or a cluster) into one table"),
     Command("replay", "hil.cli.replay", "replay a recorded run's sensor frames to an ECU"),
+    Command("recover", "hil.cli.recover", "close the folder of a run that was killed"),
 )
 #: The main run (no subcommand): its options are :mod:`hil.cli.run`'s, its work this module's
 #: ``main(args)``.
@@ -98,15 +106,22 @@ def _main_run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``hil-run``."""
+    """Entry point of ``hil-run``. Ctrl-C or SIGTERM at any moment ends it with one line
+    and exit 130 (a run folder made by then holds the verdict, ``stopped``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser(argv).parse_args(argv)
-    args.argv = argv
+    args = None
     try:
+        args = build_parser(argv).parse_args(argv)
+        args.argv = argv
+        if args.func is _main_run:
+            MAIN_RUN.load()
+        starting.loaded()  # the command's modules are in: a Ctrl-C from now is its own
         return args.func(args)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        notes = "; ".join(getattr(exc, "__notes__", []))
+        print(f"{PROG}: interrupted ({stop_words(exc)})" + (f": {notes}" if notes else ""),
+              file=sys.stderr)
+        return EXIT_USER_STOP
     except (HilError, CanProtocolError, EcuError, OSError) as exc:
         if getattr(args, "debug", False):
             raise
@@ -117,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def console() -> None:
     """The ``hil-run`` console script: :func:`main`, its result the exit status
-    (:func:`~hil.cli.common.exit_process`)."""
+    (:func:`~hil.cli.common.exit_process`); SIGTERM stops it as Ctrl-C does."""
+    raise_on_sigterm()
     exit_process(main())
 
 

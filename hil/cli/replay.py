@@ -10,6 +10,7 @@ from pathlib import Path
 
 from can_protocol.bus_options import CanBusOptions, add_bus_options
 from hil.errors import ConfigError
+from hil.record.recovery import recover_if_killed
 from hil.replay.compare import TOLERANT_SIGNALS, exit_code
 from hil.replay.session import ECU_KINDS, replay_run
 
@@ -84,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if args.ecu != "external" and bus.given():
         raise ConfigError("the bus options apply to --ecu external; an in-process replay "
                           "opens no bus")
+    recover_if_killed(args.run_folder)  # a killed run's folder is closed first, saying so
     report = replay_run(args.run_folder, ecu=args.ecu, controller=args.controller,
                         tolerances=dict(args.tolerance), trace=args.trace, bus_options=bus,
                         out=args.out, overwrite=args.overwrite, realtime=not args.no_rt_setup)

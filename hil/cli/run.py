@@ -291,10 +291,12 @@ METRIC_ROWS = (("RMS body acceleration [m/s2]", "body_acc_rms", "{:.4f}"),
 
 
 def _print_metrics(summary: dict) -> None:
-    """The paper's Table 3 row: passive, this controller and the change."""
-    m = summary.get("metrics") or {}
-    base = (summary.get("baseline") or {}).get("metrics")
-    change = (summary.get("baseline") or {}).get("change_percent") or {}
+    """The paper's Table 3 row: passive, this controller and the change, every column over
+    the same span (the one both records cover), and which span when it is not the plan."""
+    part = summary.get("baseline") or {}
+    base = part.get("metrics")
+    m = part.get("run_metrics") or summary.get("metrics") or {}
+    change = part.get("change_percent") or {}
     print()
     print(f"{'':34s}{'passive':>12s}{flat_config(summary['config'])['controller']:>12s}{'change':>10s}")
     for label, key, fmt in METRIC_ROWS:
@@ -304,15 +306,32 @@ def _print_metrics(summary: dict) -> None:
         print(f"{label:34s}{b:>12s}{v:>12s}{c:>10s}")
     if m.get("flutter_per_s") is not None:
         print(f"{'control flutter [1/s]':34s}{'':>12s}{m['flutter_per_s']:>12.2f}")
-    span = summary.get("metrics_span") or {}
-    if span.get("partial"):
-        print(f"partial: the metrics cover {span['from_s']:g} to {span['to_s']:.3f} s of the "
-              f"{span['planned_s']:g} s planned")
-    if "window_s" in change:
-        print(f"change vs passive over the shared span {change['window_s'][1]:.3f} s")
-    base_verdict = (summary.get("baseline") or {}).get("verdict") or {}
+    line = span_line(summary)
+    if line:
+        print(line)
+    base_verdict = part.get("verdict") or {}
     if base_verdict.get("status", "completed") != "completed":
         print(f"baseline {Verdict(**base_verdict).line()}")
+
+
+def span_line(summary: dict) -> str | None:
+    """Which span the row covers, when it is not the whole plan: ``partial: every column
+    covers 0.001 to 0.480 s of the 5 s planned (...)``; None for a whole run."""
+    part = summary.get("baseline") or {}
+    own = summary.get("metrics_span") or {}
+    span = part.get("span") if part.get("metrics") else own
+    if not span or not (span.get("partial") or span.get("cut")):
+        return None
+    if not summary.get("ticks_recorded", 1):
+        return f"partial: no tick was recorded of the {span['planned_s']:g} s planned"
+    what = "every column covers" if part.get("metrics") else "the metrics cover"
+    text = (f"partial: {what} t = {span['from_s']:g} to {span['to_s']:.3f} s of the "
+            f"{span['planned_s']:g} s planned")
+    if part.get("run_metrics"):
+        text += " (the passive baseline ended early: the run's metrics are cut to its span)"
+    elif span.get("cut"):
+        text += " (the run ended early: the passive baseline is cut to the same span)"
+    return text
 
 
 PSD_ROWS = (("body acc. [m/s2]", "body_acc", "{:.4f}"), ("tire load [N]", "tire_load", "{:.1f}"),

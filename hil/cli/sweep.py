@@ -9,6 +9,7 @@ parser), and each run is what that command makes of the same options: the table'
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from collections.abc import Iterator
 from dataclasses import replace
@@ -17,6 +18,7 @@ from pathlib import Path
 from hil.cli.run import add_arguments, config_from_args
 from hil.config import RunConfig
 from hil.record.metrics import METRIC_KEYS
+from hil.record.verdict import EXIT_USER_STOP
 from sweep.cluster import check_workers
 from sweep.errors import SweepFileError
 from sweep.figures import change_heatmap, comfort_vs_road_holding
@@ -158,21 +160,48 @@ def draw_figures(spec: SweepSpec, result: SweepResult, heatmap: tuple[str, str] 
 
 def main(args: argparse.Namespace) -> int:
     """``hil-run sweep``: 0 when every run finished with its own summary, 1 when some
-    failed, 130 when interrupted (the table holds what finished)."""
-    check_workers(args.workers)
-    spec = read_sweep(args.file, run_options())
-    heatmap = heatmap_axes(spec, args.heatmap)
-    plan = plan_sweep(spec, CommandLineRuns())
-    result = run_sweep(plan, args.out, workers=args.workers, scheduler=args.scheduler,
-                       keep_runs=args.keep_runs)
-    figures = [] if args.no_figures or not result.rows else draw_figures(
-        spec, result, heatmap, args.metric)
+    failed, 130 when interrupted at any moment (the table holds what finished, and the
+    line after it says how to resume)."""
+    result = None
+    try:
+        check_workers(args.workers)
+        spec = read_sweep(args.file, run_options())
+        heatmap = heatmap_axes(spec, args.heatmap)
+        plan = plan_sweep(spec, CommandLineRuns())
+        result = run_sweep(plan, args.out, workers=args.workers, scheduler=args.scheduler,
+                           keep_runs=args.keep_runs)
+        _print_result(result)
+        if result.status == "interrupted":
+            return _interrupted(args, result)
+        figures = [] if args.no_figures or not result.rows else draw_figures(
+            spec, result, heatmap, args.metric)
+    except KeyboardInterrupt:
+        return _interrupted(args, result, figures=result is not None)
+    for path in figures:
+        print(f"  {path}")
+    return 1 if result.failed else 0
+
+
+def _print_result(result: SweepResult) -> None:
     rate = f", {result.runs_per_s:.2f} runs/s" if result.runs_per_s else ""
     print(f"sweep {result.status}: {len(result.rows)}/{result.total} runs in the table "
           f"({result.failed} failed; {result.ran} ran now in {result.wall_s:.1f} s{rate})")
-    for path in [result.files["parquet"], result.files["csv"], *figures]:
+    for path in [result.files["parquet"], result.files["csv"]]:
         print(f"  {path}")
-    if result.status == "interrupted":
-        print("interrupted: run the same command again to resume", file=sys.stderr)
-        return 130
-    return 1 if result.failed else 0
+
+
+def _interrupted(args: argparse.Namespace, result: SweepResult | None,
+                 figures: bool = False) -> int:
+    """Say what an interrupted sweep kept and the command that resumes it; exit 130."""
+    command = shlex.join(["hil-run", *getattr(args, "argv", ["sweep", str(args.file), "--out",
+                                                              str(args.out)])])
+    if result is None:
+        kept = "before its runs started (" + (
+            "the table of the last session is kept" if (args.out / "results.csv").is_file()
+            else "no table yet") + ")"
+    elif figures:
+        kept = "while the figures were drawn (the table is whole)"
+    else:
+        kept = f"with {len(result.rows)}/{result.total} runs in the table"
+    print(f"sweep interrupted {kept}; resume with: {command}", file=sys.stderr)
+    return EXIT_USER_STOP

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from hil.ecu_link.command import EcuLink
 from hil.errors import FmuError
 from hil.loop.compiled import compiled_loop
+from hil.loop.interrupts import stop_words
 from hil.loop.plan import RunPlan
 from hil.loop.tick import PlantLoop, channel_layout
 from hil.plant.factory import opened_plant, start_values_for
@@ -22,9 +23,10 @@ from hil.sensors import front_end_for, sensors_part
 def run_plant_offline(plan: RunPlan, link_factory: Callable[[object], EcuLink],
                       needs: frozenset[str] = frozenset()) -> dict:
     """Run ``plan`` with the link ``link_factory(plant)`` gives; return the channel arrays,
-    plus ``_stop`` (None when the run reached its end, else who stopped it, why and when),
-    ``_notes``, ``_loop`` and ``_sensors`` (:func:`hil.sensors.sensors_part`). The channels
-    recorded up to a stop or an error are written."""
+    plus ``_stop`` (None when the run reached its end, else who stopped it, why and when;
+    ``_interrupt``: the KeyboardInterrupt of a user's stop), ``_notes``, ``_loop`` and
+    ``_sensors`` (:func:`hil.sensors.sensors_part`). The channels recorded up to a stop or an
+    error are written."""
     names, units = channel_layout()
     plan.folder.mkdir(parents=True, exist_ok=True)
     recorder = ChannelRecorder(plan.folder, names, units, plan.n_ticks,
@@ -67,7 +69,9 @@ def _step_all(plan: RunPlan, recorder: ChannelRecorder,
                     loop.tick(k)
         except FmuError as exc:  # Discard, terminate, NaN or an FMI error status mid-run
             out["_stop"] = {"by": "plant", "reason": str(exc), "at_s": loop.last_t}
-        except KeyboardInterrupt:
-            out["_stop"] = {"by": "user", "reason": "interrupted (Ctrl-C)", "at_s": loop.last_t}
+        except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM (hil.loop.interrupts)
+            out["_stop"] = {"by": "user", "reason": f"interrupted ({stop_words(exc)})",
+                            "at_s": loop.last_t}
+            out["_interrupt"] = exc
         out["_sensors"] = sensors_part(loop.sensors)
     return out

@@ -37,7 +37,7 @@ from hil.ecu_link.fault_injection import start_cpu_hog
 from hil.errors import ConfigError, FmuError, RealtimeAbort
 from hil.loop.floor import CpuTimes, FloorPhase, FloorProbe, floor_phase, floor_summary
 from hil.loop.idle import IdleWriter
-from hil.loop.interrupts import Interrupts
+from hil.loop.interrupts import Interrupts, deferred_interrupts, stop_words
 from hil.loop.plan import RunPlan
 from hil.loop.progress import ProgressLine
 from hil.loop.realtime_task import WAIT_SHARE_OF_WATCHDOG, heartbeat, make_task
@@ -47,6 +47,7 @@ from hil.plant.factory import open_plant, start_values_for
 from hil.record.bus_monitor import BusMonitor
 from hil.record.channels import ChannelRecorder, run_metadata
 from hil.record.realtime_summary import fill_realtime_summary
+from hil.record.summary import set_phase
 from hil.record.trace import TraceRecorder, trace_channel_name
 from hil.sensors import front_end_for, report_sensors, sensors_part
 from rt_process import prepare_realtime, release_realtime
@@ -163,29 +164,39 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
                                           "ecu": session.ecus.cpu if config.ecu == "spawn"
                                           else None})}
     events: list[dict] = []
-    summary["phase"] = "start-up"
+    set_phase(plan.folder, summary, "start-up")
     try:
         session.start_ecu(config, say)
         _run_plant(plan, session, sched, state, events, summary, say)
-    finally:
-        session.close(sched.t0_wall_s)
-        fill_realtime_summary(summary, state["stop"], state["interrupts"], sched.record,
-                              state["link"], session, config, events, plan.h)
-        if "realtime" in summary:
-            summary["realtime"]["platform_s"] = state["cpu_times"].figures()
-            if sched.t0_wall_s is not None:  # the MDF4 files' start time
-                summary["realtime"]["t0_utc"] = _dt.datetime.fromtimestamp(
-                    sched.t0_wall_s, tz=_dt.UTC).isoformat(timespec="microseconds")
-        if state.get("floor") and "realtime" in summary:
-            summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
-        report_sensors(summary, sensors_part(state.get("sensors")), say)
-        rec = sched.record
-        if rec is not None:
-            np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
-                     exec_ns=rec.exec_ns[: rec.ticks],
-                     dropped_instants=rec.dropped[: rec.ticks],
-                     thread_cpu_ns=rec.cpu_ns[: rec.ticks])
+    except BaseException:  # Ctrl-C included: the ECU stopped, the files closed, then raised
+        with deferred_interrupts(reraise=False):
+            _close_session(plan, session, sched, state, events, summary, say)
+        raise
+    with deferred_interrupts():  # a Ctrl-C while closing comes after the close
+        _close_session(plan, session, sched, state, events, summary, say)
     return {n: session.recorder.column(n) for n in session.recorder.names}
+
+
+def _close_session(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler,
+                   state: dict, events: list[dict], summary: dict, say: Say) -> None:
+    """Close the session and fill the summary's real-time part from what it counted."""
+    config = plan.config
+    session.close(sched.t0_wall_s)
+    fill_realtime_summary(summary, state["stop"], state["interrupts"], sched.record,
+                          state["link"], session, config, events, plan.h)
+    if "realtime" in summary:
+        summary["realtime"]["platform_s"] = state["cpu_times"].figures()
+        if sched.t0_wall_s is not None:  # the MDF4 files' start time
+            summary["realtime"]["t0_utc"] = _dt.datetime.fromtimestamp(
+                sched.t0_wall_s, tz=_dt.UTC).isoformat(timespec="microseconds")
+    if state.get("floor") and "realtime" in summary:
+        summary["realtime"]["floor"] = floor_summary(state["floor"], config.rate_hz)
+    report_sensors(summary, sensors_part(state.get("sensors")), say)
+    rec = sched.record
+    if rec is not None:
+        np.savez(plan.folder / "timing.npz", lateness_ns=rec.lateness_ns[: rec.ticks],
+                 exec_ns=rec.exec_ns[: rec.ticks], dropped_instants=rec.dropped[: rec.ticks],
+                 thread_cpu_ns=rec.cpu_ns[: rec.ticks])
 
 
 def _run_plant(plan: RunPlan, session: RealtimeSession, sched: RealtimeScheduler, state: dict,
@@ -277,7 +288,6 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
     """The scheduler over ``task``, under Ctrl-C/SIGTERM handling; a stop by the user, the
     plant or the overrun policy goes to ``state["stop"]`` (who and why). ``on_end`` runs
     right after the last tick, with the real-time set-up still in force."""
-    user_stop = {"by": "user", "reason": "interrupted (SIGINT/SIGTERM)"}
     summary["phase"] = "run"
     with Interrupts() as interrupts:
         state["interrupts"] = interrupts
@@ -285,15 +295,20 @@ def _run_ticks(sched: RealtimeScheduler, task: Callable[[int], None], plan: RunP
         try:
             sched.run(plan.n_ticks, task, idle=idle)
             if interrupts.count:
-                state["stop"] = user_stop
-        except KeyboardInterrupt:
-            state["stop"] = user_stop
+                state["stop"] = _user_stop(interrupts.signum)
+        except KeyboardInterrupt as exc:
+            state["stop"] = _user_stop(interrupts.signum or exc)
         except RealtimeAbort as exc:
             state["stop"] = {"by": "overrun policy", "reason": str(exc)}
         except FmuError as exc:  # Discard, terminate, NaN or an FMI error status mid-run
             state["stop"] = {"by": "plant", "reason": str(exc)}
         finally:
             on_end()
+
+
+def _user_stop(how: int | BaseException | None) -> dict:
+    """``state["stop"]`` of a run the user stopped (the signal, or its exception)."""
+    return {"by": "user", "reason": f"interrupted ({stop_words(how)})"}
 
 
 def _after_ticks(plan: RunPlan, session: RealtimeSession, link: BusLink, loop: PlantLoop,

@@ -86,7 +86,9 @@ class ChannelRecorder:
         if self.folder is not None:
             (self.folder / META_NAME).write_text(json.dumps(
                 {"names": self.names, "units": self.units, "dtype": "<f8",
-                 "note": "rows of len(names) float64 values in channels.f64"}, indent=1))
+                 "note": "rows of len(names) float64 values in channels.f64",
+                 "metadata": self.metadata, "t0_wall_s": self.t0_wall_s}, indent=1,
+                default=str))
             self._raw = open(self.folder / RAW_NAME, "wb")  # noqa: SIM115 - closed in close()
 
     def record(self, row: Sequence[float]) -> None:
@@ -114,32 +116,77 @@ class ChannelRecorder:
         if not self._raw.closed:
             self.flush()
             self._raw.close()
-        path = self.folder / CHANNELS_MDF_NAME
-        if self.csv:
-            self.write_csv(self.folder / CSV_NAME)
-        try:
-            write_channels(path, self.names, self.units, self.data[: self.rows],
-                           CHANNEL_COMMENTS, self.metadata, self.t0_wall_s)
-        except (OSError, ValueError) as exc:
-            raise RecordError(f"cannot write {path} ({exc}); the channels stay in "
-                              f"{self.folder / RAW_NAME} (hil.record.channels.load_channels)"
-                              ) from exc
-        for name in (RAW_NAME, META_NAME):
-            (self.folder / name).unlink(missing_ok=True)
-        return path
+        return _write_full_rate(self.folder, self.names, self.units, self.data[: self.rows],
+                                self.metadata, self.csv, self.t0_wall_s)
 
     def write_csv(self, path: Path) -> None:
         """Write the rows recorded so far as CSV, units in the header."""
-        header = ",".join(f"{n} [{u}]" for n, u in zip(self.names, self.units, strict=True))
-        np.savetxt(path, self.data[: self.rows], delimiter=",", header=header, comments="",
-                   fmt="%.9g")
+        _write_csv(path, self.names, self.units, self.data[: self.rows])
+
+
+def _write_csv(path: Path, names: Sequence[str], units: Sequence[str], rows: np.ndarray) -> None:
+    header = ",".join(f"{n} [{u}]" for n, u in zip(names, units, strict=True))
+    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.9g")
+
+
+def _write_full_rate(folder: Path, names: Sequence[str], units: Sequence[str], rows: np.ndarray,
+                     metadata: Mapping[str, object], csv: bool, t0_wall_s: float) -> Path:
+    """``channels.mf4`` (its start time ``t0_wall_s`` [s since the epoch]; and
+    ``channels.csv`` with ``csv``) from ``rows``, then the raw pair removed; RecordError,
+    with the raw pair kept, when the MDF4 cannot be written."""
+    path = folder / CHANNELS_MDF_NAME
+    if csv:
+        _write_csv(folder / CSV_NAME, names, units, rows)
+    try:
+        write_channels(path, names, units, rows, CHANNEL_COMMENTS, metadata, t0_wall_s)
+    except (OSError, ValueError) as exc:
+        raise RecordError(f"cannot write {path} ({exc}); the channels stay in "
+                          f"{folder / RAW_NAME} (hil.record.channels.load_channels)") from exc
+    for name in (RAW_NAME, META_NAME):
+        (folder / name).unlink(missing_ok=True)
+    return path
+
+
+def has_raw_channels(folder: Path) -> bool:
+    """True when ``folder`` holds the raw pair a run leaves until it closes its recorder."""
+    return (Path(folder) / META_NAME).is_file() and (Path(folder) / RAW_NAME).is_file()
+
+
+def close_raw_channels(folder: Path, csv: bool = False) -> Path:
+    """Turn the raw pair a killed run left in ``folder`` into ``channels.mf4`` (and the CSV
+    with ``csv``), as the recorder's ``close`` would have: every whole row written, the
+    metadata ``channels.json`` kept (the file header's, once the run recorded it there)."""
+    folder = Path(folder)
+    meta = _raw_meta(folder)
+    rows = _raw_rows(folder, len(meta["names"]))
+    metadata = {**(meta.get("metadata") or {}), "recovered": "from channels.f64 after the "
+                "run's process ended without closing it; the start time is when the "
+                "recording began (tick 0's deadline was not on disk yet)"}
+    t0 = meta.get("t0_wall_s")
+    t0 = float(t0) if t0 is not None else (folder / RAW_NAME).stat().st_ctime
+    return _write_full_rate(folder, meta["names"], meta["units"], rows, metadata, csv, t0)
+
+
+def _raw_meta(folder: Path) -> dict:
+    try:
+        return json.loads((folder / META_NAME).read_text())
+    except (OSError, ValueError) as exc:
+        raise RecordError(f"{folder / META_NAME} is not readable ({exc})") from exc
+
+
+def _raw_rows(folder: Path, n_names: int) -> np.ndarray:
+    """The whole rows of ``channels.f64`` (a row cut by the kill is left out)."""
+    try:
+        raw = np.fromfile(folder / RAW_NAME, dtype="<f8")
+    except (OSError, ValueError) as exc:
+        raise RecordError(f"{folder / RAW_NAME} is not readable ({exc})") from exc
+    return raw[: raw.size - raw.size % n_names].reshape(-1, n_names)
 
 
 def has_channels(folder: Path) -> bool:
     """True when ``folder`` holds recorded channels (the MDF4, or a killed run's raw pair)."""
     folder = Path(folder)
-    return ((folder / CHANNELS_MDF_NAME).is_file()
-            or ((folder / META_NAME).is_file() and (folder / RAW_NAME).is_file()))
+    return (folder / CHANNELS_MDF_NAME).is_file() or has_raw_channels(folder)
 
 
 def load_channels(folder: Path) -> dict[str, np.ndarray]:
@@ -149,10 +196,8 @@ def load_channels(folder: Path) -> dict[str, np.ndarray]:
     if (folder / CHANNELS_MDF_NAME).exists():
         return read_channels(folder / CHANNELS_MDF_NAME)
     try:
-        meta = json.loads((folder / META_NAME).read_text())
-        raw = np.fromfile(folder / RAW_NAME, dtype="<f8")
-    except (OSError, ValueError) as exc:
+        names = _raw_meta(folder)["names"]
+        raw = _raw_rows(folder, len(names))
+    except RecordError as exc:
         raise RecordError(f"{folder} holds no readable channels ({exc})") from exc
-    names = meta["names"]
-    raw = raw[: raw.size - raw.size % len(names)].reshape(-1, len(names))
     return {n: raw[:, i] for i, n in enumerate(names)}

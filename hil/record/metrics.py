@@ -27,9 +27,10 @@ __all__ = [
     "percent_change",
     "percent_changes",
     "rms",
-    "compare_with_baseline",
+    "baseline_comparison",
     "metrics_span",
     "run_metrics",
+    "shared_span",
     "summarize",
     "window_mask",
 ]
@@ -219,20 +220,37 @@ def metrics_span(channels: Mapping[str, Any], planned_s: float) -> dict:
             "partial": bool(to_s < planned_s - 1e-9)}
 
 
-def compare_with_baseline(channels: Mapping[str, Any], base: Mapping[str, Any],
-                          c_range: tuple[float, float], metrics: Mapping[str, Any],
-                          base_metrics: Mapping[str, Any]) -> dict:
-    """Percent change of the run's metrics against the passive baseline's; when either
-    record ends early, both are evaluated over the span they share."""
-    if not metrics or not base_metrics:
-        return {}
-    t_end = min(float(np.asarray(channels["t"])[-1]), float(np.asarray(base["t"])[-1]))
-    full = float(np.asarray(channels["t"])[-1]) == float(np.asarray(base["t"])[-1])
-    if not full:
-        window = (None, t_end + 1e-9)
-        metrics = run_metrics(channels, *c_range, window=window)
-        base_metrics = run_metrics(base, *c_range, window=window)
-    changes = percent_changes(metrics, base_metrics)
-    if not full:
-        changes["window_s"] = [0.0, t_end]
-    return changes
+def shared_span(channels: Mapping[str, Any], base: Mapping[str, Any],
+                planned_s: float) -> dict:
+    """The span [s] a run and its baseline both cover (the shorter record's), as
+    :func:`metrics_span` gives it, with ``cut``: True when either record goes on past it."""
+    t, tb = np.asarray(channels["t"], float), np.asarray(base["t"], float)
+    ends = (float(t[-1]), float(tb[-1]))
+    span = metrics_span(channels if ends[0] <= ends[1] else base, planned_s)
+    span["cut"] = ends[0] != ends[1]
+    return span
+
+
+def baseline_comparison(channels: Mapping[str, Any], base: Mapping[str, Any],
+                        c_range: tuple[float, float], metrics: Mapping[str, Any],
+                        planned_s: float) -> dict:
+    """Every column of the Table 3 row over the same span: the baseline's metrics over the
+    span both records cover (``span``, :func:`shared_span`), the percent change of the run's
+    against them, and, when the run went on past that span (the baseline ended early), the
+    run's metrics over it as ``run_metrics``. ``metrics``: the run's over its own record.
+    An empty record on either side gives no metrics and no change."""
+    if not metrics or np.size(base.get("t", [])) < 2:
+        return {"metrics": {}, "change_percent": {}}
+    span = shared_span(channels, base, planned_s)
+    window = (None, span["to_s"] + 1e-9)
+    out: dict = {"span": span, "metrics": run_metrics(base, *c_range, window=window)}
+    if span["cut"] and span["to_s"] < float(np.asarray(channels["t"])[-1]):
+        metrics = out["run_metrics"] = run_metrics(channels, *c_range, window=window)
+    out["change_percent"] = percent_changes(metrics, out["metrics"]) if out["metrics"] else {}
+    return out
+
+
+def cut_channels(channels: Mapping[str, Any], to_s: float) -> dict[str, np.ndarray]:
+    """The rows of ``channels`` up to ``to_s`` [s] (inclusive), every channel alike."""
+    keep = np.asarray(channels["t"], float) <= to_s + 1e-9
+    return {name: np.asarray(values)[keep] for name, values in channels.items()}

@@ -27,3 +27,10 @@ def write_summary(folder: Path, summary: dict) -> Path:
     path = Path(folder) / SUMMARY_NAME
     os.replace(tmp, path)
     return path
+
+
+def set_phase(folder: Path, summary: dict, phase: str) -> None:
+    """Enter ``phase`` (one of :data:`hil.record.verdict.PHASES`) and write the summary, so
+    that the folder says where a run was if it is stopped or killed there."""
+    summary["phase"] = phase
+    write_summary(folder, summary)

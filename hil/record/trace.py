@@ -35,7 +35,7 @@ import can
 import numpy as np
 
 from can_protocol.codec import database_path
-from can_protocol.trace import rejects_path
+from can_protocol.trace import read_trace, rejects_path
 from hil.record.mdf import CAN_FRAME_DTYPE, TRACE_MDF_NAME, write_can_frames
 
 CANDUMP_NAME = "candump.log"
@@ -191,3 +191,42 @@ class TraceRecorder:
             write_can_frames(self.folder / TRACE_MDF_NAME, frames, stamps, self.database,
                              self.channel_name, self.t0_wall_s)
             self._mdf_frames = None
+
+
+def cut_to_whole_lines(path: Path) -> int:
+    """Cut a half line a killed run's writer left at the end of the text file ``path``; the
+    bytes cut (0 when it ends with a line's end)."""
+    data = Path(path).read_bytes()
+    keep = data.rfind(b"\n") + 1
+    if keep < len(data):
+        with open(path, "r+b") as f:
+            f.truncate(keep)
+    return len(data) - keep
+
+
+def trace_from_candump(folder: Path, extra_format: str | None,
+                       database: Path | str | None = None) -> Path | None:
+    """The second trace (``extra_format``: asc, blf or mf4) a killed run asked for and never
+    closed, written whole from its ``candump.log``; None when none was asked for or there
+    is no log."""
+    folder = Path(folder)
+    log = folder / CANDUMP_NAME
+    if not extra_format or not log.is_file():
+        return None
+    cut_to_whole_lines(log)
+    frames = read_trace(log)
+    channel = str(frames[0].channel) if frames and frames[0].channel else "vcan0"
+    if extra_format == "mf4":
+        buffer = FrameBuffer()
+        for msg in frames:
+            buffer.on_message_received(msg)
+        return write_can_frames(folder / TRACE_MDF_NAME, *buffer.arrays(),
+                                Path(database) if database else database_path(), channel)
+    path = folder / f"trace.{extra_format}"
+    writer = can.Logger(path)
+    try:
+        for msg in frames:
+            writer.on_message_received(msg)
+    finally:
+        writer.stop()
+    return path
