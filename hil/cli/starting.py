@@ -17,7 +17,8 @@ import signal
 import sys
 import threading
 
-from hil.record.verdict import EXIT_USER_STOP  # a light module: dataclasses only
+from hil.loop.interrupts import raise_on_sigterm  # light modules: the standard library's
+from hil.record.verdict import EXIT_USER_STOP
 
 PROG = "hil-run"
 _STOP = {signal.SIGINT, signal.SIGTERM}
@@ -31,13 +32,16 @@ def _quit(signum: int, frame: object) -> None:
 
 
 def loaded() -> None:
-    """The modules are loaded: a stop signal that came meanwhile ends the process now, and
-    the stop signals go back to what they were."""
+    """The modules are loaded: a stop signal that came meanwhile ends the process now; from
+    then on SIGINT raises KeyboardInterrupt and SIGTERM :class:`~hil.loop.interrupts.
+    Terminated` (:func:`~hil.loop.interrupts.raise_on_sigterm`), for the command to write
+    its verdict."""
     if not _previous:
         return
+    if _STOP & signal.sigpending():
+        _quit(0, None)
+    raise_on_sigterm()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
-    for sig, handler in _previous.items():
-        signal.signal(sig, handler)
     _previous.clear()
 
 

@@ -225,6 +225,7 @@ def test_ctrl_c_while_a_sweeps_cluster_starts_writes_the_table_and_the_resume_hi
     out_text, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
+    assert (out / "sweep.json").is_file(), out_text + err
     assert json.loads((out / "sweep.json").read_text())["status"] == "interrupted"
     assert (out / "results.csv").is_file() and (out / "results.parquet").is_file()
     assert (f"resume with: hil-run sweep {path} --out {out} --workers 2 --no-figures"
