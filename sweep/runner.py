@@ -105,11 +105,11 @@ def run_sweep(plan: SweepPlan, out: Path, *, workers: int | None = None,
     keys = {run.key for run in plan.runs}
     done = {k: v for k, v in store.done().items() if k in keys}
     todo = [run for run in plan.runs if run.key not in done]
-    say(f"sweep: {len(plan.runs)} runs, {len(done)} already done in {store.out}, "
-        f"{len(todo)} to run")
     progress = Progress(len(plan.runs), len(done), stream)
     completed, t0 = True, time.perf_counter()
     try:
+        say(f"sweep: {len(plan.runs)} runs, {len(done)} already done in {store.out}, "
+            f"{len(todo)} to run")
         if todo:
             with open_client(workers, scheduler, say) as client:
                 progress.t0, t0 = progress.clock(), time.perf_counter()

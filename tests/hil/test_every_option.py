@@ -240,6 +240,8 @@ OTHERS = {
     "hil-run sweep --debug": Raises(("sweep", "/proc/version", "--out", "/nonexistent/sw"),
                                     HilError),
     "hil-run replay --debug": Raises(("replay", "/nonexistent-run"), HilError),
+    "hil-run recover --debug": Raises(("recover", "/nonexistent-run"), HilError),
+    "hil-run recover --force": Covered("tests/hil/test_stops.py"),
     "hil-run check --map": Covered("tests/hil/test_third_party_check.py"),
     "hil-run check --controller": Covered("tests/hil/test_third_party_check.py"),
     "hil-run check --sensors": GAP,

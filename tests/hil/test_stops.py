@@ -347,3 +347,22 @@ def test_a_run_still_going_is_left_alone(tmp_path):
     finally:
         stop(proc)
     assert summary(folder)["status"] == "stopped"
+
+
+def test_a_run_of_another_host_is_left_alone_unless_forced(tmp_path):
+    folder = tmp_path / "elsewhere"
+    res = _hil(["--offline", "--quiet", "--no-plots", "--compare", "none", "--duration", "0.5",
+                "--out", folder], tmp_path)
+    assert res.returncode == 0, res.stderr
+    s = summary(folder)  # as a folder copied from a machine where the run was killed
+    s["status"], s["phase"] = "running", "run"
+    s["process"]["host"] = "another-host"
+    (folder / "summary.json").write_text(json.dumps(s))
+    res = _hil(["recover", folder], tmp_path)
+    assert res.returncode == 1 and "started on another-host" in res.stdout, res.stdout
+    assert summary(folder)["status"] == "running"
+    res = _hil(["recover", folder, "--force"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    s = summary(folder)
+    assert s["status"] == "stopped" and s["stop_reason"] == "killed"
+    assert s["ticks_recorded"] == 500 and s["metrics_span"]["to_s"] == pytest.approx(0.5)
