@@ -438,3 +438,22 @@ def test_overwrite_without_a_folder_given_is_refused(tmp_path, capsys, monkeypat
     code, err = _hil([*BASE, "--overwrite"], capsys)
     assert code == 2 and err.count("\n") == 1 and "--overwrite applies to the folder" in err
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("-b", "125000", "--rate", "5000"), "bus load 1082.2 % of 125 kbit/s"),
+    (("--dbc", "/etc/hostname"), "does not parse"),
+    (("-i", "pcan", "-c", "PCAN_USBBUS1"), "cannot open the CAN bus pcan PCAN_USBBUS1"),
+])
+def test_checks_that_need_no_run_come_before_the_baseline_and_the_folder(argv, words,
+                                                                        tmp_path, capsys):
+    """A real-time run's bus load at its bit rate (1 kHz frames at 5 kHz on 125 kbit/s), an
+    unreadable CAN database and an interface without its library (python-can's pcan without
+    PCAN-Basic) end the run before the passive baseline and the folder: no failed folder."""
+    out = tmp_path / "run"
+    code, err = _hil(["--duration", "0.01", "--quiet", "--out", out, *argv], capsys)
+    *before, line = err.strip().splitlines()
+    assert code == 2 and line.startswith("hil-run: error: ") and words in line, err
+    # python-can's pcan module logs a line of its own when it is imported (not the bench's)
+    assert all(b.startswith("uptime library not available") for b in before), err
+    assert not out.exists()
