@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -245,6 +245,7 @@ class FrameCodec:
         self._unknown = 0
         #: ``"Message.signal" -> n``: values saturated to the signal's range (strict=False)
         self.saturated: dict[str, int] = {}
+        self._accept_hooks: list[Callable[[Decoded], None]] = []
 
     # ----------------------------------------------------------------- look-ups
     def layout(self, name: str) -> MessageLayout:
@@ -407,10 +408,17 @@ class FrameCodec:
         return Decoded(layout.name, _physical(layout, word), status, counter,
                        checker.lost_in_last, t, data[layout.crc_byte])
 
+    def on_accept(self, hook: Callable[[Decoded], None]) -> None:
+        """Call ``hook(decoded)`` for every frame :meth:`accept` or :meth:`keep_in_sequence`
+        moves a sequence on with (a watch that must know which frame the sequence holds)."""
+        self._accept_hooks.append(hook)
+
     def accept(self, decoded: Decoded) -> None:
         """Use a frame decoded with ``commit=False``: its message's sequence moves on."""
         if decoded.name is not None and decoded.status.usable:
             self.checkers[decoded.name].accept(decoded.counter, decoded.timestamp)
+            for hook in self._accept_hooks:
+                hook(decoded)
 
     def keep_in_sequence(self, decoded: Decoded, arrived: float | None = None) -> None:
         """A frame decoded with ``commit=False`` that is in sequence but that the receiver
@@ -423,6 +431,8 @@ class FrameCodec:
             checker.accept(decoded.counter)
             if arrived is not None:
                 checker.heard(arrived)
+            for hook in self._accept_hooks:
+                hook(decoded)
 
     # ------------------------------------------------------------ supervision
     def poll(self, name: str, now: float) -> E2EStatus:

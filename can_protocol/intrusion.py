@@ -103,8 +103,9 @@ class _IdState:
     cycle_s: float
     alive_s: float
     data_of: dict[int, bytes] = field(default_factory=dict)  # counter -> its usable frame
-    last_usable: float | None = None
-    last_counter: int = 0  # the counter of the last usable frame
+    last_usable: float | None = None  # when the sequence's newest frame came
+    last_counter: int = 0  # the counter of the sequence's newest frame
+    pending: tuple[int, bytes, float] | None = None  # the last usable frame, not yet taken
     out_of_sequence: int = 0  # frames beyond the maximum step since the last usable one
     candidate: int = -1  # the counter of the last of them
     level: float = 0.0  # the leaky bucket [frames]
@@ -144,8 +145,10 @@ class SenderWatch:
         others (the 10 Hz status frames) keep the DBC's."""
         cycles = {n: codec.layout(n).cycle_time for n in names}
         shortest = min((c for c in cycles.values() if c), default=tick_s)
-        return cls({n: tick_s if not c or c <= shortest else c for n, c in cycles.items()},
-                   linked)
+        watch = cls({n: tick_s if not c or c <= shortest else c for n, c in cycles.items()},
+                    linked)
+        codec.on_accept(lambda dec: watch.accepted(dec.name, dec.counter))
+        return watch
 
     # -- what a node tells the watch -----------------------------------------------------
     def frame(self, name: str, t: float, status: E2EStatus, counter: int,
@@ -170,13 +173,12 @@ class SenderWatch:
                 st.out_of_sequence += 1
                 st.candidate = counter
         elif status.usable:
-            if (status is not E2EStatus.RESYNC and st.out_of_sequence and alive
-                    and not new_run):
+            if new_run:  # the run goes on, whether or not the node takes this frame
+                st.candidate = counter
+            elif status is not E2EStatus.RESYNC and st.out_of_sequence and alive:
                 conflict |= self._mark(name, Mark.INTERLEAVED, t, st.out_of_sequence)
-            st.out_of_sequence = 0
-            st.data_of[counter] = data
-            st.last_usable = t
-            st.last_counter = counter
+                st.out_of_sequence = 0
+            st.pending = (counter, data, t)
         if conflict:
             self._distrust(st, t)
         elif status.usable and st.since is not None:
@@ -188,6 +190,21 @@ class SenderWatch:
             st.refused += 1
             return False
         return True
+
+    def accepted(self, name: str, counter: int) -> None:
+        """The node moved the sequence of ``name`` on with its last usable frame (of
+        ``counter``): that frame is the sequence's newest, what repeats and continuations
+        are judged against. A usable frame the node refused (an implausible value) is not:
+        E2E keeps its sequence where it was, and so does the watch."""
+        st = self._ids.get(name)
+        if st is None or st.pending is None or st.pending[0] != counter:
+            return
+        counter, data, t = st.pending
+        st.pending = None
+        st.out_of_sequence = 0
+        st.data_of[counter] = data
+        st.last_usable = t
+        st.last_counter = counter
 
     def other(self, name: str, t: float, mark: Mark) -> None:
         """A frame of ``name`` that someone else sent: on an own ID (``OWN_ID``) or refused

@@ -26,6 +26,7 @@ class Receiver:
         trusted = self.watch.frame("Cmd", t, status, counter, data)
         if status.usable:
             self.e2e.accept(counter, t)
+            self.watch.accepted("Cmd", counter)
             if trusted:
                 self.used.append(data)
         return status

@@ -107,3 +107,22 @@ def test_frames_on_the_ecus_own_id_are_named_and_flagged() -> None:
         assert _status(r, 0.001)["fault_codes"] & EcuFault.UNTRUSTED_FRAME
     finally:
         r.close()
+
+
+def test_frames_refused_as_implausible_leave_no_mark_of_a_second_sender() -> None:
+    """A plant outside the ECU's range (one sender): its frames are refused and leave E2E's
+    sequence where it was, the watch's too; when they come back in range nothing is marked
+    (seen on a third party's FMU before: 'duplicate counter 2')."""
+    r = Rig("passive", watchdog=1.0)
+    try:
+        for k in range(10):
+            _genuine(r, k, k * DT)
+        for k in range(10, 60):  # 50 frames of 60 g: refused
+            r.node.handle(r.sensors(dict(SAMPLE, body_acc=60.0 + 0.01 * k)), k * DT)
+        answers = [_genuine(r, k, k * DT)[1] for k in range(60, 100)]
+        s = r.node.summary()
+        assert s["intrusion"] == {} and s["untrusted_entries"] == 0
+        assert s["rejected"]["by_message"]["Sensors"]["implausible"] >= 3
+        assert answers[-1] is not None  # the ECU follows the bench again
+    finally:
+        r.close()
