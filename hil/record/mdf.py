@@ -9,9 +9,9 @@ Both files' header ``start_time`` is the wall time of the run's t = 0 (in real t
 deadline of tick 0), and both master channels are the run's time t [s] (the trace's frames
 of the standstill before t = 0 have negative times), so asammdf shows both on one axis.
 - ``trace.mf4``: the CAN trace as ASAM MDF bus logging, one ``CAN_DataFrame`` channel group
-  (``ID``, ``IDE``, ``DLC``, ``DataLength``, ``DataBytes``, ``Dir``, ``BusChannel``) with the
-  DBC attached, so that asammdf's ``extract_bus_logging`` and python-can's ``MF4Reader``
-  read it back.
+  (``ID``, ``IDE``, ``DLC``, ``DataLength``, ``DataBytes``, ``Dir``, ``BusChannel``, and for
+  CAN FD ``EDL`` and ``BRS``) with the DBC attached, so that asammdf's
+  ``extract_bus_logging`` and python-can's ``MF4Reader`` read it back.
 
 Both are written once, at the end of a run, with transposed deflate compression; while the
 run goes, the raw channel file and the candump log are what a crash leaves (see
@@ -33,12 +33,16 @@ CHANNELS_MDF_NAME, TRACE_MDF_NAME = "channels.mf4", "trace.mf4"
 _VERSION = "4.10"
 _COMPRESSION = 2  # transposed deflate: the smallest files asammdf writes
 
-#: One classic CAN data frame as ASAM MDF bus logging stores it (a structure channel).
+#: Data bytes a CAN FD frame carries at most (a classic frame uses the first 8).
+CAN_FD_MAX_DATA = 64
+#: One CAN or CAN FD data frame as ASAM MDF bus logging stores it (a structure channel):
+#: ``EDL`` 1 for a CAN FD frame, ``BRS`` its bit rate switch, as python-can's MF4 writer has it.
 CAN_FRAME_DTYPE = np.dtype([
     ("CAN_DataFrame.BusChannel", "<u1"), ("CAN_DataFrame.ID", "<u4"),
     ("CAN_DataFrame.IDE", "<u1"), ("CAN_DataFrame.DLC", "<u1"),
-    ("CAN_DataFrame.DataLength", "<u1"), ("CAN_DataFrame.DataBytes", "(8,)u1"),
-    ("CAN_DataFrame.Dir", "<u1")])
+    ("CAN_DataFrame.DataLength", "<u1"),
+    ("CAN_DataFrame.DataBytes", f"({CAN_FD_MAX_DATA},)u1"),
+    ("CAN_DataFrame.Dir", "<u1"), ("CAN_DataFrame.EDL", "<u1"), ("CAN_DataFrame.BRS", "<u1")])
 
 
 def header_comment(description: str, properties: Mapping[str, object]) -> str:

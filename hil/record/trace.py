@@ -20,7 +20,8 @@ and ``close`` write the rest. ``candump.log`` is flushed with the
 channels, so a killed run keeps it. ``extra_format`` adds a second trace: ``asc`` or ``blf``
 through python-can's writers, or ``mf4``, ASAM MDF4 bus logging (:mod:`hil.record.mdf`).
 python-can's MF4 writer costs about 65 us a frame, so for ``mf4`` the drained frames are
-kept in compact byte chunks (22 bytes a frame) and the file is written once, at ``close``.
+kept in compact byte chunks (83 bytes a frame: up to 64 data bytes) and the file is written
+once, at ``close``.
 """
 
 from __future__ import annotations
@@ -36,13 +37,13 @@ import numpy as np
 
 from can_protocol.codec import database_path
 from can_protocol.trace import read_trace, rejects_path
-from hil.record.mdf import CAN_FRAME_DTYPE, TRACE_MDF_NAME, write_can_frames
+from hil.record.mdf import CAN_FD_MAX_DATA, CAN_FRAME_DTYPE, TRACE_MDF_NAME, write_can_frames
 
 CANDUMP_NAME = "candump.log"
 #: The formats of the extra trace beside candump.log (``--trace-format``): python-can's ASC
 #: and BLF writers, or ASAM MDF4 bus logging.
 TRACE_FORMATS = ("asc", "blf", "mf4")
-_ROW = struct.Struct("<dBIBBB8sB")  # timestamp, then the fields of CAN_FRAME_DTYPE
+_ROW = struct.Struct(f"<dBIBBB{CAN_FD_MAX_DATA}sBBB")  # timestamp, then CAN_FRAME_DTYPE's
 _ROW_DTYPE = np.dtype([("timestamp", "<f8"), *CAN_FRAME_DTYPE.descr])
 _CHUNK_FRAMES = 4096
 #: Lines of the rejection log at most; beyond, refusals are only counted.
@@ -68,14 +69,16 @@ class FrameBuffer:
         self.frames = 0
 
     def on_message_received(self, msg: can.Message) -> None:
-        """Keep one frame (timestamp, ID, flags, up to 8 data bytes, direction)."""
+        """Keep one frame (timestamp, ID, flags, its data bytes, direction, CAN FD and bit
+        rate switch)."""
         if self._in_chunk == _CHUNK_FRAMES:
             self._chunks.append(bytearray())
             self._in_chunk = 0
-        data = bytes(msg.data[:8])
+        data = bytes(msg.data[:CAN_FD_MAX_DATA])
         self._chunks[-1] += _ROW.pack(msg.timestamp or 0.0, 0, msg.arbitration_id,
                                       int(msg.is_extended_id), msg.dlc, len(data), data,
-                                      0 if msg.is_rx else 1)
+                                      0 if msg.is_rx else 1, int(msg.is_fd),
+                                      int(msg.is_fd and msg.bitrate_switch))
         self._in_chunk += 1
         self.frames += 1
 

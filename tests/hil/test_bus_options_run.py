@@ -47,7 +47,8 @@ def test_fd_run_with_options_from_config_file_environment_and_command_line(
     env, group, port = python_can_sources
     out = tmp_path / "run"
     res = _hil(["--road", "bump", "--duration", "1", "--fd", "--bus-kwargs", f"port={port}",
-                "--compare", "none", "--no-plots", "--quiet", "--out", str(out)], env, tmp_path)
+                "--compare", "none", "--no-plots", "--quiet", "--trace-format", "mf4",
+                "--out", str(out)], env, tmp_path)
     assert res.returncode in (0, 3), res.stderr[-2000:]  # 3: degraded by a stall of the host
     s = json.loads((out / "summary.json").read_text())
     bus = s["can"]
@@ -68,6 +69,10 @@ def test_fd_run_with_options_from_config_file_environment_and_command_line(
     text = (out / "candump.log").read_text()
     assert text.count("##1") == len(frames)  # candump's CAN FD lines, flags: bit rate switch
     assert bus["commands_used"] > 0.95 * 1000  # the ECU answered, on that port, in CAN FD
+    with can.io.MF4Reader(out / "trace.mf4") as reader:
+        mdf_frames = list(reader)
+    assert len(mdf_frames) == len(frames) and all(m.is_fd and m.bitrate_switch
+                                                  for m in mdf_frames)
 
     ecu = json.loads((out / "ecu_summary.json").read_text())
     assert ecu["bus"]["fd"] and ecu["bus"]["bus_kwargs"] == {"port": port, "hop_limit": 1}

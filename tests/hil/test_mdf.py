@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from asammdf import MDF
 
-from can_protocol.codec import database_path
+from can_protocol.codec import FrameCodec, FrameFormat, database_path
 from hil.config import RunConfig
 from hil.loop.tick import channel_layout
 from hil.record.channels import RAW_NAME, ChannelRecorder, load_channels
@@ -162,3 +162,27 @@ def test_channels_and_trace_mf4_start_at_the_same_t0(tmp_path):
         np.testing.assert_allclose(channels.get("x").timestamps, [0.0, 1e-3, 2e-3])
     with can.io.MF4Reader(tmp_path / "trace.mf4") as reader:
         np.testing.assert_allclose([m.timestamp for m in reader], stamps, rtol=0, atol=1e-6)
+
+
+def test_trace_mf4_keeps_can_fd_frames_and_asammdf_decodes_them(tmp_path):
+    """CAN FD frames (--fd: 8 bytes with bit rate switch; SecOC: 20 bytes) keep their data,
+    EDL and BRS in trace.mf4, beside classic ones; asammdf decodes the signals."""
+    codec = FrameCodec(frame_format=FrameFormat(fd=True, bitrate_switch=True))
+    values = {"body_acc": 1.5, "wheel_acc": -3.0, "susp_defl": 0.004}
+    fd = codec.encode("Sensors", values, timestamp=1_797_941_976.0)
+    classic = FrameCodec().encode("Sensors", values, timestamp=1_797_941_976.001)
+    long = can.Message(arbitration_id=0x300, data=bytes(range(20)), is_fd=True,
+                       bitrate_switch=False, timestamp=1_797_941_976.002)
+    trace = TraceRecorder(tmp_path, "vcan0", "mf4")
+    for msg in (fd, classic, long):
+        trace.write(msg, rx=False)
+    trace.close()
+    with can.io.MF4Reader(tmp_path / "trace.mf4") as reader:
+        back = list(reader)
+    assert [(m.is_fd, m.bitrate_switch, bytes(m.data)) for m in back] == [
+        (True, True, bytes(fd.data)), (False, False, bytes(classic.data)),
+        (True, False, bytes(range(20)))]
+    with MDF(tmp_path / "trace.mf4") as mdf:
+        decoded = mdf.extract_bus_logging({"CAN": [(database_path(), 0)]})
+        acc = decoded.get("body_acc").samples
+    assert list(acc) == pytest.approx([1.5, 1.5], abs=0.01)
