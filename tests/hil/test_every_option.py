@@ -282,15 +282,18 @@ OTHERS = {
     "hil-run replay --overwrite": Covered("tests/hil/test_replay.py"),
     "hil-run replay --no-rt-setup": GAP,
     **{f"ecu-run {flag}": GAP  # opts-bus: python-can's options end to end
-       for flag in ("--channel", "--interface", "--bitrate", "--data-bitrate", "--timing",
-                    "--bus-kwargs")},
+       for flag in ("--bitrate", "--data-bitrate", "--timing")},
+    **{f"ecu-run {flag}": Covered("tests/ecu/test_node_process.py")
+       for flag in ("--channel", "--interface", "--bus-kwargs")},
     "ecu-run --fd": Covered("tests/hil/test_bus_options_run.py"),
     "ecu-run --controller": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --sensors": GAP,
     "ecu-run --rate": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --compute-delay-ms": GAP, "ecu-run --period-ms": GAP, "ecu-run --vehicle": GAP,
-    "ecu-run --law-option": GAP, "ecu-run --failsafe-current": GAP,
-    "ecu-run --watchdog-ms": GAP, "ecu-run --failsafe-period-ms": GAP,
+    "ecu-run --law-option": GAP,
+    "ecu-run --failsafe-current": Covered("tests/ecu/test_node_process.py"),
+    "ecu-run --watchdog-ms": Covered("tests/ecu/test_node_process.py"),
+    "ecu-run --failsafe-period-ms": GAP,
     "ecu-run --coefficients": GAP, "ecu-run --dbc": GAP,
     "ecu-run --secoc": GAP,
     "ecu-run --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
@@ -300,11 +303,13 @@ OTHERS = {
     "ecu-run --receive-spin-us": GAP,
     "ecu-run --summary": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --debug": GAP,
-    "can-trace --dbc": GAP, "can-trace --debug": GAP, "can-trace --secoc": GAP,
+    "can-trace --dbc": GAP, "can-trace --debug": GAP,
+    "can-trace --secoc": Covered("tests/hil/test_secret_key.py"),
     "can-trace --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
                                                  "READABLE_KEY_OPTION"),
-    "can-trace decode --csv": GAP, "can-trace stats --json": Covered("tests/bench/test_smoke.py"),
-    "can-trace plot --output": GAP,
+    "can-trace decode --csv": Covered("tests/can_protocol/test_can_trace.py"),
+    "can-trace stats --json": Covered("tests/bench/test_smoke.py"),
+    "can-trace plot --output": Covered("tests/can_protocol/test_can_trace.py", '"-o"'),
     "plant-fmu path --model": Covered("tests/plant_fmu/test_build.py"),
     "plant-fmu path --fmi": Covered("tests/plant_fmu/test_build.py"),
 }
@@ -405,7 +410,8 @@ def test_a_real_time_option_is_refused_offline_and_recorded_in_real_time(flag, t
     out = tmp_path / "run"
     code, err = _hil([*BASE, "--out", out, *check.argv], capsys)
     lines = err.strip().splitlines()
-    assert code == 2 and len(lines) == 1 and "applies only to a real-time run" in lines[0], err
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("hil-run: error: "), err
+    assert flag in lines[0] and "real-time run" in lines[0], lines[0]
     assert not out.exists()
     config = config_from_args(hil_run_parser().parse_args(list(check.argv)))
     recorded = config.by_section()[check.section][check.field]
