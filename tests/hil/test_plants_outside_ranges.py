@@ -6,13 +6,22 @@ range the ECU accepts, never "no answer from the ECU"."""
 
 import math
 import sys
+import threading
+import time
+import uuid
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
+from can_protocol import FrameCodec
+from ecu.factory import build_core
+from ecu.node import EcuNode, NodeConfig
 from ecu.plausibility import SensorLimits
 from hil.check import plant_checks
+from hil.ecu_link.bus_link import BusLink
+from hil.errors import EcuProcessError
 from hil.record.channels import load_channels
 from hil.record.verdict import ecu_refusal_reasons, without_out_of_range
 
@@ -168,3 +177,60 @@ def test_the_ecus_refusals_the_bench_explains_are_not_named_again_as_the_buss():
     assert "refused 14 more first by an earlier check (repeated 4, wrong crc 1, wrong " \
            "sequence 9)" in reason
     assert without_out_of_range([ecu], None) == [ecu] and ecu_refusal_reasons(None) == []
+
+
+@pytest.fixture
+def node_and_link():
+    """A real EcuNode running its loop on one end of a virtual bus, the bench's BusLink on
+    the other; yields a maker that takes the node's SensorLimits."""
+    made = []
+
+    def make(limits=None):
+        channel = f"refusals-{uuid.uuid4().hex}"
+        node_bus = can.Bus(interface="virtual", channel=channel)
+        bench_bus = can.Bus(interface="virtual", channel=channel)
+        node = EcuNode(node_bus, FrameCodec(), build_core("passive", "estimated"),
+                       NodeConfig(watchdog=WATCHDOG_S), limits=limits)
+        stop = threading.Event()
+        thread = threading.Thread(target=node.run, args=(stop.is_set,), daemon=True)
+        thread.start()
+        link = BusLink(bench_bus, FrameCodec(), None, False, 1.0, 1600.0, WATCHDOG_S)
+        made.append((stop, thread, node_bus, bench_bus))
+        return node, link
+
+    yield make
+    for stop, thread, *bus_pair in made:
+        stop.set()
+        thread.join(2.0)
+        for bus in bus_pair:
+            bus.shutdown()
+
+
+SAMPLE = {"body_acc": 0.5, "wheel_acc": -2.0, "susp_defl": 0.01}
+
+
+def test_a_start_the_ecu_refuses_as_implausible_begins_on_the_failsafe(node_and_link):
+    node, link = node_and_link()
+    t0 = time.monotonic()
+    link.start({**SAMPLE, "susp_defl": 0.3}, -1.0, timeout_s=10.0)  # the frame carries 0.3 m
+    assert time.monotonic() - t0 < 2.0  # the ECU's 10 Hz status said so: no 10 s wait
+    assert link.refusals.frames["Sensors"] >= 1 and link.refusals.by_signal == {
+        "susp_defl": link.refusals.frames["Sensors"]}
+    assert link.command(0.0) is link.failsafe  # nothing held: the failsafe from tick 0
+    assert node.summary()["rejected"]["by_message"]["Sensors"]["implausible"] >= 1
+    # the first plausible frame is answered, and the bench leaves the failsafe
+    link.send(SAMPLE, 0.001)
+    assert link.wait_for_answer(1.0)
+    assert link.command(0.001) is not link.failsafe
+    assert link.stats.failsafe_events == [(0.0, "failsafe entered"), (0.001, "failsafe left")]
+
+
+def test_an_ecu_that_is_up_but_answers_nothing_is_named_with_its_fault_bits(node_and_link):
+    # an ECU whose own range is narrower than the bench knows of (another controller on the
+    # bus): the bench does not predict the refusals, waits, and says what the ECU said
+    _node, link = node_and_link(SensorLimits(susp_defl=0.001))
+    with pytest.raises(EcuProcessError) as err:
+        link.start(SAMPLE, -1.0, timeout_s=1.0)
+    msg = str(err.value)
+    assert "the ECU is up (its EcuStatus frames come)" in msg and "IMPLAUSIBLE" in msg
+    assert "is ecu-run started" not in msg
