@@ -156,7 +156,8 @@ class RealtimeSession:
 def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
     """Run ``plan.n_ticks`` real-time ticks; fill ``summary``; return the recorded channels."""
     config = plan.config
-    session = RealtimeSession(plan, summary, say)
+    with deferred_interrupts(reraise=False) as held:  # all of it open, for close to release
+        session = RealtimeSession(plan, summary, say)
     sched = RealtimeScheduler(config.rate_hz, max_overruns=config.max_overruns,
                               strategy=config.overrun_strategy)
     state: dict = {"stop": None, "link": None, "interrupts": None, "floor": {},
@@ -166,6 +167,8 @@ def run_realtime(plan: RunPlan, summary: dict, say: Say) -> dict:
     events: list[dict] = []
     set_phase(plan.folder, summary, "start-up")
     try:
+        if held.first is not None:  # Ctrl-C as the session opened
+            raise held.first
         session.start_ecu(config, say)
         _run_plant(plan, session, sched, state, events, summary, say)
     except BaseException:  # Ctrl-C included: the ECU stopped, the files closed, then raised
