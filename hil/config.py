@@ -28,6 +28,7 @@ from can_protocol.reception import ECHO_WINDOW
 from can_protocol.secoc import SecOcKeyError, key_of_options
 from ecu.errors import EcuError
 from ecu.laws import check_law_options
+from hil.baselines import COMPARE_CHOICES, COMPARE_PASSIVE_DAMPER
 from hil.errors import ConfigError
 
 MAX_RATE_HZ = 20_000.0
@@ -253,7 +254,7 @@ class RecordingOptions:
 
     out: Path | None = None
     overwrite: bool = False
-    compare: str | None = "passive"
+    compare: str | None = COMPARE_PASSIVE_DAMPER  # the passive damper (hil.baselines)
     trace_format: str | None = None
     channels_csv: bool = False
     plots: bool = True
@@ -264,8 +265,7 @@ class RecordingOptions:
 
     def check_recording(self, choices: Choices) -> None:
         """Refuse an unknown baseline or trace format, a full trace without its monitor."""
-        choose("--compare", "none" if self.compare is None else self.compare,
-               ("passive", "none"))
+        choose("--compare", "none" if self.compare is None else self.compare, COMPARE_CHOICES)
         if self.trace_format is not None:
             choose("--trace-format", self.trace_format, choices.trace_formats)
         if self.overwrite and self.out is None:

@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from can_protocol import load_database
+from hil.baselines import BASELINES, COMPARE_PASSIVE_DAMPER, PASSIVE_DAMPER
 from hil.check import require_plant
 from hil.config import RunConfig
 from hil.ecu_link.bus_choice import BusChoice, choose_bus, open_bus
@@ -123,7 +124,7 @@ def _first_summary(plan: RunPlan) -> dict:
     return {
         "mode": "offline" if config.offline else "realtime",
         "status": "running",
-        "phase": "baseline" if config.compare == "passive" else "start-up",
+        "phase": "baseline" if config.compare == COMPARE_PASSIVE_DAMPER else "start-up",
         "started": _dt.datetime.now().isoformat(timespec="seconds"),
         "process": process_identity(),  # who writes this folder: hil-run recover asks
         "config": config.by_section(),
@@ -187,7 +188,9 @@ def _baseline_part(plan: RunPlan, base: dict) -> dict:
     """The baseline's own verdict and how far it recorded (its metrics come with the run's,
     over the span both cover: :func:`hil.record.metrics.baseline_comparison`)."""
     channels = channels_of(base)
-    part = {"controller": "passive", "recorded": metrics_span(channels, plan.duration)}
+    part = {"name": PASSIVE_DAMPER, "what": BASELINES[PASSIVE_DAMPER], "controller": "passive",
+            "damper": "passive", "c_passive": plan.c_passive,
+            "recorded": metrics_span(channels, plan.duration)}
     stop = base["_stop"]
     verdict = stopped(stop["by"], stop["reason"], stop["at_s"]) if stop else Verdict("completed")
     part["verdict"] = verdict.to_json()
@@ -288,8 +291,8 @@ def _run_phases(plan: RunPlan, summary: dict, say: Say) -> KeyboardInterrupt | N
     config = plan.config
     c_range = (plan.fmu_params.get("c_min", 1200.0), plan.fmu_params.get("c_max", 3500.0))
     baseline = base_data = None
-    if config.compare == "passive":
-        say("baseline: passive damper on the same road (offline)")
+    if config.compare == COMPARE_PASSIVE_DAMPER:
+        say(f"baseline: {BASELINES[PASSIVE_DAMPER]}")
         base_data = run_baseline(plan)
         if base_data.get("_interrupt") is not None:  # Ctrl-C in the baseline
             raise base_data["_interrupt"]

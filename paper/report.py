@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.baselines import BASELINES, LABELS, PASSIVE_DAMPER
 from hil.record.channels import has_channels, load_channels
 from hil.record.summary import json_default
 
@@ -41,7 +42,7 @@ PAPER_REDUCTIONS: dict[str, dict[str, dict[str, dict[str, float]]]] = {
 PAPER_SIM_HIL_ERROR: dict[str, float] = {"bump": 5.05, "C": 4.26}
 
 ROAD_TITLES = {"bump": "long slope bump road", "C": "class C road"}
-CTL_TITLES = {"passive": "Passive", "sh-add": "SH-ADD", "mixed": "Mixed", "wv": "WV",
+CTL_TITLES = {"passive": "Passive damper", "sh-add": "SH-ADD", "mixed": "Mixed", "wv": "WV",
               "wc": "WC"}
 METRICS3 = ("body_acc_rms", "tire_load_rms", "sws_rms")
 COLUMN_TITLES = {"sim_ideal": "simulation, idealised damper, true velocities",
@@ -363,7 +364,8 @@ def _table3(results: dict, column: str) -> list[str]:
 
 
 def _reduction_rows(results: dict) -> list[str]:
-    """Percent change vs passive per index: the paper's and ours for each column."""
+    """Percent change vs the passive damper per index: the paper's and ours for each
+    column."""
     red = results.get("reductions") or {}
     cols = [c for c in ("sim_ideal", "sim_mr_true", "sim_mr", "hil") if c in red]
     head = "| road | index | controller | paper simulation | " + " | ".join(
@@ -471,11 +473,15 @@ def _hil_quality(hil_runs: dict) -> list[str]:
 
 
 def _percent_change(results: dict) -> list[str]:
-    """Percent change vs passive, ours per column beside the paper's."""
-    return ["## Percent change vs passive", "",
-            "Negative is a reduction. The paper's text gives RMS and peak body acceleration; "
-            "its tire load and working space changes are derived from Table 3 (rounded "
-            "values).", ""] + _reduction_rows(results) + [""]
+    """Percent change vs the passive damper, ours per column beside the paper's."""
+    return ([f"## Percent change vs the {LABELS[PASSIVE_DAMPER]}", "",
+            f"Against {BASELINES[PASSIVE_DAMPER]}: the paper's passive row, the baseline "
+            "whose change `hil-run` prints and the sweep table's "
+            "`<metric>_vs_passive_damper_pct` (the passive law on the MR damper, "
+            "`--controller passive`, is another damper). Negative is a reduction. The "
+            "paper's text gives RMS and peak body acceleration; its tire load and working "
+            "space changes are derived from Table 3 (rounded values).", ""]
+            + _reduction_rows(results) + [""])
 
 
 def _sim_vs_hil_section(results: dict) -> list[str]:
@@ -549,10 +555,11 @@ def _peak_definitions(column: str, pk: dict) -> list[str]:
 
 
 def _peak_changes(pk: dict) -> list[str]:
-    """Change vs passive of each peak definition and of the short-window RMS values."""
+    """Change vs the passive damper of each peak definition and of the short-window RMS
+    values."""
     windows = next(iter(pk.values()))["rms_window"]
-    lines = ["", "Change vs passive of each peak definition, and of the RMS over shorter "
-             "windows [0, T]:", "",
+    lines = ["", f"Change vs the {LABELS[PASSIVE_DAMPER]} of each peak definition, and of "
+             "the RMS over shorter windows [0, T]:", "",
              "| controller | max abs | max up | max down | peak-to-peak | on the bump | after "
              "| paper peak | " + " | ".join(f"RMS T = {w} s" for w in windows)
              + " | paper RMS |", "|---|---|---|---|---|---|---|---|" + "---|" * (len(windows) + 1)]
@@ -576,7 +583,7 @@ def _sensitivity_section(results: dict) -> list[str]:
     if not sens:
         return []
     lines = ["Sensitivity of the bump-road changes to the damper range (RMS / peak body "
-             "acceleration vs passive):", "",
+             f"acceleration vs the {LABELS[PASSIVE_DAMPER]}):", "",
              "| c_min [N s/m] | c_max [N s/m] | SH-ADD RMS | SH-ADD peak | mixed RMS | "
              "mixed peak |", "|---|---|---|---|---|---|"]
     for row in sens:

@@ -3,12 +3,13 @@
 ``comfort_vs_road_holding.png``: RMS body acceleration (comfort) against RMS tire dynamic load
 (road holding), both lower-is-better, one colour per controller with its own Pareto front,
 and the front of all of them in black. With ``passive`` in the grid the axes are the changes
-vs passive [%], each point one design (the axes that are not the road: controller, start
-values, damper, ...) averaged over the road conditions (road, speed, seed, ...); without it,
-the absolute values of every run.
+vs the passive law [%] (``<metric>_vs_passive_law_pct``), each point one design (the axes
+that are not the road: controller, start values, damper, ...) averaged over the road
+conditions (road, speed, seed, ...); without it, the absolute values of every run.
 
-``change_heatmap.png``: the change of one metric vs passive [%] over two grid axes, one panel
-per controller, averaged over the other axes; blue is better than passive, red worse.
+``change_heatmap.png``: the change of one metric vs the passive law [%] over two grid axes,
+one panel per controller, averaged over the other axes; blue is better than the passive law,
+red worse.
 
 Both use the runs that went to the end of their road (verdict completed or degraded); a
 stopped or failed run stays in the table, not in the figures.
@@ -104,8 +105,8 @@ def comfort_vs_road_holding(rows: list[dict], axes: Iterable[str], conditions: s
     if relative:
         ax.axhline(0.0, color="0.6", lw=0.8)
         ax.axvline(0.0, color="0.6", lw=0.8)
-        ax.set_xlabel(f"{LABELS[HOLDING]}: change vs passive [%]  (road holding)")
-        ax.set_ylabel(f"{LABELS[COMFORT]}: change vs passive [%]  (comfort)")
+        ax.set_xlabel(f"{LABELS[HOLDING]}: change vs passive law [%]  (road holding)")
+        ax.set_ylabel(f"{LABELS[COMFORT]}: change vs passive law [%]  (comfort)")
         ax.set_title(f"comfort vs road holding: {len(rows)} runs, each point a design "
                      "averaged\nover the road conditions; lower left is better", fontsize=10)
     else:
@@ -135,8 +136,9 @@ def _cell_means(rows: list[dict], controller: str, x_axis: str, y_axis: str,
 
 def change_heatmap(rows: list[dict], axis_values: dict[str, list], x_axis: str, y_axis: str,
                    metric: str, path: Path) -> Path | None:
-    """Write the heatmap of ``metric``'s change vs passive over ``x_axis`` x ``y_axis`` (runs
-    that went to the end); None when no such run has that change (no passive in the grid)."""
+    """Write the heatmap of ``metric``'s change vs the passive law over ``x_axis`` x
+    ``y_axis`` (runs that went to the end); None when no such run has that change (no
+    passive in the grid)."""
     rows = _whole(rows)
     column = metric + CHANGE_SUFFIX
     controllers = [c for c in dict.fromkeys(r.get("controller") for r in rows)
@@ -164,8 +166,8 @@ def change_heatmap(rows: list[dict], axis_values: dict[str, list], x_axis: str, 
         ax.set_title(controller)
     axs[0][0].set_ylabel(y_axis)
     fig.colorbar(image, ax=axs[0].tolist(), label=f"{LABELS.get(metric, metric)}: change vs "
-                                                  "passive [%]")
-    fig.suptitle(f"{LABELS.get(metric, metric)} vs passive (blue: better), mean over the "
+                                                  "passive law [%]")
+    fig.suptitle(f"{LABELS.get(metric, metric)} vs passive law (blue: better), mean over the "
                  "other axes")
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

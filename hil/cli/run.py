@@ -8,6 +8,14 @@ from pathlib import Path
 
 from can_protocol.bus_options import CanBusOptions, add_bus_options
 from can_protocol.secoc import add_readable_key_option
+from hil.baselines import (
+    BASELINES,
+    COMPARE_CHOICES,
+    COMPARE_PASSIVE_DAMPER,
+    LABELS,
+    PASSIVE_DAMPER,
+    controller_label,
+)
 from hil.config import (
     DEFAULT_CATCH_UP_LAG,
     DEFAULT_OVERRUN_LIMIT_PER_10K,
@@ -215,8 +223,11 @@ def _add_output(p: argparse.ArgumentParser) -> None:
                           "empty is refused unless --overwrite")
     out.add_argument("--overwrite", action="store_true",
                      help="with --out: remove the folder's old contents before the run")
-    out.add_argument("--compare", default="passive", choices=("passive", "none"),
-                     help="baseline run to compare with (default passive)")
+    out.add_argument("--compare", default=COMPARE_PASSIVE_DAMPER, choices=COMPARE_CHOICES,
+                     help="the baseline run to compare with: passive-damper (default), the "
+                          "passive damper at its passive coefficient offline on the same "
+                          "road, or none (the passive law on the MR damper is --controller "
+                          "passive)")
     out.add_argument("--trace-format", choices=CHOICES.trace_formats,
                      help="also write the CAN trace as trace.asc, trace.blf or trace.mf4 "
                           "(ASAM MDF4 bus logging)")
@@ -291,21 +302,26 @@ METRIC_ROWS = (("RMS body acceleration [m/s2]", "body_acc_rms", "{:.4f}"),
 
 
 def _print_metrics(summary: dict) -> None:
-    """The paper's Table 3 row: passive, this controller and the change, every column over
-    the same span (the one both records cover), and which span when it is not the plan."""
+    """The paper's Table 3 row: the passive damper, this controller and the change, every
+    column over the same span (the one both records cover), and which span when it is not
+    the plan."""
     part = summary.get("baseline") or {}
     base = part.get("metrics")
     m = part.get("run_metrics") or summary.get("metrics") or {}
     change = part.get("change_percent") or {}
+    run = controller_label(flat_config(summary["config"])["controller"])
     print()
-    print(f"{'':34s}{'passive':>12s}{flat_config(summary['config'])['controller']:>12s}{'change':>10s}")
+    print(f"{'':34s}{LABELS[PASSIVE_DAMPER]:>16s}{run:>16s}{'change':>10s}")
     for label, key, fmt in METRIC_ROWS:
         b = fmt.format(base[key]) if base and base.get(key) is not None else "-"
         v = fmt.format(m[key]) if m.get(key) is not None else "-"
         c = f"{change[key]:+.2f} %" if change.get(key) is not None else "-"
-        print(f"{label:34s}{b:>12s}{v:>12s}{c:>10s}")
+        print(f"{label:34s}{b:>16s}{v:>16s}{c:>10s}")
     if m.get("flutter_per_s") is not None:
-        print(f"{'control flutter [1/s]':34s}{'':>12s}{m['flutter_per_s']:>12.2f}")
+        print(f"{'control flutter [1/s]':34s}{'':>16s}{m['flutter_per_s']:>16.2f}")
+    if base and part.get("c_passive") is not None:
+        print(f"{LABELS[PASSIVE_DAMPER]}: {BASELINES[PASSIVE_DAMPER]}; c_passive = "
+              f"{part['c_passive']:g} N.s/m")
     line = span_line(summary)
     if line:
         print(line)
@@ -339,7 +355,8 @@ PSD_ROWS = (("body acc. [m/s2]", "body_acc", "{:.4f}"), ("tire load [N]", "tire_
 
 
 def _print_spectra(summary: dict) -> None:
-    """A random road's band RMS from the PSDs: passive, this controller and the change."""
+    """A random road's band RMS from the PSDs: the passive damper, this controller and the
+    change."""
     psd = summary.get("psd") or {}
     bands = psd.get("bands")
     if not bands:
@@ -347,15 +364,18 @@ def _print_spectra(summary: dict) -> None:
     print(f"\nPSD band RMS ({psd['method']}; the spectra in {psd['file']})")
     if psd.get("warning"):
         print(f"warning: {psd['warning']}")
+    run_label = controller_label(flat_config(summary["config"])["controller"])
+    print(f"  {'':32s}{LABELS[PASSIVE_DAMPER]:>16s}{run_label:>16s}{'change':>10s}")
     for band, b in bands.items():
         print(f"  {band.replace('_', ' ')} band {b['from_hz']:.2f}-{b['to_hz']:.2f} Hz")
         for label, key, fmt in PSD_ROWS:
             e = (psd["band_rms"].get(key) or {}).get(band) or {}
-            base = fmt.format(e["passive"]) if e.get("passive") is not None else "-"
+            base = (fmt.format(e[PASSIVE_DAMPER]) if e.get(PASSIVE_DAMPER) is not None
+                    else "-")
             run = fmt.format(e["run"]) if e.get("run") is not None else "-"
             change = (f"{e['change_percent']:+.2f} %" if e.get("change_percent") is not None
                       else "-")
-            print(f"    {label:30s}{base:>12s}{run:>12s}{change:>10s}")
+            print(f"    {label:30s}{base:>16s}{run:>16s}{change:>10s}")
 
 
 def _print_timing(summary: dict) -> None:

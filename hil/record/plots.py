@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.baselines import LABELS, PASSIVE_DAMPER, controller_label
 from hil.config import flat_config
 from hil.record.run_events import SPAN_LABELS, Span, focus_window, headline, run_spans
 from hil.record.spectra import MIN_SEGMENTS, run_spectra, suspension_bands
@@ -92,7 +93,9 @@ def _title(summary: Mapping, what: str, parts: Sequence[str]) -> str:
     """The run in one line, then ``parts`` (the figure's numbers) wrapped."""
     cfg = flat_config(summary.get("config"))
     rate = cfg.get("rate_hz")
-    first = (f"{what}: {cfg.get('controller', '?')} vs passive, {_road_label(summary)}; "
+    versus = f" vs {LABELS[PASSIVE_DAMPER]}" if summary.get("baseline") else ""
+    first = (f"{what}: {controller_label(cfg.get('controller', '?'))}{versus}, "
+             f"{_road_label(summary)}; "
              f"{summary.get('mode', '?')}, {cfg.get('damper', '?')} damper"
              + (f", {rate:g} Hz" if rate else "") + f"; run {summary.get('status', '?')}")
     return "\n".join([first, *_wrap(parts)])
@@ -144,14 +147,14 @@ def _time_figure(plt, channels: Mapping[str, np.ndarray],
                  path: Path) -> Path:
     panels = _panels(summary)
     fig, axes = plt.subplots(len(panels), 1, figsize=(WIDTH_IN, 8.4), sharex=True)
-    controller = flat_config(summary.get("config")).get("controller", "controller")
+    controller = controller_label(flat_config(summary.get("config")).get("controller", "?"))
     t = channels["t"]
     for ax, (name, label, scale) in zip(axes, panels, strict=True):
         _shade(ax, spans)
         if baseline is not None and name in baseline and name not in ("zr", "current",
                                                                        "c_demand"):
             ax.plot(baseline["t"], np.asarray(baseline[name]) * scale, color=PASSIVE, lw=0.9,
-                    label="passive")
+                    label=LABELS[PASSIVE_DAMPER])
         ax.plot(t, np.asarray(channels[name]) * scale, color=CONTROLLED if name != "zr"
                 else "k", lw=0.9, label=controller if name != "zr" else "road")
         ax.set_ylabel(label)
@@ -182,7 +185,7 @@ def _psd_figure(plt, channels: Mapping[str, np.ndarray],
     rows = [("body_acc", "body acc. [(m/s²)²/Hz]", 1.0), ("tire_load", "tyre load [N²/Hz]", 1.0),
             ("susp_defl", "working space [mm²/Hz]", 1e6)]
     fig, axes = plt.subplots(len(rows), 1, figsize=(WIDTH_IN, 7.6), sharex=True)
-    controller = flat_config(summary.get("config")).get("controller", "controller")
+    controller = controller_label(flat_config(summary.get("config")).get("controller", "?"))
     for ax, (name, label, scale) in zip(axes, rows, strict=True):
         for band, b in bands.items():
             color, text = BAND_STYLE.get(band, ("0.5", band))
@@ -190,7 +193,8 @@ def _psd_figure(plt, channels: Mapping[str, np.ndarray],
             if ax is axes[0]:
                 ax.text(b["f_hz"], 1.02, text, transform=ax.get_xaxis_transform(),
                         ha="center", va="bottom", color=color)
-        for spectra, color, text in ((base, PASSIVE, "passive"), (run, CONTROLLED, controller)):
+        for spectra, color, text in ((base, PASSIVE, LABELS[PASSIVE_DAMPER]),
+                                     (run, CONTROLLED, controller)):
             if name in spectra:
                 f = spectra["f"]
                 keep = (f >= PSD_RANGE_HZ[0]) & (f <= PSD_RANGE_HZ[1])
@@ -220,11 +224,11 @@ def _psd_figure(plt, channels: Mapping[str, np.ndarray],
 
 
 def _psd_headline(summary: Mapping) -> list[str]:
-    """The band RMS changes against passive, from the summary's ``psd`` part."""
+    """The band RMS changes against the passive damper, from the summary's ``psd`` part."""
     band_rms = (summary.get("psd") or {}).get("band_rms") or {}
     parts = []
     for name, label, band in PSD_HEADLINE:
         change = ((band_rms.get(name) or {}).get(band) or {}).get("change_percent")
         if change is not None:
             parts.append(f"{label} in the {band.replace('_', '-')} band {change:+.1f} %")
-    return ["band RMS vs passive: " + parts[0], *parts[1:]] if parts else []
+    return [f"band RMS vs {LABELS[PASSIVE_DAMPER]}: " + parts[0], *parts[1:]] if parts else []

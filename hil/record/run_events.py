@@ -144,7 +144,8 @@ def _change(summary: Mapping, key: str) -> str:
 
 
 def headline(summary: Mapping) -> list[str]:
-    """The run's headline metrics, with the change against passive where there is one."""
+    """The run's headline metrics, with the change against the passive damper where there is
+    one."""
     m = summary.get("metrics") or {}
     parts = []
     for key, label, unit, fmt in (("body_acc_rms", "body acc. RMS", "m/s²", "{:.3f}"),

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.baselines import LABELS, PASSIVE_DAMPER
 from hil.record.comfort import ComfortError
 
 #: The signals whose PSDs a random-road run reports, with units.
@@ -92,7 +93,7 @@ def run_spectra(channels: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _band_part(run: Mapping[str, np.ndarray], base: Mapping[str, np.ndarray] | None,
                bands: Mapping[str, dict]) -> dict:
-    """Band RMS of each signal in each band, for the run and the passive baseline."""
+    """Band RMS of each signal in each band, for the run and the passive damper baseline."""
     out: dict[str, dict] = {}
     for name in SPECTRUM_SIGNALS:
         if name not in run:
@@ -102,9 +103,10 @@ def _band_part(run: Mapping[str, np.ndarray], base: Mapping[str, np.ndarray] | N
             try:
                 entry = {"run": band_rms(run["f"], run[name], b["from_hz"], b["to_hz"])}
                 if base is not None and name in base:
-                    entry["passive"] = band_rms(base["f"], base[name], b["from_hz"],
-                                                b["to_hz"])
-                    entry["change_percent"] = 100.0 * (entry["run"] / entry["passive"] - 1.0)
+                    entry[PASSIVE_DAMPER] = band_rms(base["f"], base[name], b["from_hz"],
+                                                     b["to_hz"])
+                    entry["change_percent"] = 100.0 * (entry["run"] / entry[PASSIVE_DAMPER]
+                                                       - 1.0)
             except ComfortError:
                 entry = {"run": None}
             out[name][band] = entry
@@ -146,7 +148,7 @@ def _write_csv(path: Path, run: Mapping[str, np.ndarray],
                base: Mapping[str, np.ndarray] | None) -> None:
     keep = run["f"] <= _CSV_MAX_HZ
     columns, header = [run["f"][keep]], ["f [Hz]"]
-    for label, spectra in (("", run), ("passive ", base)):
+    for label, spectra in (("", run), (f"{LABELS[PASSIVE_DAMPER]} ", base)):
         if spectra is None:
             continue
         for name, unit in SPECTRUM_SIGNALS.items():

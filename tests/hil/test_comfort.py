@@ -135,11 +135,12 @@ def test_random_road_run_reports_band_rms_and_writes_psd_csv(tmp_path):
     psd = s["psd"]
     assert psd["bands"]["body"]["from_hz"] < 1.2 < psd["bands"]["body"]["to_hz"]
     body = psd["band_rms"]["body_acc"]["body"]
-    assert body["run"] > 0 and body["passive"] > 0
-    assert body["change_percent"] == pytest.approx(100 * (body["run"] / body["passive"] - 1))
+    assert body["run"] > 0 and body["passive_damper"] > 0
+    assert body["change_percent"] == pytest.approx(100 * (body["run"] / body["passive_damper"]
+                                                          - 1))
     table = np.loadtxt(out / "psd.csv", delimiter=",", skiprows=1)
     header = (out / "psd.csv").read_text().splitlines()[0]
-    assert header.startswith("f [Hz],body_acc PSD") and "passive tire_load PSD" in header
+    assert header.startswith("f [Hz],body_acc PSD") and "passive damper tire_load PSD" in header
     assert table.shape[1] == 7 and table[-1, 0] <= 100.0
     # the body band's RMS is the PSD of the table integrated over the band
     f, p = table[:, 0], table[:, 1]

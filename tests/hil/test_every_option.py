@@ -218,7 +218,8 @@ HIL_RUN = {
     "--out": Recorded((), "recording", "out", "{out}", _file("summary.json")),
     "--overwrite": Recorded(("--overwrite",), "recording", "overwrite", True, _overwritten),
     # (--overwrite without --out: refused, test_an_option_that_does_not_apply_is_refused)
-    "--compare": Recorded(("--compare", "passive"), "recording", "compare", "passive",
+    "--compare": Recorded(("--compare", "passive-damper"), "recording", "compare",
+                          "passive-damper",
                           _baseline),
     "--trace-format": RealtimeOnly(("--trace-format", "blf"), "recording", "trace_format",
                                    "blf"),

@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_offline_channels_mdf4_has_units_comments_metadata_and_the_run(tmp_path):
     out = tmp_path / "off"
-    s = execute(RunConfig(offline=True, out=out, duration=1.0, compare="passive",
+    s = execute(RunConfig(offline=True, out=out, duration=1.0, compare="passive-damper",
                           plots=False, quiet=True, channels_csv=True), say=lambda _: None)
     names, units = channel_layout()
     mdf = MDF(out / "channels.mf4")

@@ -20,7 +20,7 @@ import builders  # noqa: E402
 RUNS = {  # different roads, laws and start values, so a leftover state would show
     "iso": dict(road="iso8608", seed=3, speed=20.0, controller="skyhook"),
     "bump": dict(road="bump", controller="mixed", set_values={"c_max": 3000.0},
-                 compare="passive"),
+                 compare="passive-damper"),
 }
 
 

@@ -38,7 +38,7 @@ def test_the_local_sweep_makes_every_run_once_with_its_change_vs_passive(local_s
     for r in rows:
         p = passive[(r["road"], r["speed"], r["seed"])]
         for m in ("body_acc_rms", "tire_load_rms", "sws_rms"):
-            assert r[f"{m}_vs_passive_pct"] == 100.0 * (r[m] - p[m]) / abs(p[m])
+            assert r[f"{m}_vs_passive_law_pct"] == 100.0 * (r[m] - p[m]) / abs(p[m])
     summary = json.loads((local_sweep / "sweep.json").read_text())
     assert (summary["status"], summary["total"], summary["ran"], summary["failed"],
             summary["in_table"]) == ("completed", 16, 16, 0, 16)

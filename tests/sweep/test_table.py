@@ -45,9 +45,9 @@ def test_the_change_is_against_the_passive_run_that_differs_only_in_the_controll
     rows = [{"body_acc_rms": v, "sws_rms": math.nan if i == 3 else 0.01} for i, v in
             enumerate(values)]
     add_changes(rows, runs, ["body_acc_rms", "sws_rms"])
-    assert [r["body_acc_rms_vs_passive_pct"] for r in rows] == [0.0, -25.0, 0.0, 25.0, None]
-    assert rows[3]["sws_rms_vs_passive_pct"] is None  # a NaN metric has no change
-    assert rows[1]["sws_rms_vs_passive_pct"] == 0.0
+    assert [r["body_acc_rms_vs_passive_law_pct"] for r in rows] == [0.0, -25.0, 0.0, 25.0, None]
+    assert rows[3]["sws_rms_vs_passive_law_pct"] is None  # a NaN metric has no change
+    assert rows[1]["sws_rms_vs_passive_law_pct"] == 0.0
 
 
 def test_the_files_hold_the_rows_to_the_last_digit(tmp_path):
