@@ -216,8 +216,8 @@ class BusOptions:
         if offline and given:
             flags = ", ".join("--bus-kwargs " + k if k not in BUS_OPTION_KEYS
                               else "--" + k.replace("_", "-") for k in given)
-            raise ConfigError(f"{flags}: python-can's bus options apply to a real-time run; an "
-                              "--offline run has no bus (drop one of them)")
+            raise ConfigError(f"{flags}: python-can's bus options; each applies only to a "
+                              "real-time run (an --offline run has no bus; drop one of them)")
         if self.dbc is not None and offline and not self.frame_scaling:
             raise ConfigError("--dbc scales the frames; with --no-frame-scaling an --offline "
                               "run has none (drop one of them)")

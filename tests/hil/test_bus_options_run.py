@@ -111,7 +111,8 @@ def test_ecu_run_takes_its_bus_from_the_environment(tmp_path, python_can_sources
     (["--interface", "virtual", "--channel", "x", "--fd"], "has no CAN FD"),
     (["--data-bitrate", "4000000"], "--data-bitrate is the CAN FD data phase; add --fd"),
     (["--offline", "--fd", "--bus-kwargs", "port=43117"],
-     "--fd, --bus-kwargs port: python-can's bus options apply to a real-time run"),
+     "--fd, --bus-kwargs port: python-can's bus options; each applies only to a real-time "
+     "run"),
 ])
 def test_options_the_interface_cannot_take_are_refused_before_any_work(args, says, tmp_path,
                                                                        python_can_sources):
@@ -143,3 +144,22 @@ def test_the_intruder_refuses_what_its_interface_cannot_take(tmp_path, python_ca
     assert res.stderr.strip() == ("can_intruder: error: --bus-kwargs bitrate_x: python-can's "
                                   "'udp_multicast' interface takes no such parameter; it takes "
                                   "channel, fd, hop_limit, port, receive_own_messages")
+
+
+@pytest.mark.parametrize(("args", "says"), [
+    (["--timing", "f_clock=8000000", "brp=1", "tseg1=5", "tseg2=2", "sjw=1", "nof_samples=1"],
+     "--timing: python-can's 'udp_multicast' interface takes no bit timing"),
+    (["--data-bitrate", "2000000"], "--data-bitrate is the CAN FD data phase; add --fd"),
+    (["--bitrate", "1000000", "--fd", "--data-bitrate", "500000"],
+     "--data-bitrate 500000 is below the nominal bit rate 1000000"),
+    (["--bus-kwargs", "app_name=x"], "--bus-kwargs app_name: python-can's 'udp_multicast'"),
+])
+def test_ecu_run_refuses_what_its_interface_cannot_take(args, says, tmp_path,
+                                                        python_can_sources):
+    env, group, _ = python_can_sources
+    res = subprocess.run([sys.executable, "-m", "ecu.cli", "--interface", "udp_multicast",
+                          "--channel", group, *args], capture_output=True, text=True, env=env,
+                         cwd=tmp_path, timeout=60)
+    assert res.returncode == 2
+    assert res.stderr.strip().startswith("ecu-run: error: ") and says in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1

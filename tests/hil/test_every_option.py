@@ -265,10 +265,14 @@ OTHERS = {
     "hil-run experiment --skip-fig4": GAP, "hil-run experiment --skip-mr-rig": GAP,
     "hil-run experiment --seed": GAP, "hil-run experiment --processes": GAP,
     "hil-run experiment --publish": GAP,
-    **{f"hil-run {sub} {flag}": GAP  # opts-bus: python-can's options end to end
-       for sub in ("experiment", "replay")
+    **{f"hil-run experiment {flag}": GAP  # handed to its real-time runs (RunConfig.bus_fields)
        for flag in ("--channel", "--interface", "--bitrate", "--fd", "--data-bitrate",
                     "--timing", "--bus-kwargs")},
+    # an external replay over --bus-kwargs port=P on both sides, recorded in replay.json
+    **{f"hil-run replay {flag}": Covered("tests/hil/test_replay.py")
+       for flag in ("--channel", "--interface", "--bus-kwargs")},
+    **{f"hil-run replay {flag}": GAP for flag in ("--bitrate", "--fd", "--data-bitrate",
+                                                  "--timing")},
     "hil-run sweep --out": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run sweep --workers": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run sweep --scheduler": Covered("tests/sweep/test_sweep_runs.py"),
@@ -282,10 +286,11 @@ OTHERS = {
     "hil-run replay --out": Covered("tests/hil/test_replay.py"),
     "hil-run replay --overwrite": Covered("tests/hil/test_replay.py"),
     "hil-run replay --no-rt-setup": GAP,
-    **{f"ecu-run {flag}": GAP  # opts-bus: python-can's options end to end
-       for flag in ("--bitrate", "--data-bitrate", "--timing")},
     **{f"ecu-run {flag}": Covered("tests/ecu/test_node_process.py")
        for flag in ("--channel", "--interface", "--bus-kwargs")},
+    # refused in one line where udp_multicast cannot take them (a real ecu-run process)
+    **{f"ecu-run {flag}": Covered("tests/hil/test_bus_options_run.py")
+       for flag in ("--bitrate", "--data-bitrate", "--timing")},
     "ecu-run --fd": Covered("tests/hil/test_bus_options_run.py"),
     "ecu-run --controller": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --sensors": GAP,
