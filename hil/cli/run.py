@@ -19,6 +19,8 @@ from hil.baselines import (
 from hil.config import (
     DEFAULT_CATCH_UP_LAG,
     DEFAULT_OVERRUN_LIMIT_PER_10K,
+    OFFLINE_ONLY,
+    REALTIME_ONLY,
     FaultPlan,
     RunConfig,
     flat_config,
@@ -56,6 +58,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     _add_bus(p)
     _add_faults(p)
     _add_output(p)
+    _say_where(p)
+
+
+def _say_where(p: argparse.ArgumentParser) -> None:
+    """Begin the help of each option that applies to one mode only with that mode (the
+    config's tables, which refuse it in the other)."""
+    for action in p._actions:
+        flags = set(action.option_strings)
+        for mode, table in (("real time", REALTIME_ONLY), ("offline", OFFLINE_ONLY)):
+            if flags & set(table.values()) and action.help and not action.help.startswith(
+                    mode):
+                action.help = f"{mode} only: {action.help}"
 
 
 #: The road options of the command line: dest -> the name :func:`hil.road.make_road` takes.
