@@ -152,17 +152,19 @@ def has_raw_channels(folder: Path) -> bool:
     return (Path(folder) / META_NAME).is_file() and (Path(folder) / RAW_NAME).is_file()
 
 
-def close_raw_channels(folder: Path, csv: bool = False) -> Path:
+def close_raw_channels(folder: Path, csv: bool = False, t0_wall_s: float | None = None) -> Path:
     """Turn the raw pair a killed run left in ``folder`` into ``channels.mf4`` (and the CSV
     with ``csv``), as the recorder's ``close`` would have: every whole row written, the
-    metadata ``channels.json`` kept (the file header's, once the run recorded it there)."""
+    metadata ``channels.json`` kept (the file header's, once the run recorded it there), the
+    start time ``t0_wall_s`` [s since the epoch] (None: when the recording began)."""
     folder = Path(folder)
     meta = _raw_meta(folder)
     rows = _raw_rows(folder, len(meta["names"]))
+    t0 = t0_wall_s if t0_wall_s is not None else meta.get("t0_wall_s")
+    start = ("tick 0's deadline as the bench's heartbeats in candump.log tell it"
+             if t0_wall_s is not None else "when the recording began")
     metadata = {**(meta.get("metadata") or {}), "recovered": "from channels.f64 after the "
-                "run's process ended without closing it; the start time is when the "
-                "recording began (tick 0's deadline was not on disk yet)"}
-    t0 = meta.get("t0_wall_s")
+                f"run's process ended without closing it; the start time is {start}"}
     t0 = float(t0) if t0 is not None else (folder / RAW_NAME).stat().st_ctime
     return _write_full_rate(folder, meta["names"], meta["units"], rows, metadata, csv, t0)
 

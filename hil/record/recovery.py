@@ -19,6 +19,10 @@ import socket
 from collections.abc import Callable
 from pathlib import Path
 
+from can_protocol import FrameCodec, load_database
+from can_protocol.errors import TraceError
+from can_protocol.trace import read_trace
+from hil.config import flat_config
 from hil.errors import ConfigError
 from hil.record.channels import RAW_NAME, close_raw_channels, has_raw_channels, load_channels
 from hil.record.metrics import baseline_comparison, metrics_span, run_metrics
@@ -115,23 +119,51 @@ def recover(folder: Path, say: Callable[[str], None] = print, force: bool = Fals
     if summary["status"] != "running":
         return summary
     _refuse_alive(folder, summary, force)
-    config = summary.get("config") or {}
+    config = flat_config(summary.get("config"))
     csv = bool(config.get("channels_csv"))
     files = []
+    if (folder / CANDUMP_NAME).is_file():
+        summary["candump_cut_bytes"] = cut_to_whole_lines(folder / CANDUMP_NAME)
+    t0 = _t0_from_heartbeats(folder, config)
     for where in (folder, folder / "baseline"):
         if has_raw_channels(where):
             last_written = (where / RAW_NAME).stat().st_mtime
-            files.append(str(close_raw_channels(where, csv=csv).relative_to(folder)))
+            files.append(str(close_raw_channels(where, csv=csv, t0_wall_s=t0 if where ==
+                                                folder else None).relative_to(folder)))
             if where == folder:
                 summary["last_written"] = _iso(last_written)
-    if (folder / CANDUMP_NAME).is_file():
-        summary["candump_cut_bytes"] = cut_to_whole_lines(folder / CANDUMP_NAME)
-    trace = trace_from_candump(folder, config.get("trace_format"), config.get("dbc"))
+    trace = trace_from_candump(folder, config.get("trace_format"), config.get("dbc"), t0)
     files += [str(trace.relative_to(folder))] if trace else []
     verdict = _fill_killed(folder, summary, files)
     write_summary(folder, summary)
     say(f"{folder}: recovered: {verdict.line()}; {summary['ticks_recorded']} ticks recorded")
     return summary
+
+
+def _t0_from_heartbeats(folder: Path, config: dict) -> float | None:
+    """Tick 0's deadline [s since the epoch] of a killed real-time run, from the bench's
+    first heartbeat after it in ``candump.log``: BenchStatus carries the simulated time at the
+    end of its tick k, (k + 1) h, and leaves just after tick k's deadline, t0 + k h (within
+    the tick's lateness). None without such a frame (offline, or killed before tick 1)."""
+    log = folder / CANDUMP_NAME
+    if not log.is_file():
+        return None
+    dbc = config.get("dbc")
+    codec = FrameCodec(load_database(dbc)) if dbc else FrameCodec()
+    status, h = codec.frame_id("BenchStatus"), 1.0 / float(config.get("rate_hz") or 1000.0)
+    try:
+        frames = read_trace(log)
+    except TraceError:
+        return None
+    for msg in frames:
+        if msg.arbitration_id == status and not msg.is_rx:
+            try:
+                sim_time = float(codec.decode_payload("BenchStatus", msg.data)["sim_time"])
+            except Exception:  # a frame this DBC does not read (SecOC's layout): the next
+                continue
+            if sim_time > 0:
+                return msg.timestamp - sim_time + h
+    return None
 
 
 def _iso(stamp: float) -> str:

@@ -208,10 +208,11 @@ def cut_to_whole_lines(path: Path) -> int:
 
 
 def trace_from_candump(folder: Path, extra_format: str | None,
-                       database: Path | str | None = None) -> Path | None:
+                       database: Path | str | None = None,
+                       t0_wall_s: float | None = None) -> Path | None:
     """The second trace (``extra_format``: asc, blf or mf4) a killed run asked for and never
-    closed, written whole from its ``candump.log``; None when none was asked for or there
-    is no log."""
+    closed, written whole from its ``candump.log`` (an MDF4 trace starting at ``t0_wall_s``,
+    as channels.mf4); None when none was asked for or there is no log."""
     folder = Path(folder)
     log = folder / CANDUMP_NAME
     if not extra_format or not log.is_file():
@@ -224,7 +225,8 @@ def trace_from_candump(folder: Path, extra_format: str | None,
         for msg in frames:
             buffer.on_message_received(msg)
         return write_can_frames(folder / TRACE_MDF_NAME, *buffer.arrays(),
-                                Path(database) if database else database_path(), channel)
+                                Path(database) if database else database_path(), channel,
+                                t0_wall_s)
     path = folder / f"trace.{extra_format}"
     writer = can.Logger(path)
     try:

@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 from asammdf import MDF
 
+from can_protocol import FrameCodec
+from can_protocol.trace import read_trace
 from hil.cli.run import span_line
 from hil.record.channels import load_channels
 from hil.record.metrics import baseline_comparison, cut_channels, rms, run_metrics
@@ -282,7 +284,7 @@ def test_ctrl_c_mid_run_compares_every_column_over_the_span_it_covers(tmp_path):
 def _killed_run(tmp_path: Path, name: str) -> tuple[Path, int]:
     """A real-time run SIGKILLed after 1,000 ticks are on disk; its folder and its rows."""
     folder = tmp_path / name
-    proc = start([*RT, "--duration", "10", "--out", folder], tmp_path)
+    proc = start([*RT, "--duration", "10", "--trace-format", "mf4", "--out", folder], tmp_path)
     wait_for(lambda: _rows(folder) >= 1000, proc, "1,000 ticks on disk")
     proc.kill()
     proc.communicate(timeout=30)
@@ -310,6 +312,15 @@ def test_a_killed_run_is_recovered_into_a_folder_every_tool_reads(tmp_path):
     with MDF(folder / "channels.mf4") as mdf:  # asammdf reads what the kill left
         body = mdf.get("body_acc")
         assert body.samples.size == n and body.timestamps[-1] == pytest.approx(n * 1e-3)
+        t0 = mdf.header.start_time.timestamp()
+    with MDF(folder / "trace.mf4") as mdf:  # the asked trace, from candump.log, same t = 0
+        assert mdf.header.start_time.timestamp() == pytest.approx(t0, abs=1e-6)
+    codec = FrameCodec()
+    beats = [(m.timestamp, codec.decode_payload("BenchStatus", m.data)["sim_time"])
+             for m in read_trace(folder / "candump.log")
+             if m.arbitration_id == codec.frame_id("BenchStatus") and not m.is_rx]
+    late = [ts - (t0 + sim - 1e-3) for ts, sim in beats if sim > 0]
+    assert len(late) >= 9 and all(-0.005 < d < 0.05 for d in late), late  # one time axis
     assert s["metrics_span"] == {"from_s": pytest.approx(0.001), "to_s": pytest.approx(n * 1e-3),
                                  "planned_s": 10.0, "partial": True}
     assert s["verdict"]["at_s"] == pytest.approx(n * 1e-3)
