@@ -12,18 +12,19 @@ run can start in Python and go on compiled.
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu import laws
 from ecu.core import Command, EcuCore
-from ecu.estimation import ComplementaryEstimator, IdealEstimator
+from ecu.estimation import ComplementaryEstimator, IdealEstimator, ObserverState
 from ecu.mr_model import MRInverseModel
-from native_lib import load_library
+from native_lib import check_layout, load_library, read_layout
 
 __all__ = ["C_DIR", "MEASUREMENT", "MEASUREMENT_IDEAL", "SOURCES", "CompiledCore",
-           "EcuCoreStruct", "compiled_form", "library"]
+           "EcuCoreStruct", "check_library", "compiled_form", "layout", "library"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 SOURCES = (C_DIR / "ecu_core.c",)
@@ -31,6 +32,8 @@ SOURCES = (C_DIR / "ecu_core.c",)
 #: an ideal core takes the true velocities after it.
 MEASUREMENT = SENSOR_SIGNALS
 MEASUREMENT_IDEAL = SENSOR_SIGNALS + TRUE_VEL_SIGNALS
+#: The command ecu_core_step writes: current [A], c_demand [N.s/m], force [N] (a Command).
+_N_CMD = 3
 _c_double, _c_int32, _c_int64 = ctypes.c_double, ctypes.c_int32, ctypes.c_int64
 
 
@@ -63,27 +66,31 @@ class EcuCoreStruct(ctypes.Structure):
                 ("ideal", _c_int32), ("mr", MrStruct)]
 
 
-#: Python estimator attribute -> struct field (the state a run hands over).
-_STATE = {"_elapsed": "elapsed", "_x": "x", "_v": "v", "_b": "b", "_p": "p", "_w": "w",
-          "_a_rel": "a_rel", "_a_body": "a_body", "_cal_sum": "cal_sum", "_cal_n": "cal_n"}
+#: The ObserverState fields the struct holds as they are (``started`` and ``offset`` are
+#: coded: an int, and has_offset for None).
+_STATE = ("elapsed", "x", "v", "b", "p", "w", "a_rel", "a_body", "cal_sum", "cal_n")
+#: The C struct of each ctypes structure (ecu_core.c: ecu_core_layout checks them).
+_STRUCTS = {"ecu_estimator": EstimatorStruct, "ecu_law": LawStruct, "ecu_mr_model": MrStruct,
+            "ecu_core": EcuCoreStruct}
 
 
 def _continuous(law: laws.ControlLaw) -> dict:
     return {"continuous": int(law.mode == "continuous")}
 
 
-#: Law class -> (C kind, the struct fields of its options).
-_LAWS: dict[type, tuple[int, Callable[[laws.ControlLaw], dict]]] = {
-    laws.PassiveLaw: (0, lambda law: {"c": law.c}),
-    laws.SkyhookLaw: (1, lambda law: {**_continuous(law), "gain": law.c_sky}),
-    laws.GroundhookLaw: (2, lambda law: {**_continuous(law), "gain": law.c_gnd}),
-    laws.HybridLaw: (3, lambda law: {**_continuous(law), "gain": law.gain,
-                                     "weight": law.weight}),
-    laws.AddLaw: (4, lambda law: {}),
-    laws.ShAddLaw: (5, lambda law: {"alpha2": law._alpha2}),
-    laws.WeakVoltageLaw: (6, lambda law: {}),
-    laws.WeakCurrentLaw: (7, lambda law: {}),
-    laws.MixedLaw: (8, lambda law: {}),
+#: Law class -> (its C kind, ecu_core.h's enum, the struct fields of its options).
+_LAWS: dict[type, tuple[str, Callable[[laws.ControlLaw], dict]]] = {
+    laws.PassiveLaw: ("LAW_PASSIVE", lambda law: {"c": law.c}),
+    laws.SkyhookLaw: ("LAW_SKYHOOK", lambda law: {**_continuous(law), "gain": law.c_sky}),
+    laws.GroundhookLaw: ("LAW_GROUNDHOOK",
+                         lambda law: {**_continuous(law), "gain": law.c_gnd}),
+    laws.HybridLaw: ("LAW_HYBRID", lambda law: {**_continuous(law), "gain": law.gain,
+                                                "weight": law.weight}),
+    laws.AddLaw: ("LAW_ADD", lambda law: {}),
+    laws.ShAddLaw: ("LAW_SH_ADD", lambda law: {"alpha2": law.alpha2}),
+    laws.WeakVoltageLaw: ("LAW_WV", lambda law: {}),
+    laws.WeakCurrentLaw: ("LAW_WC", lambda law: {}),
+    laws.MixedLaw: ("LAW_MIXED", lambda law: {}),
 }
 
 
@@ -101,7 +108,8 @@ def compiled_form(core: EcuCore) -> str | None:
 def _law_struct(law: laws.ControlLaw) -> LawStruct:
     kind, options = _LAWS[type(law)]
     fixed = law.fixed_current
-    return LawStruct(kind=kind, c_min=law._c_min, c_max=law._c_max, ks=law.params.ks,
+    return LawStruct(kind=layout()[kind], c_min=law.params.c_min, c_max=law.params.c_max,
+                     ks=law.params.ks,
                      has_fixed_current=int(fixed is not None),
                      fixed_current=0.0 if fixed is None else fixed, **options(law))
 
@@ -117,13 +125,33 @@ def _mr_struct(model: MRInverseModel) -> MrStruct:
 
 
 _library: ctypes.CDLL | None = None
+_layout: dict[str, int] = {}
+
+
+def check_library(lib: ctypes.CDLL) -> dict[str, int]:
+    """The layout table of a library holding ecu_core.c, checked against the ctypes
+    structures and the measurement (raises native_lib.NativeLayoutError)."""
+    table = read_layout(lib, "ecu_core_layout")
+    check_layout(table, _STRUCTS, {"ECU_N_MEAS": len(MEASUREMENT),
+                                   "ECU_N_MEAS_IDEAL": len(MEASUREMENT_IDEAL),
+                                   "ECU_N_CMD": _N_CMD})
+    return table
+
+
+def layout() -> dict[str, int]:
+    """The compiled core's struct sizes, field offsets and enum values by name."""
+    library()
+    return _layout
 
 
 def library() -> ctypes.CDLL:
-    """The compiled core, built on first use (raises native_lib.NativeBuildError)."""
+    """The compiled core, built on first use and checked (raises
+    native_lib.NativeBuildError, or native_lib.NativeLayoutError for a ctypes structure
+    that is not the C one)."""
     global _library
     if _library is None:
         lib = load_library("ecu_core", SOURCES, (C_DIR,))
+        _layout.update(check_library(lib))
         lib.ecu_core_step.argtypes = [ctypes.POINTER(EcuCoreStruct),
                                       ctypes.POINTER(_c_double), _c_double,
                                       ctypes.POINTER(_c_double)]
@@ -148,34 +176,32 @@ class CompiledCore:
         self.struct = EcuCoreStruct(law=_law_struct(core.law), ideal=int(self.ideal),
                                     has_mr=int(core.inverse_model is not None))
         if not self.ideal:
-            self.struct.est = EstimatorStruct(l1=est._l1, l2=est._l2, l3=est._l3, h1=est._h1,
-                                              h2=est._h2, calibration_s=est.calibration_s)
+            self.struct.est = EstimatorStruct(**dataclasses.asdict(est.params()))
         if core.inverse_model is not None:
             self.struct.mr = _mr_struct(core.inverse_model)
         self.load_state()
         self._meas = (_c_double * len(self.names))()
-        self._cmd = (_c_double * 3)()
+        self._cmd = (_c_double * _N_CMD)()
 
     def load_state(self) -> None:
         """Copy the Python estimator's state into the compiled one (the ideal one has none)."""
         if self.ideal:
             return
-        est, s = self.core.estimator, self.struct.est
-        for attr, field in _STATE.items():
-            setattr(s, field, getattr(est, attr))
-        s.started = int(est._started)
-        s.has_offset = int(est._offset is not None)
-        s.offset = 0.0 if est._offset is None else est._offset
+        state, s = self.core.estimator.state(), self.struct.est
+        for field in _STATE:
+            setattr(s, field, getattr(state, field))
+        s.started = int(state.started)
+        s.has_offset = int(state.offset is not None)
+        s.offset = 0.0 if state.offset is None else state.offset
 
     def store_state(self) -> None:
         """Copy the compiled estimator's state back into the Python core."""
         if self.ideal:
             return
-        est, s = self.core.estimator, self.struct.est
-        for attr, field in _STATE.items():
-            setattr(est, attr, getattr(s, field))
-        est._started = bool(s.started)
-        est._offset = s.offset if s.has_offset else None
+        s = self.struct.est
+        self.core.estimator.load_state(ObserverState(
+            started=bool(s.started), offset=s.offset if s.has_offset else None,
+            **{field: getattr(s, field) for field in _STATE}))
 
     def step(self, measurement: Sequence[float], dt: float) -> Command:
         """One tick: ``measurement`` in the order of :attr:`names` (m/s2, m/s2, m, then m/s

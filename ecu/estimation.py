@@ -55,6 +55,7 @@ for reproducing the paper's idealised simulation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -69,6 +70,8 @@ __all__ = [
     "Estimator",
     "ComplementaryEstimator",
     "IdealEstimator",
+    "ObserverParams",
+    "ObserverState",
     "make_estimator",
     "noise_bound",
     "observer_gains",
@@ -120,6 +123,41 @@ class Estimator(ABC):
     @abstractmethod
     def reset(self) -> None:
         """Forget all state (the next update starts afresh)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ObserverParams:
+    """The gains of a :class:`ComplementaryEstimator`: the deflection observer's l1 [1/s],
+    l2 [1/s2], l3 [1/s3], the high-pass's h1 [1/s], h2 [1/s2], the calibration [s]."""
+
+    l1: float
+    l2: float
+    l3: float
+    h1: float
+    h2: float
+    calibration_s: float
+
+
+@dataclasses.dataclass
+class ObserverState:
+    """Everything a :class:`ComplementaryEstimator` remembers between ticks (SI units):
+    whether it has a first sample, the time since it [s], the deflection x [m], its
+    velocity v [m/s], the bias b [m/s2], the high-pass's p [m] and w [m/s], the previous
+    relative and body accelerations [m/s2], the calibrated zero-g level [m/s2] (None while
+    calibrating) and the calibration's running sum [m/s2] and count."""
+
+    started: bool
+    elapsed: float
+    x: float
+    v: float
+    b: float
+    p: float
+    w: float
+    a_rel: float
+    a_body: float
+    offset: float | None
+    cal_sum: float
+    cal_n: int
 
 
 class ComplementaryEstimator(Estimator):
@@ -184,6 +222,23 @@ class ComplementaryEstimator(Estimator):
         self._w = 0.0  # band-limited body velocity [m/s]
         self._a_rel = 0.0
         self._a_body = 0.0
+
+    def params(self) -> ObserverParams:
+        """The gains (what a compiled twin is built from)."""
+        return ObserverParams(self._l1, self._l2, self._l3, self._h1, self._h2,
+                              self.calibration_s)
+
+    def state(self) -> ObserverState:
+        """A copy of the state (see :meth:`load_state`)."""
+        return ObserverState(self._started, self._elapsed, self._x, self._v, self._b,
+                             self._p, self._w, self._a_rel, self._a_body, self._offset,
+                             self._cal_sum, self._cal_n)
+
+    def load_state(self, state: ObserverState) -> None:
+        """Go on from ``state`` (one :meth:`state` gave, here or in a compiled twin)."""
+        (self._started, self._elapsed, self._x, self._v, self._b, self._p, self._w,
+         self._a_rel, self._a_body, self._offset, self._cal_sum, self._cal_n) = (
+            dataclasses.astuple(state))
 
     def update(
         self, body_acc: float, wheel_acc: float, susp_defl: float, dt: float

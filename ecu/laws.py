@@ -298,14 +298,14 @@ class ShAddLaw(ControlLaw):
         if alpha is None:
             alpha = first_invariant_frequency(self.params)
         self.alpha = _check_positive("alpha", alpha)
-        self._alpha2 = self.alpha * self.alpha
+        self.alpha2 = self.alpha * self.alpha  # [1/s2]
 
     def demand(self, signals: Mapping[str, float]) -> float:
         acc = signals["body_acc"]
         vs = signals["body_vel"]
         vr = signals["defl_vel"]
         # below the crossover: sky-hook; above: ADD
-        low_freq = acc * acc - self._alpha2 * vs * vs <= 0.0
+        low_freq = acc * acc - self.alpha2 * vs * vs <= 0.0
         on = vs * vr > 0.0 if low_freq else acc * vr > 0.0
         return self._c_max if on else self._c_min
 

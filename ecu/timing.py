@@ -86,11 +86,11 @@ class CommandQueue:
     def next_release(self) -> float | None:
         return self._items[0][0] if self._items else None
 
-    def pending(self) -> list[tuple[float, Any]]:
-        """(release time [s], command) of every command held, oldest first."""
+    def state(self) -> list[tuple[float, Any]]:
+        """(release time [s], command) of every command held, oldest first (a copy)."""
         return list(self._items)
 
-    def replace(self, items: list[tuple[float, Any]]) -> None:
+    def load_state(self, items: list[tuple[float, Any]]) -> None:
         """Hold exactly ``items`` (release time [s], command), oldest first, instead."""
         self._items = deque(items)
 
@@ -109,6 +109,14 @@ class TaskClock:
 
     def next_time(self) -> float:
         return self.origin + self.j * self.period
+
+    def state(self) -> int:
+        """The index j of the next task (period and origin are the clock's parameters)."""
+        return self.j
+
+    def load_state(self, j: int) -> None:
+        """Go on with task ``j`` next."""
+        self.j = j
 
     def due(self, now: float) -> float | None:
         """The newest task instant at or before ``now`` not yet run (older ones that also

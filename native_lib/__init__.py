@@ -21,10 +21,12 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 
-__all__ = ["CFLAGS", "NativeBuildError", "find_compiler", "library_path", "load_library"]
+__all__ = ["CFLAGS", "NativeBuildError", "NativeLayoutError", "check_layout", "find_compiler",
+           "library_path", "load_library", "read_layout"]
 
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra",
           "-Werror", "-fPIC", "-shared")
@@ -32,6 +34,11 @@ CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-W
 
 class NativeBuildError(Exception):
     """No C compiler, an unwritable cache, or sources the compiler rejected (one line)."""
+
+
+class NativeLayoutError(RuntimeError):
+    """A ctypes structure that is not the C struct it stands for (a programming error: the C
+    and the Python side were changed apart)."""
 
 
 def find_compiler() -> str | None:
@@ -95,3 +102,40 @@ def load_library(name: str, sources: Sequence[Path],
         return ctypes.CDLL(str(path))
     except OSError as exc:
         raise NativeBuildError(f"cannot load {path}: {exc}") from exc
+
+
+def read_layout(lib: ctypes.CDLL, function: str) -> dict[str, int]:
+    """The layout table a library exports through ``function`` (``const char *f(int64_t i,
+    int64_t *value)``, NULL past the end): ``"sizeof T"`` -> bytes, ``"T.field"`` -> offset
+    [bytes], an enum's name -> its value."""
+    entry = getattr(lib, function)
+    entry.argtypes = [ctypes.c_int64, ctypes.POINTER(ctypes.c_int64)]
+    entry.restype = ctypes.c_char_p
+    table, value = {}, ctypes.c_int64()
+    while (name := entry(len(table), ctypes.byref(value))) is not None:
+        table[name.decode()] = value.value
+    return table
+
+
+def check_layout(table: Mapping[str, int], structs: Mapping[str, type[ctypes.Structure]],
+                 constants: Mapping[str, int] = MappingProxyType({})) -> None:
+    """Raise :class:`NativeLayoutError` unless every ctypes structure in ``structs`` (C name
+    -> class) has the size and exactly the fields at the offsets of ``table``
+    (:func:`read_layout`), and every one of ``constants`` (the numbers the Python side sizes
+    its arrays with) is the C value; a plain exception, so ``python -O`` keeps the check."""
+    wrong = []
+    for c_name, cls in structs.items():
+        if table.get(f"sizeof {c_name}") != ctypes.sizeof(cls):
+            wrong.append(f"sizeof {c_name}: C {table.get(f'sizeof {c_name}')}, ctypes "
+                         f"{ctypes.sizeof(cls)}")
+        c_fields = {k.split(".", 1)[1]: v for k, v in table.items()
+                    if k.startswith(f"{c_name}.")}
+        py_fields = {f[0]: getattr(cls, f[0]).offset for f in cls._fields_}
+        if c_fields != py_fields:
+            diff = sorted(set(c_fields.items()) ^ set(py_fields.items()))
+            wrong.append(f"{c_name} fields differ (name, offset): {diff}")
+    wrong += [f"{name}: C {table.get(name)}, Python {value}" for name, value in
+              constants.items() if table.get(name) != value]
+    if wrong:
+        raise NativeLayoutError("the ctypes structures are not the C ones: "
+                                + "; ".join(wrong))

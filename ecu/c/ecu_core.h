@@ -59,4 +59,7 @@ double ecu_mr_current(const ecu_mr_model *mr, double force_demand, double v, dou
 /* meas: ECU_N_MEAS values, ECU_N_MEAS_IDEAL for an ideal core. */
 void ecu_core_step(ecu_core *core, const double *meas, double dt, double cmd[ECU_N_CMD]);
 
+/* Entry i of the struct layout and enum values (NULL past the end), for the ctypes side. */
+const char *ecu_core_layout(int64_t i, int64_t *value);
+
 #endif

@@ -3,6 +3,7 @@ and a constant command (the passive baseline needs no ECU)."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Collection, Mapping
 
 from can_protocol import FrameCodec
@@ -12,7 +13,34 @@ from hil.ecu_link.command import ActuatorCommand, BenchWatchdog
 from hil.ecu_link.ecu_refusals import EcuRefusals
 
 #: The signals of the CurrentCommand frame that the plant applies.
-_APPLIED = frozenset({"current", "c_demand"})
+APPLIED_SIGNALS = frozenset({"current", "c_demand"})
+
+
+@dataclasses.dataclass(frozen=True)
+class LinkParams:
+    """What a link computes with: the ECU's compute delay [s]; with its own period, the task
+    clock's (period [s], origin [s]) once the link started (else None); the largest
+    magnitude the ECU accepts of each value it reads (its unit; ecu.plausibility)."""
+
+    compute_delay: float
+    tasks: tuple[float, float] | None
+    limits: Mapping[str, float]
+
+
+@dataclasses.dataclass
+class LinkState:
+    """What a link remembers between ticks: the command the plant applies, the commands
+    computed and not yet released ((release time [s], command), oldest first), the index of
+    the next own-period task (None: event-driven, or not started), the newest sample the
+    ECU has (own period; None before the first), the time [s] a command last came (the
+    bench's watchdog) and the last true velocities the ECU accepted (None: none yet)."""
+
+    applied: ActuatorCommand
+    pending: list[tuple[float, ActuatorCommand]]
+    next_task: int | None = None
+    latest: dict[str, float] | None = None
+    last_valid: float = 0.0
+    last_vel: dict[str, float] | None = None
 
 
 class FrameScaling:
@@ -140,10 +168,37 @@ class InProcessLink:
         if self.scaling is not None:
             got = self.scaling.through("CurrentCommand", {"current": current,
                                                           "c_demand": c_demand},
-                                       _APPLIED)
+                                       APPLIED_SIGNALS)
             current, c_demand = float(got["current"]), float(got["c_demand"])
         self._queue.hold(at + self.timing.compute_delay,
                          ActuatorCommand(current, c_demand, self.dt, False))
+
+    def params(self) -> LinkParams:
+        """The timing (see :class:`LinkParams`)."""
+        tasks = None if self._tasks is None else (self._tasks.period, self._tasks.origin)
+        return LinkParams(self.timing.compute_delay, tasks,
+                          {n: self.refusals.limits.limit(n) for n in self.names})
+
+    def state(self) -> LinkState:
+        """A copy of the link's state (see :meth:`load_state`)."""
+        return LinkState(self._cmd, self._queue.state(),
+                         None if self._tasks is None else self._tasks.state(),
+                         None if self._latest is None else dict(self._latest),
+                         self.watchdog.last_valid_t,
+                         None if self._last_vel is None else dict(self._last_vel))
+
+    def load_state(self, state: LinkState) -> None:
+        """Go on from ``state`` (one :meth:`state` gave, here or in a compiled twin); the
+        task index only with the link's own period."""
+        self._cmd = state.applied
+        self._queue.load_state(state.pending)
+        if self._tasks is not None and state.next_task is not None:
+            self._tasks.load_state(state.next_task)
+        if state.latest is not None:
+            self._latest = dict(state.latest)
+        self.watchdog.last_valid_t = state.last_valid
+        if state.last_vel is not None:
+            self._last_vel = dict(state.last_vel)
 
     def close(self) -> None:
         pass
@@ -160,6 +215,10 @@ class ConstantLink:
 
     def command(self, t: float) -> ActuatorCommand:
         return self._cmd
+
+    def state(self) -> LinkState:
+        """The command, nothing pending (as :meth:`InProcessLink.state`)."""
+        return LinkState(self._cmd, [])
 
     def send(self, outputs: Mapping[str, float], t: float) -> None:
         pass

@@ -21,17 +21,18 @@ from fmpy.fmi1 import FMICallException
 from can_protocol.signals import SENSOR_SIGNALS, TRUE_VEL_SIGNALS
 from ecu import compiled as ecu_compiled
 from hil.ecu_link.command import ActuatorCommand
-from hil.ecu_link.in_process import _APPLIED, ConstantLink, InProcessLink
+from hil.ecu_link.in_process import APPLIED_SIGNALS, ConstantLink, InProcessLink, LinkState
 from hil.errors import FmuError
 from hil.loop.tick import PlantLoop
-from hil.plant.binding import OUTPUT_ROLES, REQUIRED_OUTPUTS
+from hil.plant.binding import DRIVEN_INPUTS, OUTPUT_ROLES, REQUIRED_OUTPUTS
 from hil.plant.fmu import FmuPlant, check_finite, fmi3_step_end
 from hil.sensors import compiled as sensors_compiled
 from hil.sensors.channel import SensorChannel
 from hil.sensors.compiled import CompiledSensor, SensorStruct
-from native_lib import NativeBuildError, load_library
+from native_lib import NativeBuildError, check_layout, load_library, read_layout
 
-__all__ = ["BLOCK_TICKS", "CompiledLoop", "compiled_loop", "why_python"]
+__all__ = ["BLOCK_TICKS", "CompiledLoop", "check_library", "compiled_loop", "library",
+           "why_python"]
 
 SOURCE = Path(__file__).resolve().parent / "c" / "closed_loop.c"
 #: Ticks per call into C (a Ctrl-C waits for at most one block).
@@ -44,8 +45,6 @@ _N_READ = 6
 #: The FMI functions the loop calls, by FMI version (closed_loop.c: STOP_SET_REAL ...).
 _CALLS = {2: ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"),
           3: ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64")}
-_STOP_DO_STEP, _STOP_NOT_FINITE, _STOP_TERMINATE, _STOP_EARLY, _STOP_QUEUE_FULL = 2, 4, 5, 6, 7
-_STOP_IMPLAUSIBLE = 8
 _d, _i32, _i64, _u32, _p = (ctypes.c_double, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint,
                             ctypes.c_void_p)
 
@@ -91,14 +90,34 @@ class _Stop(ctypes.Structure):
 
 
 _library: ctypes.CDLL | None = None
+#: The C struct of each ctypes structure (closed_loop.c: hil_loop_layout checks them).
+_STRUCTS = {"hil_signal": _Signal, "hil_loop": _Loop, "hil_command": _Command,
+            "hil_timing": _Timing, "hil_loop_stop": _Stop}
+#: closed_loop.c's enum values (the stop codes: STOP_DO_STEP ...), from the library.
+_C: dict[str, int] = {}
 
 
-def _lib() -> ctypes.CDLL:
+def check_library(lib: ctypes.CDLL) -> dict[str, int]:
+    """The layout table of the closed loop's library, checked against every ctypes
+    structure the loop hands it (the core's and the sensors' too) and the sizes it is
+    written with (raises native_lib.NativeLayoutError)."""
+    ecu_compiled.check_library(lib)
+    sensors_compiled.check_library(lib)
+    table = read_layout(lib, "hil_loop_layout")
+    check_layout(table, _STRUCTS, {"HIL_N_IN": len(DRIVEN_INPUTS), "HIL_MAX_OUT": _N_OUT_MAX,
+                                   "HIL_QUEUE": _QUEUE})
+    return table
+
+
+def library() -> ctypes.CDLL:
+    """The closed loop compiled (with the core and the sensors), built on first use and
+    checked (raises native_lib.NativeBuildError, or native_lib.NativeLayoutError)."""
     global _library
     if _library is None:
         lib = load_library("hil_closed_loop",
                            (SOURCE, *ecu_compiled.SOURCES, *sensors_compiled.SOURCES),
                            (ecu_compiled.C_DIR, sensors_compiled.C_DIR))
+        _C.update(check_library(lib))
         lib.hil_run_ticks.argtypes = [ctypes.POINTER(_Loop),
                                       ctypes.POINTER(ecu_compiled.EcuCoreStruct),
                                       ctypes.POINTER(_d), _i64, _i64, ctypes.POINTER(_d),
@@ -186,10 +205,10 @@ class CompiledLoop:
             self._read = [(f, n) for f, sigs in _frames_read(self.core.ideal) for n in sigs]
             self.struct.with_ecu, self.struct.n_meas = 1, len(self._read)
             self.struct.meas_slot[: len(self._read)] = [names.index(n) for _, n in self._read]
-            self.struct.limit[: len(self._read)] = [link.refusals.limits.limit(n)
-                                                    for _, n in self._read]
+            limits = link.params().limits
+            self.struct.limit[: len(self._read)] = [limits[n] for _, n in self._read]
             self._scaling_in(link)
-        self.timing = _Timing(applied=_Command(*_as_tuple(link._cmd)))
+        self.timing = _Timing(applied=_Command(*_as_tuple(link.state().applied)))
         if self.core is not None:
             self._timing_in(link)
         self.stop = _Stop()
@@ -203,47 +222,46 @@ class CompiledLoop:
         s.n_in, s.n_out, s.n_roles = n_in, n_out, len(OUTPUT_ROLES)
         s.vr_in[:n_in] = [plant.variable(n).value_reference for n in loop.input_variables]
         s.vr_out[:n_out] = [plant.variable(n).value_reference for n in loop.output_variables]
-        s.in_slot[:n_in] = loop._in_slots
-        s.in_scale[:n_in] = [c[0] for c in loop._in_conv]
-        s.in_offset[:n_in] = [c[1] for c in loop._in_conv]
-        s.out_scale[:n_out] = [c[0] for c in loop._out_conv]
-        s.out_offset[:n_out] = [c[1] for c in loop._out_conv]
-        s.role_slot[: len(OUTPUT_ROLES)] = loop._slots
-        s.identity, s.with_rate = int(loop._identity), int(loop._with_rate)
+        tick = loop.params()
+        s.in_slot[:n_in] = tick.in_slots
+        s.in_scale[:n_in] = [c[0] for c in tick.in_conv]
+        s.in_offset[:n_in] = [c[1] for c in tick.in_conv]
+        s.out_scale[:n_out] = [c[0] for c in tick.out_conv]
+        s.out_offset[:n_out] = [c[1] for c in tick.out_conv]
+        s.role_slot[: len(OUTPUT_ROLES)] = tick.role_slots
+        s.identity, s.with_rate = int(tick.identity), int(tick.with_rate)
 
     def _timing_in(self, link: InProcessLink) -> None:
         """The link's timing, its pending commands and its newest sample into C."""
-        t, timing = self.timing, link.timing
-        t.compute_delay = timing.compute_delay
-        t.last_valid = link.watchdog.last_valid_t
-        if link._last_vel is not None:  # only the true velocities of it are used
+        t, params, state = self.timing, link.params(), link.state()
+        t.compute_delay = params.compute_delay
+        t.last_valid = state.last_valid
+        if state.last_vel is not None:  # only the true velocities of it are used
             t.has_accepted = 1
-            t.accepted[: len(self._read)] = [link._last_vel.get(n, 0.0) for _, n in self._read]
-        if link._tasks is not None:
-            t.own_period, t.period = 1, link._tasks.period
-            t.origin, t.j = link._tasks.origin, link._tasks.j
-        if link._latest is not None:
+            t.accepted[: len(self._read)] = [state.last_vel.get(n, 0.0) for _, n in self._read]
+        if params.tasks is not None:
+            t.own_period, (t.period, t.origin), t.j = 1, params.tasks, state.next_task
+        if state.latest is not None:
             t.has_latest = 1
-            t.latest[: len(self._read)] = [link._latest[n] for _, n in self._read]
-        pending = link._queue.pending()  # the first standstill sample's answer
-        for i, (release, cmd) in enumerate(pending):
+            t.latest[: len(self._read)] = [state.latest[n] for _, n in self._read]
+        # the first standstill sample's answer
+        for i, (release, cmd) in enumerate(state.pending):
             t.release[i], t.queued[i] = release, _Command(*_as_tuple(cmd))
-        t.count = len(pending)
+        t.count = len(state.pending)
 
     def _timing_out(self, link: InProcessLink) -> None:
         """The command applied, the pending ones and the task clock back into the link."""
         t = self.timing
-        link._cmd = _command(t.applied)
-        link.watchdog.last_valid_t = t.last_valid
-        if t.has_accepted and link.ideal_sensors:
-            link._last_vel = {n: t.accepted[i] for i, (_, n) in enumerate(self._read)
-                              if n in TRUE_VEL_SIGNALS}
         slots = [(t.head + i) % _QUEUE for i in range(t.count)]
-        link._queue.replace([(t.release[j], _command(t.queued[j])) for j in slots])
-        if link._tasks is not None:
-            link._tasks.j = int(t.j)
-        if t.has_latest:
-            link._latest = {n: t.latest[i] for i, (_, n) in enumerate(self._read)}
+        link.load_state(LinkState(
+            applied=_command(t.applied),
+            pending=[(t.release[j], _command(t.queued[j])) for j in slots],
+            next_task=int(t.j) if t.own_period else None,
+            latest={n: t.latest[i] for i, (_, n) in enumerate(self._read)} if t.has_latest
+            else None,
+            last_valid=t.last_valid,
+            last_vel={n: t.accepted[i] for i, (_, n) in enumerate(self._read)
+                      if n in TRUE_VEL_SIGNALS} if t.has_accepted and link.ideal_sensors else None))
 
     def _scaling_in(self, link: InProcessLink) -> None:
         if link.scaling is None:
@@ -267,14 +285,14 @@ class CompiledLoop:
         outputs = np.array([[r[n] for n in names] for _, r in readings], dtype=np.float64)
         as_p = ctypes.POINTER(_d)
         try:
-            call = _lib().hil_standstill(
+            call = library().hil_standstill(
                 ctypes.byref(self.struct), ctypes.byref(self.core.struct),
                 ctypes.byref(self.timing), measured.ctypes.data_as(as_p),
                 outputs.ctypes.data_as(as_p), times.ctypes.data_as(as_p), len(readings),
                 ctypes.byref(self.stop))
         finally:
             self._hand_back()
-        if call == _STOP_IMPLAUSIBLE:  # the ECU refuses a sample: the rest as link.send does
+        if call == _C["STOP_IMPLAUSIBLE"]:  # the ECU refuses a sample: the rest as send does
             i = int(self.stop.done)
             self.link.take(self._refused(), float(times[i]))
             for t, reading in readings[i + 1:]:
@@ -312,7 +330,7 @@ class CompiledLoop:
             for k0 in range(0, n_ticks, BLOCK_TICKS):
                 k1 = min(n_ticks, k0 + BLOCK_TICKS)
                 rows = recorder.data[first_row + k0: first_row + k1]
-                _lib().hil_run_ticks(
+                library().hil_run_ticks(
                     ctypes.byref(self.struct), core, road.ctypes.data_as(ctypes.POINTER(_d)),
                     k0, k1, rows.ctypes.data_as(ctypes.POINTER(_d)), ctypes.byref(self.timing),
                     ctypes.byref(self.stop))
@@ -325,7 +343,7 @@ class CompiledLoop:
             for sensor in sensors:
                 sensor.hand_back()
             self._hand_back()
-        if self.stop.call == _STOP_IMPLAUSIBLE:
+        if self.stop.call == _C["STOP_IMPLAUSIBLE"]:
             k = int(self.stop.done)  # tick k - 1 is done but for the ECU's part
             self.link.take(self._refused(), k * loop.h)
             self.python_from = f"tick {k - 1}"
@@ -342,14 +360,16 @@ class CompiledLoop:
     def _raise(self, k: int) -> None:
         """The error the Python tick raises where the C loop stopped, at tick ``k``."""
         plant, call = self.loop.plant, self.stop.call
-        if call == _STOP_QUEUE_FULL:  # why_python keeps such runs in Python
+        if call == _C["STOP_QUEUE_FULL"]:  # why_python keeps such runs in Python
             raise RuntimeError(f"the compiled loop's command queue overflowed at tick {k}")
-        if call in (_STOP_TERMINATE, _STOP_EARLY):
-            raise fmi3_step_end(call == _STOP_TERMINATE, call == _STOP_EARLY,
-                                self.stop.last_time)
-        if call != _STOP_NOT_FINITE:
-            exc = FMICallException(_CALLS[plant.fmi_version][call - 1], self.stop.status)
-            raise (plant.step_error(exc) if call == _STOP_DO_STEP else plant.error(exc)) from exc
+        terminate, early = call == _C["STOP_TERMINATE"], call == _C["STOP_EARLY_RETURN"]
+        if terminate or early:
+            raise fmi3_step_end(terminate, early, self.stop.last_time)
+        if call != _C["STOP_NOT_FINITE"]:
+            fmi_call = (_C["STOP_SET_REAL"], _C["STOP_DO_STEP"], _C["STOP_GET_REAL"]).index(call)
+            exc = FMICallException(_CALLS[plant.fmi_version][fmi_call], self.stop.status)
+            raise (plant.step_error(exc) if call == _C["STOP_DO_STEP"]
+                   else plant.error(exc)) from exc
         n = self.struct.n_out
         check_finite(self.loop.output_names, list(self.stop.y[:n]), (k + 1) * self.loop.h)
         raise FmuError(f"the compiled loop stopped at tick {k} on finite outputs")
@@ -375,10 +395,13 @@ class CompiledLoop:
 
 #: The CurrentCommand signals the plant applies, in the order of the C command.
 _COMMAND_SIGNALS = ("current", "c_demand")
-assert set(_COMMAND_SIGNALS) == _APPLIED
-#: The C row writes the measured channels in the ECU's measurement order.
-assert tuple(REQUIRED_OUTPUTS) == tuple(ecu_compiled.MEASUREMENT)
-assert len(OUTPUT_ROLES) <= _N_OUT_MAX and len(ecu_compiled.MEASUREMENT_IDEAL) == _N_READ
+# What the C side is written for (plain exceptions: ``python -O`` keeps them).
+if set(_COMMAND_SIGNALS) != APPLIED_SIGNALS:
+    raise ImportError("the compiled loop's command signals are not those the plant applies")
+if tuple(REQUIRED_OUTPUTS) != tuple(ecu_compiled.MEASUREMENT):  # the C row's order
+    raise ImportError("the compiled loop's measured channels are not the ECU's measurement")
+if len(OUTPUT_ROLES) > _N_OUT_MAX or len(ecu_compiled.MEASUREMENT_IDEAL) != _N_READ:
+    raise ImportError("the compiled loop's arrays do not fit the plant's outputs")
 
 
 def _as_tuple(cmd: ActuatorCommand) -> tuple[float, float, float, float]:
@@ -397,7 +420,7 @@ def compiled_loop(loop: PlantLoop, link: object, wanted: str) -> tuple[CompiledL
     why = why_python(loop, link)
     if why is None:
         try:
-            _lib()
+            library()
             return CompiledLoop(loop, link), "compiled"
         except NativeBuildError as exc:
             why = str(exc)

@@ -10,6 +10,7 @@ time (:class:`hil.loop.idle.IdleWriter`), the offline loop at the end.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -30,6 +31,22 @@ def channel_layout() -> tuple[list[str], list[str]]:
     pairs = [("t", "s"), ("zr", "m"), *OUTPUT_ROLES.items(), *COMMAND_CHANNELS,
              *MEASURED_CHANNELS]
     return [p[0] for p in pairs], [p[1] for p in pairs]
+
+
+@dataclasses.dataclass(frozen=True)
+class TickParams:
+    """How a tick drives and reads the plant (a compiled twin is built from it): for each
+    input the plant takes, its place in DRIVEN_INPUTS and its (scale, offset) (bench =
+    scale * fmu + offset); each output's (scale, offset); for each of OUTPUT_ROLES its place
+    in the outputs (-1: the plant has none); no conversion at all; the plant takes the
+    road's rate zr_rate."""
+
+    in_slots: tuple[int, ...]
+    in_conv: tuple[tuple[float, float], ...]
+    out_conv: tuple[tuple[float, float], ...]
+    role_slots: tuple[int, ...]
+    identity: bool
+    with_rate: bool
 
 
 class PlantLoop:
@@ -69,6 +86,11 @@ class PlantLoop:
         self._with_rate = "zr_rate" in self._in_roles  # else the road is held over the step
         self._zr_next = (-1, 0.0)  # (tick, road height at its start) computed one tick ahead
         self.last_t = 0.0
+
+    def params(self) -> TickParams:
+        """The plant's binding as the tick uses it (see :class:`TickParams`)."""
+        return TickParams(tuple(self._in_slots), tuple(self._in_conv), tuple(self._out_conv),
+                          tuple(self._slots), self._identity, self._with_rate)
 
     def _read(self) -> list[float]:
         y = self._read_raw()

@@ -11,7 +11,9 @@ reads zero.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections import deque
 
 import numpy as np
 
@@ -27,14 +29,59 @@ class _Normals:
         self.rng = rng
         self.block = rng.standard_normal(_BLOCK)
         self.i = 0
+        self._drawn: deque[np.ndarray] = deque()  # blocks drawn ahead, not yet begun
+
+    def _next_block(self) -> None:
+        self.block = self._drawn.popleft() if self._drawn else self.rng.standard_normal(_BLOCK)
+        self.i = 0
 
     def next(self) -> float:
         if self.i == _BLOCK:
-            self.block = self.rng.standard_normal(_BLOCK)
-            self.i = 0
+            self._next_block()
         x = self.block[self.i]
         self.i += 1
         return float(x)
+
+    def ahead(self, n: int) -> np.ndarray:
+        """At least the next ``n`` deviates, in order, not taken (blocks drawn for them
+        are used in turn later)."""
+        while _BLOCK - self.i + _BLOCK * len(self._drawn) < n:
+            self._drawn.append(self.rng.standard_normal(_BLOCK))
+        return np.concatenate([self.block[self.i:], *self._drawn])
+
+    def skip(self, n: int) -> None:
+        """Take ``n`` deviates (of those :meth:`ahead` gave) unread."""
+        while n > _BLOCK - self.i:
+            n -= _BLOCK - self.i
+            self._next_block()
+        self.i += n
+
+
+@dataclasses.dataclass(frozen=True)
+class ChannelParams:
+    """What a :class:`SensorChannel` reads with (its compiled twin is built from it): the
+    tick h [s], the white noise's and the random walk's deviation per reading, the
+    anti-alias biquad ((b0, b1, b2), (a1, a2)), None without one, and the spec."""
+
+    h: float
+    noise_sigma: float
+    walk_sigma: float
+    biquad: tuple[tuple[float, float, float], tuple[float, float]] | None
+    spec: ChannelSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class ChannelState:
+    """What a :class:`SensorChannel` remembers between readings (units of the signal): a
+    first reading made, the random walk, the readings saturated so far, the biquad's state
+    (z1, z2), the last filtered value and the last reading."""
+
+    started: bool
+    walk: float
+    saturated: int
+    z: tuple[float, float]
+    last_filtered: float
+    last_reading: float
 
 
 class SensorChannel:
@@ -58,6 +105,31 @@ class SensorChannel:
         self._started = False
         self._last_filtered = 0.0
         self._last_reading = 0.0
+
+    def params(self) -> ChannelParams:
+        """How the channel reads (see :class:`ChannelParams`)."""
+        return ChannelParams(self.h, self.noise_sigma, self.walk_sigma, self._filter,
+                             self.spec)
+
+    def state(self) -> ChannelState:
+        """The reading state (see :meth:`load_state`; the deviates: :meth:`deviates`)."""
+        return ChannelState(self._started, self._walk, self.saturated, self._z,
+                            self._last_filtered, self._last_reading)
+
+    def load_state(self, state: ChannelState) -> None:
+        """Go on from ``state`` (one :meth:`state` gave, here or in a compiled twin)."""
+        self._started, self._walk, self.saturated = state.started, state.walk, state.saturated
+        self._z, self._last_filtered = state.z, state.last_filtered
+        self._last_reading = state.last_reading
+
+    def deviates(self, n: int) -> np.ndarray:
+        """At least the next ``n`` standard normal deviates the readings will take, in order,
+        not taken (a compiled twin reads with them; :meth:`skip_deviates` takes them)."""
+        return self._normals.ahead(n)
+
+    def skip_deviates(self, n: int) -> None:
+        """Take ``n`` of the :meth:`deviates` (a compiled twin read with them)."""
+        self._normals.skip(n)
 
     def _filtered(self, x: float) -> float:
         """One sample through the biquad (transposed direct form II)."""

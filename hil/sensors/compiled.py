@@ -6,14 +6,12 @@ readings are the Python ones bit for bit."""
 from __future__ import annotations
 
 import ctypes
-import math
 from pathlib import Path
 
-import numpy as np
+from hil.sensors.channel import ChannelParams, ChannelState, SensorChannel
+from native_lib import check_layout, read_layout
 
-from hil.sensors.channel import _BLOCK, SensorChannel
-
-__all__ = ["C_DIR", "SOURCES", "CompiledSensor", "SensorStruct"]
+__all__ = ["C_DIR", "SOURCES", "CompiledSensor", "SensorStruct", "check_library"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 SOURCES = (C_DIR / "sensor_channel.c",)
@@ -33,10 +31,15 @@ class SensorStruct(ctypes.Structure):
                 ("i_normal", _i64)]
 
 
-def _draws_per_reading(channel: SensorChannel) -> int:
+def check_library(lib: ctypes.CDLL) -> None:
+    """Check a library holding sensor_channel.c against :class:`SensorStruct` (raises
+    native_lib.NativeLayoutError)."""
+    check_layout(read_layout(lib, "hil_sensor_layout"), {"hil_sensor": SensorStruct})
+
+
+def _draws_per_reading(params: ChannelParams) -> int:
     """The deviates one reading takes (random walk, noise, jitter: one each when on)."""
-    return sum(1 for x in (channel.walk_sigma, channel.noise_sigma, channel.spec.jitter_s)
-               if x)
+    return sum(1 for x in (params.walk_sigma, params.noise_sigma, params.spec.jitter_s) if x)
 
 
 class CompiledSensor:
@@ -49,25 +52,21 @@ class CompiledSensor:
         struct.active = int(channel is not None)
         if channel is None:
             return
-        self._blocks: list[np.ndarray] = []
-        self._rest = channel._normals.block[channel._normals.i:]
-        need = _draws_per_reading(channel) * n_readings - self._rest.size
-        for _ in range(max(0, math.ceil(need / _BLOCK))):
-            self._blocks.append(channel._normals.rng.standard_normal(_BLOCK))
-        self.normals = np.concatenate([self._rest, *self._blocks])
-        self._spec_in(channel)
-        self._state_in(channel)
+        params = channel.params()
+        self.normals = channel.deviates(_draws_per_reading(params) * n_readings)
+        self._params_in(params)
+        self._state_in(channel.state())
 
-    def _spec_in(self, channel: SensorChannel) -> None:
-        spec, s = channel.spec, self.struct
-        s.h, s.noise_sigma, s.walk_sigma = channel.h, channel.noise_sigma, channel.walk_sigma
+    def _params_in(self, params: ChannelParams) -> None:
+        spec, s = params.spec, self.struct
+        s.h, s.noise_sigma, s.walk_sigma = params.h, params.noise_sigma, params.walk_sigma
         s.bias, s.bias_drift, s.jitter_s = spec.bias, spec.bias_drift, spec.jitter_s
         s.has_resolution, s.resolution = int(bool(spec.resolution)), spec.resolution
         s.has_range = int(spec.range is not None)
         s.range = 0.0 if spec.range is None else spec.range
-        if channel._filter is not None:
+        if params.biquad is not None:
             s.has_filter = 1
-            (s.b0, s.b1, s.b2), (s.a1, s.a2) = channel._filter
+            (s.b0, s.b1, s.b2), (s.a1, s.a2) = params.biquad
         drop = spec.dropout
         if drop is not None:
             s.has_dropout, s.dropout_zero, s.drop_at = 1, int(drop.mode == "zero"), drop.at_s
@@ -76,26 +75,18 @@ class CompiledSensor:
         s.normals = self.normals.ctypes.data_as(ctypes.POINTER(_d))
         s.n_normals, s.i_normal = self.normals.size, 0
 
-    def _state_in(self, channel: SensorChannel) -> None:
+    def _state_in(self, state: ChannelState) -> None:
         s = self.struct
-        s.started, s.walk, s.saturated = int(channel._started), channel._walk, channel.saturated
-        s.z1, s.z2 = channel._z
-        s.last_filtered, s.last_reading = channel._last_filtered, channel._last_reading
+        s.started, s.walk, s.saturated = int(state.started), state.walk, state.saturated
+        s.z1, s.z2 = state.z
+        s.last_filtered, s.last_reading = state.last_filtered, state.last_reading
 
     def hand_back(self) -> None:
         """The reading state, the saturations and the place in the deviates back into the
-        channel (its generator is then where the Python channel's would be at the end)."""
+        channel (its deviates then go on where the Python channel's would)."""
         channel, s = self.channel, self.struct
         if channel is None:
             return
-        channel._started, channel._walk, channel.saturated = bool(s.started), s.walk, s.saturated
-        channel._z = (s.z1, s.z2)
-        channel._last_filtered, channel._last_reading = s.last_filtered, s.last_reading
-        used = int(s.i_normal)
-        normals = channel._normals
-        if used <= self._rest.size:
-            normals.i += used
-            return
-        q, i = divmod(used - self._rest.size, _BLOCK)
-        normals.block, normals.i = (self._blocks[q - 1], _BLOCK) if i == 0 else (
-            self._blocks[q], i)
+        channel.load_state(ChannelState(bool(s.started), s.walk, s.saturated, (s.z1, s.z2),
+                                        s.last_filtered, s.last_reading))
+        channel.skip_deviates(int(s.i_normal))

@@ -23,4 +23,7 @@ typedef struct {
  * NaN (the caller gives enough). */
 double hil_sensor_read(hil_sensor *s, double true_value, double t);
 
+/* Entry i of the struct layout (NULL past the end), for the ctypes side. */
+const char *hil_sensor_layout(int64_t i, int64_t *value);
+
 #endif
