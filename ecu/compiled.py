@@ -132,9 +132,13 @@ def check_library(lib: ctypes.CDLL) -> dict[str, int]:
     """The layout table of a library holding ecu_core.c, checked against the ctypes
     structures and the measurement (raises native_lib.NativeLayoutError)."""
     table = read_layout(lib, "ecu_core_layout")
+    order = {f"ECU_{n.upper()}": i for i, n in enumerate(MEASUREMENT_IDEAL)}
+    place = Command(*range(_N_CMD))  # each field holds its place in the command
+    order |= {"CMD_CURRENT": place.current, "CMD_C_DEMAND": place.c_demand,
+              "CMD_FORCE": place.force_demand}
     check_layout(table, _STRUCTS, {"ECU_N_MEAS": len(MEASUREMENT),
                                    "ECU_N_MEAS_IDEAL": len(MEASUREMENT_IDEAL),
-                                   "ECU_N_CMD": _N_CMD})
+                                   "ECU_N_CMD": _N_CMD, **order})
     return table
 
 

@@ -25,8 +25,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 
-__all__ = ["CFLAGS", "NativeBuildError", "NativeLayoutError", "check_layout", "find_compiler",
-           "library_path", "load_library", "read_layout"]
+__all__ = ["CFLAGS", "INCLUDE_DIR", "NativeBuildError", "NativeLayoutError", "check_layout",
+           "find_compiler", "library_path", "load_library", "read_layout"]
 
 CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra",
           "-Werror", "-fPIC", "-shared")
@@ -58,8 +58,14 @@ def cache_root() -> Path:
     return Path(xdg) / "suspension-hil" / "native"
 
 
+#: This directory: its ``layout.h`` (the layout table each helper exports) is on every
+#: helper's include path.
+INCLUDE_DIR = Path(__file__).resolve().parent
+
+
 def library_path(name: str, sources: Sequence[Path], include_dirs: Sequence[Path]) -> Path:
     """Where library ``name`` built from ``sources`` lives in the cache (built or not)."""
+    include_dirs = (*include_dirs, INCLUDE_DIR)
     h = hashlib.sha256()
     for flag in CFLAGS:
         h.update(flag.encode() + b"\0")
@@ -81,7 +87,7 @@ def _compile(dest: Path, sources: Sequence[Path], include_dirs: Sequence[Path]) 
                                "SUSPENSION_HIL_NATIVE_DIR to a writable directory") from exc
     fd, tmp = tempfile.mkstemp(prefix=f".{dest.stem}-", suffix=".so", dir=dest.parent)
     os.close(fd)
-    cmd = [*cc.split(), *CFLAGS, *[f"-I{d}" for d in include_dirs], "-o", tmp,
+    cmd = [*cc.split(), *CFLAGS, *[f"-I{d}" for d in (*include_dirs, INCLUDE_DIR)], "-o", tmp,
            *[str(s) for s in sources], "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:

@@ -1,8 +1,8 @@
 /* The ECU core compiled; see ecu_core.h. Each function names the Python it mirrors. */
 #include "ecu_core.h"
+#include "layout.h"
 
 #include <math.h>
-#include <stddef.h>
 
 /* ComplementaryEstimator._calibrate */
 static void calibrate(ecu_estimator *e, double body_acc)
@@ -227,34 +227,33 @@ void ecu_core_step(ecu_core *core, const double *meas, double dt, double cmd[ECU
 
 /* The layout ecu/compiled.py checks its ctypes structures against when it loads the
  * library (and takes the law kinds from): struct sizes, field offsets, enum values. */
-#define SIZE(T) {"sizeof " #T, (int64_t)sizeof(T)}
-#define AT(T, f) {#T "." #f, (int64_t)offsetof(T, f)}
-#define ENUM(E) {#E, (int64_t)(E)}
-static const struct { const char *name; int64_t value; } LAYOUT[] = {
-    SIZE(ecu_estimator), AT(ecu_estimator, l1), AT(ecu_estimator, l2), AT(ecu_estimator, l3),
-    AT(ecu_estimator, h1), AT(ecu_estimator, h2), AT(ecu_estimator, calibration_s),
-    AT(ecu_estimator, started), AT(ecu_estimator, has_offset), AT(ecu_estimator, cal_n),
-    AT(ecu_estimator, elapsed), AT(ecu_estimator, x), AT(ecu_estimator, v),
-    AT(ecu_estimator, b), AT(ecu_estimator, p), AT(ecu_estimator, w),
-    AT(ecu_estimator, a_rel), AT(ecu_estimator, a_body), AT(ecu_estimator, offset),
-    AT(ecu_estimator, cal_sum),
-    SIZE(ecu_law), AT(ecu_law, kind), AT(ecu_law, continuous), AT(ecu_law, has_fixed_current),
-    AT(ecu_law, pad), AT(ecu_law, c_min), AT(ecu_law, c_max), AT(ecu_law, ks), AT(ecu_law, c),
-    AT(ecu_law, gain), AT(ecu_law, weight), AT(ecu_law, alpha2), AT(ecu_law, fixed_current),
-    SIZE(ecu_mr_model), AT(ecu_mr_model, coef), AT(ecu_mr_model, i_max),
-    AT(ecu_mr_model, has_v_range), AT(ecu_mr_model, pad), AT(ecu_mr_model, v_lo),
-    AT(ecu_mr_model, v_hi),
-    SIZE(ecu_core), AT(ecu_core, est), AT(ecu_core, law), AT(ecu_core, has_mr),
-    AT(ecu_core, ideal), AT(ecu_core, mr),
-    ENUM(LAW_PASSIVE), ENUM(LAW_SKYHOOK), ENUM(LAW_GROUNDHOOK), ENUM(LAW_HYBRID),
-    ENUM(LAW_ADD), ENUM(LAW_SH_ADD), ENUM(LAW_WV), ENUM(LAW_WC), ENUM(LAW_MIXED),
-    ENUM(ECU_N_MEAS), ENUM(ECU_N_MEAS_IDEAL), ENUM(ECU_N_CMD),
+static const native_layout_entry LAYOUT[] = {
+    LAYOUT_SIZE(ecu_estimator), LAYOUT_AT(ecu_estimator, l1), LAYOUT_AT(ecu_estimator, l2),
+    LAYOUT_AT(ecu_estimator, l3), LAYOUT_AT(ecu_estimator, h1),
+    LAYOUT_AT(ecu_estimator, h2), LAYOUT_AT(ecu_estimator, calibration_s),
+    LAYOUT_AT(ecu_estimator, started), LAYOUT_AT(ecu_estimator, has_offset),
+    LAYOUT_AT(ecu_estimator, cal_n), LAYOUT_AT(ecu_estimator, elapsed),
+    LAYOUT_AT(ecu_estimator, x), LAYOUT_AT(ecu_estimator, v), LAYOUT_AT(ecu_estimator, b),
+    LAYOUT_AT(ecu_estimator, p), LAYOUT_AT(ecu_estimator, w),
+    LAYOUT_AT(ecu_estimator, a_rel), LAYOUT_AT(ecu_estimator, a_body),
+    LAYOUT_AT(ecu_estimator, offset), LAYOUT_AT(ecu_estimator, cal_sum),
+    LAYOUT_SIZE(ecu_law), LAYOUT_AT(ecu_law, kind), LAYOUT_AT(ecu_law, continuous),
+    LAYOUT_AT(ecu_law, has_fixed_current), LAYOUT_AT(ecu_law, pad),
+    LAYOUT_AT(ecu_law, c_min), LAYOUT_AT(ecu_law, c_max), LAYOUT_AT(ecu_law, ks),
+    LAYOUT_AT(ecu_law, c), LAYOUT_AT(ecu_law, gain), LAYOUT_AT(ecu_law, weight),
+    LAYOUT_AT(ecu_law, alpha2), LAYOUT_AT(ecu_law, fixed_current),
+    LAYOUT_SIZE(ecu_mr_model), LAYOUT_AT(ecu_mr_model, coef),
+    LAYOUT_AT(ecu_mr_model, i_max), LAYOUT_AT(ecu_mr_model, has_v_range),
+    LAYOUT_AT(ecu_mr_model, pad), LAYOUT_AT(ecu_mr_model, v_lo),
+    LAYOUT_AT(ecu_mr_model, v_hi),
+    LAYOUT_SIZE(ecu_core), LAYOUT_AT(ecu_core, est), LAYOUT_AT(ecu_core, law),
+    LAYOUT_AT(ecu_core, has_mr), LAYOUT_AT(ecu_core, ideal), LAYOUT_AT(ecu_core, mr),
+    LAYOUT_ENUM(LAW_PASSIVE), LAYOUT_ENUM(LAW_SKYHOOK), LAYOUT_ENUM(LAW_GROUNDHOOK),
+    LAYOUT_ENUM(LAW_HYBRID), LAYOUT_ENUM(LAW_ADD), LAYOUT_ENUM(LAW_SH_ADD),
+    LAYOUT_ENUM(LAW_WV), LAYOUT_ENUM(LAW_WC), LAYOUT_ENUM(LAW_MIXED),
+    LAYOUT_ENUM(ECU_N_MEAS), LAYOUT_ENUM(ECU_N_MEAS_IDEAL), LAYOUT_ENUM(ECU_N_CMD),
+    LAYOUT_ENUM(ECU_BODY_ACC), LAYOUT_ENUM(ECU_WHEEL_ACC), LAYOUT_ENUM(ECU_SUSP_DEFL),
+    LAYOUT_ENUM(ECU_BODY_VEL), LAYOUT_ENUM(ECU_WHEEL_VEL), LAYOUT_ENUM(ECU_DEFL_VEL),
+    LAYOUT_ENUM(CMD_CURRENT), LAYOUT_ENUM(CMD_C_DEMAND), LAYOUT_ENUM(CMD_FORCE),
 };
-
-/* Entry i of the layout: its name (NULL past the end) and its value in *value. */
-const char *ecu_core_layout(int64_t i, int64_t *value)
-{
-    if (i < 0 || i >= (int64_t)(sizeof LAYOUT / sizeof LAYOUT[0])) return NULL;
-    *value = LAYOUT[i].value;
-    return LAYOUT[i].name;
-}
+NATIVE_LAYOUT_FUNCTION(ecu_core_layout, LAYOUT)

@@ -13,6 +13,7 @@
 #include <stdint.h>
 
 #include "ecu_core.h"
+#include "layout.h"
 #include "sensor_channel.h"
 
 #include <stdbool.h>
@@ -347,44 +348,42 @@ int64_t hil_run_ticks(hil_loop *L, ecu_core *core, const double *road, int64_t k
 
 /* The layout hil/loop/compiled.py checks its ctypes structures against when it loads the
  * library (and takes the stop codes from): struct sizes, field offsets, enum values. */
-#define SIZE(T) {"sizeof " #T, (int64_t)sizeof(T)}
-#define AT(T, f) {#T "." #f, (int64_t)offsetof(T, f)}
-#define ENUM(E) {#E, (int64_t)(E)}
-static const struct { const char *name; int64_t value; } LAYOUT[] = {
-    SIZE(hil_signal), AT(hil_signal, scale), AT(hil_signal, offset),
-    AT(hil_signal, raw_min), AT(hil_signal, raw_max), AT(hil_signal, integer),
-    AT(hil_signal, pad),
-    SIZE(hil_loop), AT(hil_loop, component), AT(hil_loop, set_real), AT(hil_loop, do_step),
-    AT(hil_loop, get_real), AT(hil_loop, fmi_version), AT(hil_loop, pad),
-    AT(hil_loop, vr_in), AT(hil_loop, vr_out), AT(hil_loop, n_in), AT(hil_loop, n_out),
-    AT(hil_loop, n_roles), AT(hil_loop, n_meas), AT(hil_loop, in_slot),
-    AT(hil_loop, role_slot), AT(hil_loop, identity), AT(hil_loop, with_rate),
-    AT(hil_loop, in_scale), AT(hil_loop, in_offset), AT(hil_loop, out_scale),
-    AT(hil_loop, out_offset), AT(hil_loop, meas_slot), AT(hil_loop, with_ecu),
-    AT(hil_loop, with_scaling), AT(hil_loop, sensor), AT(hil_loop, frame),
-    AT(hil_loop, command), AT(hil_loop, h), AT(hil_loop, limit),
-    SIZE(hil_command), AT(hil_command, current), AT(hil_command, c_demand),
-    AT(hil_command, age_s), AT(hil_command, failsafe),
-    SIZE(hil_timing), AT(hil_timing, own_period), AT(hil_timing, has_latest),
-    AT(hil_timing, standstill), AT(hil_timing, pad), AT(hil_timing, compute_delay),
-    AT(hil_timing, period), AT(hil_timing, origin), AT(hil_timing, j),
-    AT(hil_timing, latest), AT(hil_timing, head), AT(hil_timing, count),
-    AT(hil_timing, release), AT(hil_timing, queued), AT(hil_timing, applied),
-    AT(hil_timing, last_valid), AT(hil_timing, accepted), AT(hil_timing, has_accepted),
-    AT(hil_timing, pad2),
-    SIZE(hil_loop_stop), AT(hil_loop_stop, call), AT(hil_loop_stop, status),
-    AT(hil_loop_stop, done), AT(hil_loop_stop, last_time), AT(hil_loop_stop, y),
-    AT(hil_loop_stop, saturated), AT(hil_loop_stop, meas),
-    ENUM(HIL_N_IN), ENUM(HIL_MAX_OUT), ENUM(HIL_QUEUE), ENUM(STOP_NONE),
-    ENUM(STOP_SET_REAL), ENUM(STOP_DO_STEP), ENUM(STOP_GET_REAL), ENUM(STOP_NOT_FINITE),
-    ENUM(STOP_TERMINATE), ENUM(STOP_EARLY_RETURN), ENUM(STOP_QUEUE_FULL),
-    ENUM(STOP_IMPLAUSIBLE),
+static const native_layout_entry LAYOUT[] = {
+    LAYOUT_SIZE(hil_signal), LAYOUT_AT(hil_signal, scale), LAYOUT_AT(hil_signal, offset),
+    LAYOUT_AT(hil_signal, raw_min), LAYOUT_AT(hil_signal, raw_max),
+    LAYOUT_AT(hil_signal, integer), LAYOUT_AT(hil_signal, pad),
+    LAYOUT_SIZE(hil_loop), LAYOUT_AT(hil_loop, component), LAYOUT_AT(hil_loop, set_real),
+    LAYOUT_AT(hil_loop, do_step), LAYOUT_AT(hil_loop, get_real),
+    LAYOUT_AT(hil_loop, fmi_version), LAYOUT_AT(hil_loop, pad), LAYOUT_AT(hil_loop, vr_in),
+    LAYOUT_AT(hil_loop, vr_out), LAYOUT_AT(hil_loop, n_in), LAYOUT_AT(hil_loop, n_out),
+    LAYOUT_AT(hil_loop, n_roles), LAYOUT_AT(hil_loop, n_meas), LAYOUT_AT(hil_loop, in_slot),
+    LAYOUT_AT(hil_loop, role_slot), LAYOUT_AT(hil_loop, identity),
+    LAYOUT_AT(hil_loop, with_rate), LAYOUT_AT(hil_loop, in_scale),
+    LAYOUT_AT(hil_loop, in_offset), LAYOUT_AT(hil_loop, out_scale),
+    LAYOUT_AT(hil_loop, out_offset), LAYOUT_AT(hil_loop, meas_slot),
+    LAYOUT_AT(hil_loop, with_ecu), LAYOUT_AT(hil_loop, with_scaling),
+    LAYOUT_AT(hil_loop, sensor), LAYOUT_AT(hil_loop, frame), LAYOUT_AT(hil_loop, command),
+    LAYOUT_AT(hil_loop, h), LAYOUT_AT(hil_loop, limit),
+    LAYOUT_SIZE(hil_command), LAYOUT_AT(hil_command, current),
+    LAYOUT_AT(hil_command, c_demand), LAYOUT_AT(hil_command, age_s),
+    LAYOUT_AT(hil_command, failsafe),
+    LAYOUT_SIZE(hil_timing), LAYOUT_AT(hil_timing, own_period),
+    LAYOUT_AT(hil_timing, has_latest), LAYOUT_AT(hil_timing, standstill),
+    LAYOUT_AT(hil_timing, pad), LAYOUT_AT(hil_timing, compute_delay),
+    LAYOUT_AT(hil_timing, period), LAYOUT_AT(hil_timing, origin), LAYOUT_AT(hil_timing, j),
+    LAYOUT_AT(hil_timing, latest), LAYOUT_AT(hil_timing, head),
+    LAYOUT_AT(hil_timing, count), LAYOUT_AT(hil_timing, release),
+    LAYOUT_AT(hil_timing, queued), LAYOUT_AT(hil_timing, applied),
+    LAYOUT_AT(hil_timing, last_valid), LAYOUT_AT(hil_timing, accepted),
+    LAYOUT_AT(hil_timing, has_accepted), LAYOUT_AT(hil_timing, pad2),
+    LAYOUT_SIZE(hil_loop_stop), LAYOUT_AT(hil_loop_stop, call),
+    LAYOUT_AT(hil_loop_stop, status), LAYOUT_AT(hil_loop_stop, done),
+    LAYOUT_AT(hil_loop_stop, last_time), LAYOUT_AT(hil_loop_stop, y),
+    LAYOUT_AT(hil_loop_stop, saturated), LAYOUT_AT(hil_loop_stop, meas),
+    LAYOUT_ENUM(HIL_N_IN), LAYOUT_ENUM(HIL_MAX_OUT), LAYOUT_ENUM(HIL_QUEUE),
+    LAYOUT_ENUM(STOP_NONE), LAYOUT_ENUM(STOP_SET_REAL), LAYOUT_ENUM(STOP_DO_STEP),
+    LAYOUT_ENUM(STOP_GET_REAL), LAYOUT_ENUM(STOP_NOT_FINITE), LAYOUT_ENUM(STOP_TERMINATE),
+    LAYOUT_ENUM(STOP_EARLY_RETURN), LAYOUT_ENUM(STOP_QUEUE_FULL),
+    LAYOUT_ENUM(STOP_IMPLAUSIBLE),
 };
-
-/* Entry i of the layout: its name (NULL past the end) and its value in *value. */
-const char *hil_loop_layout(int64_t i, int64_t *value)
-{
-    if (i < 0 || i >= (int64_t)(sizeof LAYOUT / sizeof LAYOUT[0])) return NULL;
-    *value = LAYOUT[i].value;
-    return LAYOUT[i].name;
-}
+NATIVE_LAYOUT_FUNCTION(hil_loop_layout, LAYOUT)

@@ -1,8 +1,8 @@
 /* One sensor compiled; see sensor_channel.h. */
 #include "sensor_channel.h"
+#include "layout.h"
 
 #include <math.h>
-#include <stddef.h>
 
 static double next_normal(hil_sensor *s)
 {
@@ -58,26 +58,21 @@ double hil_sensor_read(hil_sensor *s, double true_value, double t)
 
 /* The layout hil/sensors/compiled.py checks its ctypes structure against when the library
  * loads: the struct's size and field offsets. */
-#define SIZE(T) {"sizeof " #T, (int64_t)sizeof(T)}
-#define AT(T, f) {#T "." #f, (int64_t)offsetof(T, f)}
-static const struct { const char *name; int64_t value; } LAYOUT[] = {
-    SIZE(hil_sensor), AT(hil_sensor, active), AT(hil_sensor, has_filter),
-    AT(hil_sensor, has_range), AT(hil_sensor, has_resolution), AT(hil_sensor, has_dropout),
-    AT(hil_sensor, dropout_zero), AT(hil_sensor, has_drop_end), AT(hil_sensor, started),
-    AT(hil_sensor, h), AT(hil_sensor, noise_sigma), AT(hil_sensor, walk_sigma),
-    AT(hil_sensor, bias), AT(hil_sensor, bias_drift), AT(hil_sensor, jitter_s),
-    AT(hil_sensor, resolution), AT(hil_sensor, range), AT(hil_sensor, b0),
-    AT(hil_sensor, b1), AT(hil_sensor, b2), AT(hil_sensor, a1), AT(hil_sensor, a2),
-    AT(hil_sensor, drop_at), AT(hil_sensor, drop_for), AT(hil_sensor, walk),
-    AT(hil_sensor, z1), AT(hil_sensor, z2), AT(hil_sensor, last_filtered),
-    AT(hil_sensor, last_reading), AT(hil_sensor, saturated), AT(hil_sensor, normals),
-    AT(hil_sensor, n_normals), AT(hil_sensor, i_normal),
+static const native_layout_entry LAYOUT[] = {
+    LAYOUT_SIZE(hil_sensor), LAYOUT_AT(hil_sensor, active),
+    LAYOUT_AT(hil_sensor, has_filter), LAYOUT_AT(hil_sensor, has_range),
+    LAYOUT_AT(hil_sensor, has_resolution), LAYOUT_AT(hil_sensor, has_dropout),
+    LAYOUT_AT(hil_sensor, dropout_zero), LAYOUT_AT(hil_sensor, has_drop_end),
+    LAYOUT_AT(hil_sensor, started), LAYOUT_AT(hil_sensor, h),
+    LAYOUT_AT(hil_sensor, noise_sigma), LAYOUT_AT(hil_sensor, walk_sigma),
+    LAYOUT_AT(hil_sensor, bias), LAYOUT_AT(hil_sensor, bias_drift),
+    LAYOUT_AT(hil_sensor, jitter_s), LAYOUT_AT(hil_sensor, resolution),
+    LAYOUT_AT(hil_sensor, range), LAYOUT_AT(hil_sensor, b0), LAYOUT_AT(hil_sensor, b1),
+    LAYOUT_AT(hil_sensor, b2), LAYOUT_AT(hil_sensor, a1), LAYOUT_AT(hil_sensor, a2),
+    LAYOUT_AT(hil_sensor, drop_at), LAYOUT_AT(hil_sensor, drop_for),
+    LAYOUT_AT(hil_sensor, walk), LAYOUT_AT(hil_sensor, z1), LAYOUT_AT(hil_sensor, z2),
+    LAYOUT_AT(hil_sensor, last_filtered), LAYOUT_AT(hil_sensor, last_reading),
+    LAYOUT_AT(hil_sensor, saturated), LAYOUT_AT(hil_sensor, normals),
+    LAYOUT_AT(hil_sensor, n_normals), LAYOUT_AT(hil_sensor, i_normal),
 };
-
-/* Entry i of the layout: its name (NULL past the end) and its value in *value. */
-const char *hil_sensor_layout(int64_t i, int64_t *value)
-{
-    if (i < 0 || i >= (int64_t)(sizeof LAYOUT / sizeof LAYOUT[0])) return NULL;
-    *value = LAYOUT[i].value;
-    return LAYOUT[i].name;
-}
+NATIVE_LAYOUT_FUNCTION(hil_sensor_layout, LAYOUT)
