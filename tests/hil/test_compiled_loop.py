@@ -127,13 +127,30 @@ def test_the_passive_baseline_runs_compiled_and_equal(tmp_path):
     assert_same_rows(ref, got)
 
 
-@pytest.mark.parametrize("sensors", ["estimated", "ideal"])
-def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path, sensors):
+#: Noisy sensors without a range of their own: each reading draws a deviate for the random
+#: walk, the noise and the jitter, so 3 s draw 9000 ahead (more than two 4096-deviate
+#: blocks), most of them unread when the ECU refuses a sample at the bump.
+NOISY = """
+[body_acc]
+noise_density = 0.01
+bias_walk = 0.001
+jitter_s = 1e-5
+"""
+
+
+@pytest.mark.parametrize("sensors,model", [("estimated", None), ("ideal", None),
+                                           ("estimated", NOISY)], ids=["est", "ideal", "noisy"])
+def test_saturated_frames_are_counted_as_the_python_loop_counts_them(tmp_path, sensors,
+                                                                    model):
     # a 0.8 m bump at 30 m/s: deflection and both accelerations leave the Sensors frame's
     # range (+-0.328 m, +-65.5 and +-655 m/s2), the wheel's and the deflection's velocity
-    # SensorsTrueVel's (+-6.55 m/s)
+    # SensorsTrueVel's (+-6.55 m/s); noisy sensors: the Python ticks that take over go on
+    # with the deviates the compiled sensors drew ahead, as one Python run would
     options = {"road": "bump", "road_options": {"height": 0.8}, "speed": 30.0,
                "sensors": sensors}
+    if model is not None:
+        (tmp_path / "noisy.toml").write_text(model)
+        options["sensor_model"] = str(tmp_path / "noisy.toml")
     ref, ref_link = offline(tmp_path, "python", **options)
     got, got_link = offline(tmp_path, "auto", **options)
     # a saturated value is beyond the range the ECU accepts too: C counts the sample it
