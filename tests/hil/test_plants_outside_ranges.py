@@ -154,6 +154,8 @@ def test_real_time_ends_as_offline_does_and_says_why_the_ecu_refused(ball, tmp_p
                and "the ECU counted" in r for r in reasons), reasons
     # the ECU's refusals of those frames are not named again as frames the bus carried wrong
     assert not any("frames refused at the ECU" in r and "implausible" in r for r in reasons)
+    # frames the ECU refused leave its counter where it was: that is no second sender
+    assert not any("another sender" in r for r in reasons), reasons
     assert rt["can"]["saturated"]["Sensors.susp_defl"] >= off["can"]["saturated"][
         "Sensors.susp_defl"]
 
