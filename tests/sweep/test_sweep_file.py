@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import run_cli, write
+from sweep_helpers import run_cli, write
 
 from hil.cli import main
 from hil.cli.sweep import CommandLineRuns, run_options

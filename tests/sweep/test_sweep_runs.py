@@ -15,7 +15,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
-from conftest import cli, run_cli, stored, table, write
+from sweep_helpers import cli, run_cli, stored, table, write
 
 from hil.record.channels import load_channels
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import replace
 
-from conftest import write
+from sweep_helpers import write
 
 import plant_fmu
 from hil.cli.sweep import CommandLineRuns
