@@ -77,7 +77,8 @@ def inspect_fmu(path: str | Path) -> tuple[object | None, list[Problem]]:
     try:
         md = fmpy.read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises bare exceptions for broken descriptions
-        return None, [Problem(subject, f"has an unreadable model description: {exc}")]
+        return None, [Problem(subject, f"has an unreadable model description: {exc}",
+                              cause=exc)]
     problems: list[Problem] = []
     if md.coSimulation is None and md.modelExchange is None:
         problems.append(Problem(subject, "offers neither co-simulation nor model exchange; "
@@ -113,7 +114,7 @@ def _binding_problems(variables: Mapping[str, VariableInfo], mapping: Path | Non
     try:
         spec = read_mapping(mapping).completed(variables)
     except ConfigError as exc:
-        return None, set(), [Problem(f"'{mapping}'", str(exc))]
+        return None, set(), [Problem(f"'{mapping}'", str(exc), cause=exc)]
     binding, problems = resolve(spec, variables, unit_defs)
     return binding, set(spec.inputs) | set(spec.outputs), problems
 
@@ -140,7 +141,8 @@ def _role_problems(binding: Binding, named: set[str], controller: str | None, se
         lines = [m for r, m in missing_role_pairs(binding, controller, sensors, damper)
                  if r not in named]
     except Exception as exc:  # an unknown controller name from the ecu package
-        lines = [f"cannot list the needs of controller '{controller}': {exc}"]
+        return [Problem("roles", f"cannot list the needs of controller '{controller}': {exc}",
+                        cause=exc)]
     return [Problem("roles", m) for m in lines]
 
 
@@ -210,7 +212,8 @@ def _check_start(c: PlantCheck) -> None:
     try:
         c.probe = probe_plant(c.path, c.mapping, c.start_values, 1.0 / c.rate_hz)
     except HilError as exc:
-        c.problems.append(Problem(f"'{c.path}'", f"cannot be loaded and initialised: {exc}"))
+        c.problems.append(Problem(f"'{c.path}'", f"cannot be loaded and initialised: {exc}",
+                                  cause=exc))
         return
     lines = (sensor_range_warnings(c.probe) + road_warnings(c.probe.binding)
              + damper_warnings(c.probe, c.damper or "passive", c.controller or "passive"))
@@ -277,7 +280,7 @@ def _check_system(path: Path, out: list[str]):
     try:
         spec = read_system(path)
     except ConfigError as exc:
-        return None, {}, [Problem(f"'{path}'", str(exc))]
+        return None, {}, [Problem(f"'{path}'", str(exc), cause=exc)]
     problems: list[Problem] = []
     for comp in spec.fmus:
         md, found = inspect_fmu(comp.path)
@@ -294,5 +297,5 @@ def _check_system(path: Path, out: list[str]):
             out.append(f"system: {len(spec.fmus)} FMUs, {len(plant.connections)} connections, "
                        f"{plant.algorithm} master")
     except HilError as exc:
-        return None, {}, problems + [Problem(f"'{path}'", str(exc))]
+        return None, {}, problems + [Problem(f"'{path}'", str(exc), cause=exc)]
     return variables, unit_defs, problems

@@ -44,6 +44,9 @@ def settings_from_args(args: argparse.Namespace) -> RigSettings:
     if not args.current_step > 0 or not args.i_max > 0:
         raise ConfigError("--current-step and --i-max must be > 0")
     steps = int(round(args.i_max / args.current_step))
+    if abs(steps * args.current_step - args.i_max) > 1e-9 * args.i_max:
+        raise ConfigError(f"--i-max {args.i_max:g} A is not a multiple of --current-step "
+                          f"{args.current_step:g} A (the currents are 0, step, ..., i-max)")
     currents = tuple(round(k * args.current_step, 9) for k in range(steps + 1))
     return RigSettings(amplitude=args.amplitude, frequency=args.freq,
                        settle_cycles=args.settle_cycles, cycles=args.cycles, dt=args.dt,

@@ -35,10 +35,14 @@ def add_subparser(subparsers: argparse._SubParsersAction,
 
 
 def report(fmu: Path, mapping: Path | None, controller: str | None, sensors: str,
-           damper: str | None, quiet: bool = False) -> int:
-    """Print the listing and the problems of ``fmu``; 1 when there is an error, else 0."""
+           damper: str | None, quiet: bool = False, debug: bool = False) -> int:
+    """Print the listing and the problems of ``fmu``; 1 when there is an error, else 0.
+    With ``debug`` the first error made of an exception is raised (its traceback shown)."""
     listing: list[str] = []
     problems = check_fmu(fmu, mapping, controller, sensors, damper, listing)
+    causes = [p.cause for p in problems if p.cause is not None]
+    if debug and causes:
+        raise causes[0]
     if not quiet:
         for line in listing:
             print(line)
@@ -54,4 +58,4 @@ def report(fmu: Path, mapping: Path | None, controller: str | None, sensors: str
 def run(args: argparse.Namespace) -> int:
     """``hil-run check`` with parsed options."""
     return report(args.fmu, args.mapping, args.controller, args.sensors, args.damper,
-                  args.quiet)
+                  args.quiet, args.debug)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from can_protocol.bus_options import CanBusOptions, add_bus_options
 from hil.config import RunConfig
+from hil.errors import ConfigError
 from paper.experiment import Options, run_paper
 from paper.hil_error import ErrorOptions, run_hil_error
 
@@ -36,10 +37,11 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.add_argument("--quick", action="store_true",
                    help="short version: 20 s class C, 9 Fig. 4 points, real-time runs <= 10 s")
     p.add_argument("--skip-realtime", action="store_true", help="no real-time (HIL) runs")
-    p.add_argument("--skip-fig4", action="store_true", help="no Fig. 4 sweep")
-    p.add_argument("--skip-mr-rig", action="store_true", help="no MR characterization")
+    p.add_argument("--skip-fig4", action="store_true", help="no Fig. 4 sweep (paper)")
+    p.add_argument("--skip-mr-rig", action="store_true", help="no MR characterization (paper)")
     p.add_argument("--seed", type=int, default=0, help="class C road seed (default 0)")
-    p.add_argument("--processes", type=int, default=2, help="worker processes for Fig. 4")
+    p.add_argument("--processes", type=int, default=Options.processes,
+                   help=f"worker processes for Fig. 4 (default {Options.processes}; paper)")
     add_bus_options(p, "CAN bus of the real-time runs (python-can's options, as for a run)")
     p.add_argument("--publish", type=Path, default=None, metavar="DOCS",
                    help="also copy the report into this docs folder (an explicit step; by "
@@ -47,25 +49,54 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    """``hil-run experiment NAME``; 1 when a sub-run failed, else 0."""
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = args.out or Path("runs") / f"{stamp}_{args.name}"
-    extra = RunConfig.bus_fields(CanBusOptions.from_namespace(args))  # python-can's options
+#: Options of ``experiment paper`` only (``hil-error`` runs no Fig. 4 sweep, no MR rig and
+#: writes no report to publish): refused with ``hil-error``.
+#: (Their defaults are :class:`~paper.experiment.Options`'.)
+PAPER_ONLY = (("skip_fig4", "--skip-fig4"), ("skip_mr_rig", "--skip-mr-rig"),
+              ("processes", "--processes"), ("publish", "--publish"))
+
+
+def _refuse_what_does_not_apply(args: argparse.Namespace, bus: CanBusOptions) -> None:
+    """ConfigError (one line) for an option the chosen experiment would ignore."""
     if args.name == "hil-error":
-        return _run_hil_error(args, Path(out), extra)
-    publish = args.publish
-    opts = Options(out=Path(out), rt_duration=args.rt_duration, c_duration=args.c_duration,
-                   argv=list(args.argv[args.argv.index(NAME) + 1:]),
+        given = [flag for key, flag in PAPER_ONLY
+                 if getattr(args, key) != getattr(Options, key)]
+        if given:
+            raise ConfigError(f"{', '.join(given)} apply to experiment paper, not hil-error")
+    if args.rt_duration is not None and not (args.rt_duration > 0
+                                             and math.isfinite(args.rt_duration)):
+        raise ConfigError("--rt-duration must be > 0 s")
+    if args.skip_realtime and (args.rt_duration is not None or bus.given()):
+        raise ConfigError("--rt-duration and the bus options apply to the real-time runs; "
+                          "--skip-realtime runs none")
+
+
+def options_from_args(args: argparse.Namespace) -> Options | ErrorOptions:
+    """The settings ``experiment NAME`` runs with (durations s); ConfigError for an option
+    that does not apply to it."""
+    bus = CanBusOptions.from_namespace(args)
+    _refuse_what_does_not_apply(args, bus)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out or Path("runs") / f"{stamp}_{args.name}")
+    extra = RunConfig.bus_fields(bus)  # python-can's options
+    if args.name == "hil-error":
+        return ErrorOptions(out=out, c_duration=20.0 if args.quick else args.c_duration,
+                            rt_duration=args.rt_duration or (10.0 if args.quick else None),
+                            skip_realtime=args.skip_realtime, seed=args.seed, rt_extra=extra)
+    argv = list(getattr(args, "argv", []))
+    opts = Options(out=out, rt_duration=args.rt_duration, c_duration=args.c_duration,
+                   argv=argv[argv.index(NAME) + 1:] if NAME in argv else argv,
                    quick=args.quick, skip_realtime=args.skip_realtime, seed=args.seed,
                    processes=max(1, args.processes), skip_fig4=args.skip_fig4,
-                   skip_mr_rig=args.skip_mr_rig, publish=publish, rt_extra=extra)
-    if args.quick:
-        opts = opts.apply_quick()
-    if opts.rt_duration is not None and not (opts.rt_duration > 0 and math.isfinite(
-            opts.rt_duration)):
-        print("hil-run experiment: error: --rt-duration must be > 0 s", file=sys.stderr)
-        return 2
+                   skip_mr_rig=args.skip_mr_rig, publish=args.publish, rt_extra=extra)
+    return opts.apply_quick() if args.quick else opts
+
+
+def run(args: argparse.Namespace) -> int:
+    """``hil-run experiment NAME``; 1 when a sub-run failed, else 0."""
+    opts = options_from_args(args)
+    if isinstance(opts, ErrorOptions):
+        return _run_hil_error(opts)
     results = run_paper(opts)
     failed = [f"{col}/{road}/{ctl}" for col, by_road in results["runs"].items()
               for road, by_ctl in by_road.items() for ctl, r in by_ctl.items() if "error" in r]
@@ -76,10 +107,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_hil_error(args: argparse.Namespace, out: Path, extra: dict) -> int:
-    opts = ErrorOptions(out=out, c_duration=20.0 if args.quick else args.c_duration,
-                        rt_duration=args.rt_duration or (10.0 if args.quick else None),
-                        skip_realtime=args.skip_realtime, seed=args.seed, rt_extra=extra)
+def _run_hil_error(opts: ErrorOptions) -> int:
     results = run_hil_error(opts)
     failed = [f"{road}/{key}" for road, rows in results["roads"].items()
               for key, row in rows.items() if "error" in row]

@@ -52,7 +52,8 @@ def add_subparser(subparsers: argparse._SubParsersAction,
     p.add_argument("--overwrite", action="store_true",
                    help="with --out: remove the folder's old contents first")
     p.add_argument("--no-rt-setup", action="store_true",
-                   help="external: send without SCHED_FIFO and mlockall")
+                   help="with --ecu external: send without SCHED_FIFO and mlockall "
+                        "(refused in-process)")
     add_bus_options(p, "CAN bus of an external ECU (python-can's options; left out: python-can's "
                        "config file and CAN_* environment, else vcan0 or UDP multicast's "
                        "default group; CAN FD when the trace holds CAN FD frames)")
@@ -85,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     if args.ecu != "external" and bus.given():
         raise ConfigError("the bus options apply to --ecu external; an in-process replay "
                           "opens no bus")
+    if args.ecu != "external" and args.no_rt_setup:
+        raise ConfigError("--no-rt-setup applies to --ecu external; an in-process replay "
+                          "runs on the recorded clock, without real-time setup")
     recover_if_killed(args.run_folder)  # a killed run's folder is closed first, saying so
     report = replay_run(args.run_folder, ecu=args.ecu, controller=args.controller,
                         tolerances=dict(args.tolerance), trace=args.trace, bus_options=bus,

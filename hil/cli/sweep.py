@@ -17,6 +17,7 @@ from pathlib import Path
 
 from hil.cli.run import add_arguments, config_from_args
 from hil.config import RunConfig
+from hil.errors import ConfigError
 from hil.record.metrics import METRIC_KEYS
 from hil.record.verdict import EXIT_USER_STOP
 from sweep.cluster import check_workers
@@ -33,6 +34,7 @@ SINGLE_OPTIONS = ("rate", "compare")
 #: --check does not run; --set and --law-option are the [set] and [law] tables.
 LEFT_OUT = ("check", "set", "law_option")
 NAMED_FLAGS = {"set": "--set", "law": "--law-option"}
+DEFAULT_METRIC = "body_acc_rms"  # the heatmap's metric unless --metric
 KINDS = {float: "float", int: "int", Path: "path", None: "str"}
 
 
@@ -123,10 +125,17 @@ def add_subparser(subparsers: argparse._SubParsersAction,
                    help="keep each run's channels too (default: its summary.json only)")
     p.add_argument("--heatmap", metavar="X,Y", help="the heatmap's two grid axes (default: "
                    "the first two with several values, controller aside)")
-    p.add_argument("--metric", default="body_acc_rms", choices=tuple(METRIC_KEYS),
-                   help="the heatmap's metric (default body_acc_rms)")
+    p.add_argument("--metric", default=DEFAULT_METRIC, choices=tuple(METRIC_KEYS),
+                   help=f"the heatmap's metric (default {DEFAULT_METRIC})")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=main)
+
+
+def _refuse_figure_options(args: argparse.Namespace) -> None:
+    """--heatmap and --metric shape a figure: with --no-figures there is none (ConfigError)."""
+    if args.no_figures and (args.heatmap or args.metric != DEFAULT_METRIC):
+        raise ConfigError("--heatmap and --metric choose the heatmap's axes and metric; "
+                          "--no-figures draws none")
 
 
 def heatmap_axes(spec: SweepSpec, chosen: str | None) -> tuple[str, str] | None:
@@ -165,6 +174,7 @@ def main(args: argparse.Namespace) -> int:
     result = None
     try:
         check_workers(args.workers)
+        _refuse_figure_options(args)
         spec = read_sweep(args.file, run_options())
         heatmap = heatmap_axes(spec, args.heatmap)
         plan = plan_sweep(spec, CommandLineRuns())

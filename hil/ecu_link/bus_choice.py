@@ -13,6 +13,7 @@ from __future__ import annotations
 import ipaddress
 import os
 import random
+import re
 import socket
 import subprocess
 from dataclasses import dataclass, replace
@@ -25,6 +26,9 @@ from can_protocol.errors import BusUnavailableError
 from hil.errors import ConfigError
 
 UDP_DEFAULT_GROUP = "239.74.163.2"  # python-can's default IPv4 group
+#: A name Linux takes for a network interface (IFNAMSIZ 16 with the NUL; no '/', ':', space)
+ARPHRD_CAN = 280  # the kernel's link type of a CAN (and vcan) interface, if_arp.h
+_VALID_IFNAME = re.compile(r"[^/:\s]{1,15}")
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,14 @@ class BusChoice:
 def vcan_exists(name: str = "vcan0") -> bool:
     """True when the network interface ``name`` exists (SocketCAN)."""
     return Path("/sys/class/net", name).exists()
+
+
+def _net_type(name: str) -> int | None:
+    """The ARPHRD type of the network interface ``name`` (280 for CAN), None if unreadable."""
+    try:
+        return int(Path("/sys/class/net", name, "type").read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def kernel_has_can() -> bool:
@@ -164,8 +176,16 @@ def _run_tool(cmd: list[str]) -> subprocess.CompletedProcess:
 
 
 def setup_vcan(channel: str = "vcan0") -> str:
-    """Create and bring up a virtual CAN interface (needs root); return what was done."""
+    """Create and bring up a virtual CAN interface (needs root); return what was done. A name
+    Linux refuses (empty, longer than 15 characters, with '/', ':' or white space) is refused
+    first, root or not."""
+    if not _VALID_IFNAME.fullmatch(channel):
+        raise ConfigError(f"--channel '{channel}' is not a Linux interface name (1 to 15 "
+                          "characters, no '/', ':' or white space)")
     if vcan_exists(channel):
+        if _net_type(channel) != ARPHRD_CAN:
+            raise ConfigError(f"{channel} exists and is not a CAN interface; give --channel "
+                              "a free name (or a vcan's)")
         return f"{channel} already exists"
     if os.geteuid() != 0:
         raise ConfigError(f"creating {channel} needs root; run `sudo hil-run vcan-setup`")

@@ -29,7 +29,7 @@ from __future__ import annotations
 import difflib
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hil.errors import ConfigError
@@ -53,6 +53,8 @@ class Problem:
     subject: str
     message: str
     severity: str = "error"  # "error" or "warning"
+    #: the error the finding was made of, raised again by ``hil-run check --debug``
+    cause: BaseException | None = field(default=None, compare=False, repr=False)
 
     def __str__(self) -> str:
         return f"{self.severity}: {self.subject}: {self.message}"

@@ -23,21 +23,31 @@ no parser has. Each entry says how the option's effect is shown:
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import plant_fmu
+from can_protocol.bus_options import CanBusOptions
 from can_protocol.trace_cli import build_parser as can_trace_parser
 from ecu.cli import build_parser as ecu_run_parser
 from hil.cli import SUBCOMMANDS
 from hil.cli import build_parser as hil_run_parser
 from hil.cli import main as hil_run
+from hil.cli.characterize import settings_from_args
+from hil.cli.experiment import options_from_args
 from hil.cli.run import config_from_args
+from hil.cli.sweep import heatmap_axes, run_options
+from hil.config import RunConfig
 from hil.errors import ConfigError, HilError
+from mr_rig.records import RigSettings
 from plant_fmu.cli import _parser as plant_fmu_parser
+from sweep.spec import read_sweep
 
 REPO = Path(__file__).resolve().parents[2]
 #: The options every offline run of the walk takes besides the one under test.
@@ -236,8 +246,6 @@ HIL_RUN = {
 #: The other commands and subcommands: "prog --flag" -> the test that shows its effect, or
 #: GAP. (The first version of the walker: these move to checks of their own here.)
 OTHERS = {
-    "hil-run check --debug": GAP, "hil-run vcan-setup --debug": GAP,
-    "hil-run characterize --debug": GAP, "hil-run experiment --debug": GAP,
     "hil-run sweep --debug": Raises(("sweep", "/proc/version", "--out", "/nonexistent/sw"),
                                     HilError),
     "hil-run replay --debug": Raises(("replay", "/nonexistent-run"), HilError),
@@ -245,39 +253,20 @@ OTHERS = {
     "hil-run recover --force": Covered("tests/hil/test_stops.py"),
     "hil-run check --map": Covered("tests/hil/test_third_party_check.py"),
     "hil-run check --controller": Covered("tests/hil/test_third_party_check.py"),
-    "hil-run check --sensors": GAP,
     "hil-run check --damper": Covered("tests/hil/test_third_party_check.py"),
-    "hil-run check --quiet": GAP,
-    "hil-run vcan-setup --channel": GAP,
-    "hil-run characterize --amplitude": GAP, "hil-run characterize --freq": GAP,
     "hil-run characterize --cycles": Covered("tests/hil/test_honest_plants.py"),
-    "hil-run characterize --settle-cycles": GAP, "hil-run characterize --dt": GAP,
     "hil-run characterize --current-step": Covered("tests/hil/test_honest_plants.py"),
-    "hil-run characterize --i-max": GAP,
     "hil-run characterize --fmi-version": Covered("tests/ecu/test_mr_rig_fit.py"),
     "hil-run characterize --fmu": Covered("tests/hil/test_honest_plants.py"),
     "hil-run characterize --coefficients": Covered("tests/hil/test_honest_plants.py"),
     "hil-run characterize --no-plots": Covered("tests/hil/test_honest_plants.py"),
-    "hil-run experiment --out": GAP,
-    "hil-run experiment --rt-duration": GAP, "hil-run experiment --c-duration": GAP,
-    "hil-run experiment --quick": GAP,
-    "hil-run experiment --skip-realtime": GAP,
-    "hil-run experiment --skip-fig4": GAP, "hil-run experiment --skip-mr-rig": GAP,
-    "hil-run experiment --seed": GAP, "hil-run experiment --processes": GAP,
-    "hil-run experiment --publish": GAP,
-    **{f"hil-run experiment {flag}": GAP  # handed to its real-time runs (RunConfig.bus_fields)
-       for flag in ("--channel", "--interface", "--bitrate", "--fd", "--data-bitrate",
-                    "--timing", "--bus-kwargs")},
     # an external replay over --bus-kwargs port=P on both sides, recorded in replay.json
     **{f"hil-run replay {flag}": Covered("tests/hil/test_replay.py")
        for flag in ("--channel", "--interface", "--bus-kwargs")},
-    **{f"hil-run replay {flag}": GAP for flag in ("--bitrate", "--fd", "--data-bitrate",
-                                                  "--timing")},
     "hil-run sweep --out": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run sweep --workers": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run sweep --scheduler": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run sweep --keep-runs": Covered("tests/sweep/test_sweep_runs.py"),
-    "hil-run sweep --heatmap": GAP, "hil-run sweep --metric": GAP,
     "hil-run sweep --no-figures": Covered("tests/sweep/test_sweep_runs.py"),
     "hil-run replay --ecu": Covered("tests/hil/test_replay.py"),
     "hil-run replay --controller": Covered("tests/hil/test_replay.py"),
@@ -285,7 +274,6 @@ OTHERS = {
     "hil-run replay --trace": Covered("tests/hil/test_replay.py"),
     "hil-run replay --out": Covered("tests/hil/test_replay.py"),
     "hil-run replay --overwrite": Covered("tests/hil/test_replay.py"),
-    "hil-run replay --no-rt-setup": GAP,
     **{f"ecu-run {flag}": Covered("tests/ecu/test_node_process.py")
        for flag in ("--channel", "--interface", "--bus-kwargs")},
     # refused in one line where udp_multicast cannot take them (a real ecu-run process)
@@ -319,6 +307,257 @@ OTHERS = {
     "plant-fmu path --model": Covered("tests/plant_fmu/test_build.py"),
     "plant-fmu path --fmi": Covered("tests/plant_fmu/test_build.py"),
 }
+
+
+# --- hil-run's subcommands: checks of their own (each shows the option in the settings the
+# subcommand builds from its arguments, or its one-line refusal with exit 2) ---------------
+
+@dataclass(frozen=True)
+class Shown:
+    """Shown here: ``check(tmp_path, capsys)`` asserts the option's effect or refusal."""
+
+    check: object
+
+
+#: (argv, the Linux-free hil-run options every bus check below gives)
+BUS_ARGV = {"--bitrate": (("-b", "250000"), "bitrate", 250000),
+            "--fd": (("--fd",), "fd", True),
+            "--data-bitrate": (("--fd", "--data-bitrate", "4000000"), "data_bitrate", 4000000),
+            "--timing": (("--timing", "f_clock=8000000", "brp=2", "tseg1=5", "tseg2=2", "sjw=2",
+                          "nof_samples=1"), "timing", {"f_clock": 8000000, "brp": 2, "tseg1": 5,
+                                                       "tseg2": 2, "sjw": 2, "nof_samples": 1}),
+            "--channel": (("--channel", "239.74.1.2"), "channel", "239.74.1.2"),
+            "--interface": (("-i", "udp_multicast"), "interface", "udp_multicast"),
+            "--bus-kwargs": (("--bus-kwargs", "port=43117"), "bus_kwargs", {"port": 43117})}
+
+
+def _args(*argv) -> argparse.Namespace:
+    argv = [str(a) for a in argv]
+    args = hil_run_parser(argv).parse_args(argv)
+    args.argv = argv
+    return args
+
+
+def _refused(capsys, argv, words: str) -> None:
+    """One line ``hil-run[ SUBCOMMAND]: error: ...`` with ``words``, exit 2 (argparse's own
+    refusals end in SystemExit)."""
+    try:
+        code, err = _hil(argv, capsys)
+    except SystemExit as exc:
+        code, err = exc.code, capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("hil-run"), err
+    assert ": error: " in lines[0], lines[0]
+    assert words in lines[0], lines[0]
+
+
+def _write(folder: Path, name: str, text: str) -> Path:
+    (folder / name).write_text(text)
+    return folder / name
+
+
+def _ours() -> Path:
+    return plant_fmu.fmu_path("quarter_car", 2)
+
+
+def _check_quiet(tmp_path, capsys):
+    """--quiet prints the problems and the verdict line, not the variables' listing."""
+    assert hil_run(["check", str(_ours())]) == 0
+    full = capsys.readouterr().out.splitlines()
+    assert hil_run(["check", str(_ours()), "--quiet"]) == 0
+    quiet = capsys.readouterr().out.splitlines()
+    assert any("FMI 2.0, co-simulation" in ln for ln in full), full
+    assert quiet == full[-len(quiet):] and len(quiet) < len(full), quiet
+    assert quiet[-1].endswith("0 error(s), 0 warning(s); the bench can run it"), quiet
+
+
+def _check_sensors(tmp_path, capsys):
+    """--sensors names the ECU's sensor mode in the roles it needs of the plant: a plant with
+    the three measured outputs and no velocities runs mixed with estimated sensors, not with
+    ideal ones (they read the velocities); a mode the bench does not have is refused."""
+    pytest.importorskip("pythonfmu")
+    sys.path.insert(0, str(REPO / "tests" / "hil" / "fmus"))
+    builders = importlib.import_module("builders")
+    fmu = builders.build_pythonfmu("ThirdPartyCar.py", tmp_path)
+    mapping = _write(tmp_path, "map.toml", MAP_MEASURED)
+    check = ["check", str(fmu), "--map", str(mapping), "--controller", "mixed", "--damper",
+             "passive", "--sensors"]
+    assert hil_run([*check, "estimated"]) == 0, capsys.readouterr().out
+    capsys.readouterr()
+    assert hil_run([*check, "ideal"]) == 1
+    out = capsys.readouterr().out
+    assert "mixed with ideal sensors needs body_vel; the mapping binds none" in out, out
+    _refused(capsys, [*check, "psychic"], "--sensors")
+
+
+def _check_vcan_channel(tmp_path, capsys):
+    """--channel names the interface: a name Linux refuses, and one that exists but is not a
+    CAN interface (lo), are refused in one line naming it (root or not, nothing created)."""
+    _refused(capsys, ["vcan-setup", "--channel", "a-name-too-long-for-linux"],
+             "'a-name-too-long-for-linux' is not a Linux interface name")
+    _refused(capsys, ["vcan-setup", "--channel", "lo"], "lo exists and is not a CAN interface")
+
+
+def _check_rig(flag, value, field, expected):
+    def check(tmp_path, capsys):
+        settings = settings_from_args(_args("characterize", tmp_path / "rig", flag, value))
+        assert getattr(settings, field) == expected, settings
+        assert getattr(RigSettings(), field) != expected  # not the default
+    return check
+
+
+def _check_rig_currents(tmp_path, capsys):
+    """--i-max is the highest current of 0, step, ..., i-max [A]; one that is not a multiple
+    of the step is refused (it was rounded to another current)."""
+    settings = settings_from_args(_args("characterize", tmp_path / "rig", "--i-max", "2",
+                                        "--current-step", "0.5"))
+    assert settings.currents == (0.0, 0.5, 1.0, 1.5, 2.0)
+    _refused(capsys, ["characterize", tmp_path / "rig", "--i-max", "3.6"],
+             "--i-max 3.6 A is not a multiple of --current-step 0.25 A")
+    assert not (tmp_path / "rig").exists()
+
+
+def _paper(tmp_path, *argv):
+    return options_from_args(_args("experiment", "paper", "--out", tmp_path / "p", *argv))
+
+
+def _check_experiment(flag, argv, field, expected, paper_only=False):
+    """The option lands in the settings ``experiment paper`` runs; one of paper alone is
+    refused for hil-error (it would be ignored)."""
+    def check(tmp_path, capsys):
+        given, want = _fill(argv, tmp_path, tmp_path), _filled(expected, tmp_path, tmp_path)
+        opts = _paper(tmp_path, *given)
+        assert _matches(_value(opts, field), want), opts
+        if paper_only:
+            _refused(capsys, ["experiment", "hil-error", "--out", tmp_path / "e", *given],
+                     f"{flag} apply to experiment paper, not hil-error")
+        else:
+            err = options_from_args(_args("experiment", "hil-error", "--out", tmp_path / "p",
+                                          *given))
+            assert _matches(_value(err, field), want), err
+    return check
+
+
+def _value(opts, field: str):
+    value = getattr(opts, field)
+    if isinstance(value, dict):  # the bus fields: the ones given
+        return {k: v for k, v in value.items() if v not in (None, False, {})}
+    return str(value) if isinstance(value, Path) else value
+
+
+def _check_quick(tmp_path, capsys):
+    """--quick: 20 s class C, 9 Fig. 4 points, no extra seeds, real-time runs <= 10 s."""
+    full, quick = _paper(tmp_path), _paper(tmp_path, "--quick")
+    assert (full.c_duration, full.fig4_points, full.rt_duration) == (60.0, 25, None)
+    assert (quick.c_duration, quick.fig4_points, quick.extra_seeds, quick.rt_duration) == (
+        20.0, 9, (), 10.0) and quick.quick
+    assert _paper(tmp_path, "--quick", "--rt-duration", "3").rt_duration == 3.0
+
+
+def _check_skip_realtime(tmp_path, capsys):
+    """--skip-realtime lands; a real-time option beside it (it would be ignored) is refused."""
+    assert _paper(tmp_path, "--skip-realtime").skip_realtime
+    for argv in (("--rt-duration", "3"), ("-b", "250000")):
+        _refused(capsys, ["experiment", "paper", "--skip-realtime", *argv],
+                 "--skip-realtime runs none")
+
+
+def _check_experiment_bus(flag):
+    """python-can's option reaches the fields every real-time run of the experiment gets."""
+    argv, field, value = BUS_ARGV[flag]
+    return _check_experiment(flag, argv, "rt_extra", {field: value})
+
+
+def _check_sweep_heatmap(tmp_path, capsys):
+    """--heatmap X,Y picks the heatmap's axes (else the first two with several values); axes
+    not in the grid, or --no-figures beside it, are refused in one line."""
+    spec = read_sweep(_write(tmp_path, "s.toml", SWEEP), run_options())
+    assert heatmap_axes(spec, None) == ("road", "speed")
+    assert heatmap_axes(spec, "speed,road") == ("speed", "road")
+    sweep = ["sweep", tmp_path / "s.toml", "--out", tmp_path / "sw"]
+    _refused(capsys, [*sweep, "--heatmap", "speed,gravity"], "--heatmap takes two grid axes")
+    _refused(capsys, [*sweep, "--heatmap", "speed,road", "--no-figures"], "--no-figures")
+    assert not (tmp_path / "sw").exists()
+
+
+def _check_sweep_metric(tmp_path, capsys):
+    """--metric is one of the table's metrics (the heatmap's column); with --no-figures
+    there is no heatmap, refused in one line."""
+    assert _args("sweep", "f.toml", "--out", "o", "--metric", "sws_rms").metric == "sws_rms"
+    _write(tmp_path, "s.toml", SWEEP)
+    sweep = ["sweep", tmp_path / "s.toml", "--out", tmp_path / "sw"]
+    _refused(capsys, [*sweep, "--metric", "speed"], "--metric: invalid choice")
+    _refused(capsys, [*sweep, "--metric", "sws_rms", "--no-figures"], "--no-figures")
+    assert not (tmp_path / "sw").exists()
+
+
+def _check_replay_bus(flag):
+    """The bus option reaches an external replay's bus; in-process (no bus) it is refused."""
+    def check(tmp_path, capsys):
+        argv, field, value = BUS_ARGV[flag]
+        bus = CanBusOptions.from_namespace(_args("replay", tmp_path, "--ecu", "external",
+                                                 *argv))
+        assert RunConfig.bus_fields(bus)[field] == value, bus
+        _refused(capsys, ["replay", tmp_path, *argv], "the bus options apply to --ecu external")
+    return check
+
+
+def _check_no_rt_setup(tmp_path, capsys):
+    """--no-rt-setup is for an external replay (it sends in real time); in-process it is
+    refused in one line."""
+    assert _args("replay", tmp_path, "--ecu", "external", "--no-rt-setup").no_rt_setup
+    _refused(capsys, ["replay", tmp_path, "--no-rt-setup"], "--no-rt-setup applies to --ecu "
+                                                            "external")
+
+
+#: ThirdPartyCar's mapping with the three outputs estimated sensors read, no velocities
+MAP_MEASURED = '[inputs]\nzr = "RoadHeight"\n[outputs]\nbody_acc = "BodyAcceleration"\n' \
+               'wheel_acc = "WheelAcceleration"\n' \
+               'susp_defl = { name = "DeflectionMM", unit = "mm" }\n'
+SWEEP = '[grid]\ncontroller = ["passive", "mixed"]\nroad = ["bump", "iso8608"]\n' \
+        'speed = [10.0, 20.0]\n[fixed]\nduration = 0.05\n'
+
+OTHERS.update({
+    "hil-run check --debug": Raises(("check", "/nonexistent-system.toml"), ConfigError),
+    "hil-run vcan-setup --debug": Raises(("vcan-setup", "--channel", "a/b"), ConfigError),
+    "hil-run characterize --debug": Raises(("characterize", "/nonexistent/rig",
+                                            "--current-step", "0"), ConfigError),
+    "hil-run experiment --debug": Raises(("experiment", "paper", "--rt-duration", "0"),
+                                         ConfigError),
+    "hil-run check --quiet": Shown(_check_quiet),
+    "hil-run check --sensors": Shown(_check_sensors),
+    "hil-run vcan-setup --channel": Shown(_check_vcan_channel),
+    "hil-run characterize --amplitude": Shown(_check_rig("--amplitude", "0.02", "amplitude",
+                                                         0.02)),
+    "hil-run characterize --freq": Shown(_check_rig("--freq", "1.5", "frequency", 1.5)),
+    "hil-run characterize --settle-cycles": Shown(_check_rig("--settle-cycles", "3",
+                                                             "settle_cycles", 3)),
+    "hil-run characterize --dt": Shown(_check_rig("--dt", "0.0005", "dt", 0.0005)),
+    "hil-run characterize --i-max": Shown(_check_rig_currents),
+    "hil-run experiment --out": Shown(_check_experiment("--out", (), "out", "{out}/p")),
+    "hil-run experiment --rt-duration": Shown(_check_experiment(
+        "--rt-duration", ("--rt-duration", "3"), "rt_duration", 3.0)),
+    "hil-run experiment --c-duration": Shown(_check_experiment(
+        "--c-duration", ("--c-duration", "30"), "c_duration", 30.0)),
+    "hil-run experiment --quick": Shown(_check_quick),
+    "hil-run experiment --skip-realtime": Shown(_check_skip_realtime),
+    "hil-run experiment --skip-fig4": Shown(_check_experiment(
+        "--skip-fig4", ("--skip-fig4",), "skip_fig4", True, paper_only=True)),
+    "hil-run experiment --skip-mr-rig": Shown(_check_experiment(
+        "--skip-mr-rig", ("--skip-mr-rig",), "skip_mr_rig", True, paper_only=True)),
+    "hil-run experiment --seed": Shown(_check_experiment("--seed", ("--seed", "7"), "seed", 7)),
+    "hil-run experiment --processes": Shown(_check_experiment(
+        "--processes", ("--processes", "1"), "processes", 1, paper_only=True)),
+    "hil-run experiment --publish": Shown(_check_experiment(
+        "--publish", ("--publish", "{tmp}/docs"), "publish", "{out}/docs",
+        paper_only=True)),
+    **{f"hil-run experiment {flag}": Shown(_check_experiment_bus(flag)) for flag in BUS_ARGV},
+    "hil-run sweep --heatmap": Shown(_check_sweep_heatmap),
+    "hil-run sweep --metric": Shown(_check_sweep_metric),
+    **{f"hil-run replay {flag}": Shown(_check_replay_bus(flag))
+       for flag in ("--bitrate", "--fd", "--data-bitrate", "--timing")},
+    "hil-run replay --no-rt-setup": Shown(_check_no_rt_setup),
+})
 
 
 def _options(prog: str, parser: argparse.ArgumentParser):
@@ -469,3 +708,8 @@ def test_checks_that_need_no_run_come_before_the_baseline_and_the_folder(argv, w
     # python-can's pcan module logs a line of its own when it is imported (not the bench's)
     assert all(b.startswith("uptime library not available") for b in before), err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("option", [o for o, c in table().items() if isinstance(c, Shown)])
+def test_a_subcommand_option_is_shown_in_its_settings_or_refused(option, tmp_path, capsys):
+    table()[option].check(tmp_path, capsys)
