@@ -62,7 +62,8 @@ def _refuse_what_does_not_apply(args: argparse.Namespace, bus: CanBusOptions) ->
         given = [flag for key, flag in PAPER_ONLY
                  if getattr(args, key) != getattr(Options, key)]
         if given:
-            raise ConfigError(f"{', '.join(given)} apply to experiment paper, not hil-error")
+            verb = "apply" if len(given) > 1 else "applies"
+            raise ConfigError(f"{', '.join(given)} {verb} to experiment paper, not hil-error")
     if args.rt_duration is not None and not (args.rt_duration > 0
                                              and math.isfinite(args.rt_duration)):
         raise ConfigError("--rt-duration must be > 0 s")

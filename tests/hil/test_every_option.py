@@ -244,7 +244,8 @@ HIL_RUN = {
 }
 
 #: The other commands and subcommands: "prog --flag" -> the test that shows its effect, or
-#: GAP. (The first version of the walker: these move to checks of their own here.)
+#: GAP. (The first version of the walker: these move to checks of their own here; hil-run's
+#: subcommands' own checks are :data:`OTHERS`' entries of kind :class:`Shown`, below.)
 OTHERS = {
     "hil-run sweep --debug": Raises(("sweep", "/proc/version", "--out", "/nonexistent/sw"),
                                     HilError),
@@ -430,7 +431,7 @@ def _check_experiment(flag, argv, field, expected, paper_only=False):
         assert _matches(_value(opts, field), want), opts
         if paper_only:
             _refused(capsys, ["experiment", "hil-error", "--out", tmp_path / "e", *given],
-                     f"{flag} apply to experiment paper, not hil-error")
+                     f"{flag} applies to experiment paper, not hil-error")
         else:
             err = options_from_args(_args("experiment", "hil-error", "--out", tmp_path / "p",
                                           *given))
