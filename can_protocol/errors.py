@@ -10,9 +10,14 @@
  +-- BusUnavailableError    the CAN bus cannot be opened (or a virtual one created)
      |    +-- BusOptionError     python-can's bus options that the interface cannot take
      +-- TraceError             a trace file is missing or cannot be parsed
+
+and :class:`OneLineErrorParser`, the parser of every command (``hil-run``, ``ecu-run``,
+``can-trace``): a usage error is one line and exit 2.
 """
 
 from __future__ import annotations
+
+import argparse
 
 __all__ = [
     "BusOptionError",
@@ -20,6 +25,7 @@ __all__ = [
     "BusUnavailableError",
     "CanProtocolError",
     "DatabaseLayoutError",
+    "OneLineErrorParser",
     "SignalRangeError",
     "TraceError",
     "UnknownMessageError",
@@ -79,3 +85,10 @@ class BusOptionError(BusUnavailableError):
 
 class TraceError(CanProtocolError):
     """A trace (log) file is missing, unreadable or not in a known format."""
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line (no 25-line usage dump), exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

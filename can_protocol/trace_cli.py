@@ -25,7 +25,7 @@ import sys
 from collections.abc import Sequence
 
 from can_protocol.codec import load_database
-from can_protocol.errors import CanProtocolError
+from can_protocol.errors import CanProtocolError, OneLineErrorParser
 from can_protocol.secoc import add_readable_key_option, key_of_options, secured_database
 from can_protocol.trace import (
     decode_trace,
@@ -42,12 +42,7 @@ PROG = "can-trace"
 
 
 def _load_db(args: argparse.Namespace):
-    try:
-        return load_database(args.dbc)
-    except FileNotFoundError:
-        raise CanProtocolError(f"cannot read DBC {args.dbc}: no such file") from None
-    except Exception as exc:  # cantools parse errors have no common base class
-        raise CanProtocolError(f"cannot load DBC {args.dbc}: {exc}") from None
+    return load_database(args.dbc)  # a missing or bad file: one CanProtocolError naming it
 
 
 def _key(args: argparse.Namespace) -> bytes | None:
@@ -128,14 +123,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (one subparser per command)."""
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = OneLineErrorParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--dbc", default=None, help="DBC file (default: the shipped one)")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     parser.add_argument("--secoc", metavar="KEYFILE",
                         help="verify SecOC frames with this key (32 hex digits on one line, "
                              "readable by its owner only)")
     add_readable_key_option(parser)
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineErrorParser)
 
     p = sub.add_parser("decode", help="table of physical values per frame")
     p.add_argument("log", help="trace file (candump -L .log, or .asc/.blf/.csv/.trc)")

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from can_protocol import CanProtocolError, FrameCodec, load_database
 from can_protocol.bus_options import CanBusOptions, add_bus_options, node_options, open_checked
+from can_protocol.errors import OneLineErrorParser
 from can_protocol.secoc import SecOc, add_readable_key_option, key_of_options
 from ecu.core import EcuCore
 from ecu.errors import EcuError, ParameterError
@@ -147,7 +148,7 @@ def _add_process_arguments(ecu: argparse._ArgumentGroup) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ecu-run``: python-can's bus options, then the ECU group."""
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser = OneLineErrorParser(prog=PROG, description=__doc__.splitlines()[0])
     add_bus_options(parser, "CAN bus (python-can's options; left out: its config file and "
                             "CAN_* environment)")
     ecu = parser.add_argument_group("ECU")
@@ -194,6 +195,60 @@ def _receive_spin(args: argparse.Namespace) -> float | None:
     return None if args.realtime else 0.0
 
 
+@dataclasses.dataclass(frozen=True)
+class EcuSetup:
+    """What ``ecu-run`` builds from its options before it opens the bus."""
+
+    config: NodeConfig
+    core: EcuCore
+    secoc: SecOc | None
+    options: CanBusOptions
+    codec: FrameCodec
+
+
+def setup_from_args(args: argparse.Namespace) -> EcuSetup:
+    """The node's settings, core, SecOC, bus options and codec of ``args``; raises
+    EcuError, CanProtocolError, ValueError or OSError for a value it refuses."""
+    if args.realtime < 0:
+        raise ValueError(f"--realtime takes a SCHED_FIFO priority >= 1, or 0 for off "
+                         f"(got {args.realtime})")
+    if args.coefficients is not None and args.no_mr_model:
+        raise ValueError("--coefficients does not apply with --no-mr-model (no MR model is "
+                         "used)")
+    config = NodeConfig(
+        sensors=args.sensors,
+        rate=args.rate,
+        failsafe_current=args.failsafe_current,
+        watchdog=args.watchdog_ms / 1000.0,
+        failsafe_period=args.failsafe_period_ms / 1000.0,
+        timing=EcuTiming(compute_delay=args.compute_delay_ms / 1000.0,
+                         period=None if args.period_ms is None else args.period_ms / 1000.0),
+        receive_spin=_receive_spin(args),
+    )
+    core = _build_core(args)
+    key = key_of_options(args.secoc, args.secoc_readable_key_ok)
+    # python-can's options and configuration; secured frames are CAN FD
+    options = node_options(CanBusOptions.from_namespace(args), args.secoc is not None)
+    codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
+                       frame_format=options.frame_format())
+    return EcuSetup(config, core, SecOc(key) if key is not None else None, options, codec)
+
+
+def run_summary(node: EcuNode, setup: EcuSetup, args: argparse.Namespace) -> dict:
+    """The ``--summary`` file: the node's counts, the bus, and the options it ran with
+    (SI units; the key file's path, never the key)."""
+    c = setup.config
+    options = {
+        "sensors": c.sensors, "rate_hz": c.rate, "failsafe_current_a": c.failsafe_current,
+        "watchdog_s": c.watchdog, "failsafe_period_s": c.failsafe_period,
+        "receive_spin_s": node.receive_spin, "realtime_priority": args.realtime,
+        "dbc": None if args.dbc is None else str(args.dbc),
+        "coefficients": None if args.coefficients is None else str(args.coefficients),
+        "secoc_key_file": None if args.secoc is None else str(args.secoc),
+    }
+    return {**node.summary(), "bus": setup.options.to_json(), "options": options}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ecu-run``; returns the exit status."""
     parser = build_parser()
@@ -209,23 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise _Stop
 
     try:
-        config = NodeConfig(
-            sensors=args.sensors,
-            rate=args.rate,
-            failsafe_current=args.failsafe_current,
-            watchdog=args.watchdog_ms / 1000.0,
-            failsafe_period=args.failsafe_period_ms / 1000.0,
-            timing=EcuTiming(compute_delay=args.compute_delay_ms / 1000.0,
-                             period=None if args.period_ms is None else args.period_ms / 1000.0),
-            receive_spin=_receive_spin(args),
-        )
-        core = _build_core(args)
-        key = key_of_options(args.secoc, args.secoc_readable_key_ok)
-        secoc = SecOc(key) if key is not None else None
-        # python-can's options and configuration; secured frames are CAN FD
-        options = node_options(CanBusOptions.from_namespace(args), args.secoc is not None)
-        codec = FrameCodec(load_database(args.dbc) if args.dbc else None,
-                           frame_format=options.frame_format())
+        setup = setup_from_args(args)
+        options = setup.options
         bus = open_checked(options)
     except (EcuError, CanProtocolError, ValueError, OSError) as exc:
         if args.debug:
@@ -234,12 +274,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
-    node = EcuNode(bus, codec, core, config, secoc=secoc)
+    node = EcuNode(bus, setup.codec, setup.core, setup.config, secoc=setup.secoc)
     if args.realtime > 0:
         for note in prepare_realtime(cpu=None, priority=args.realtime):
             print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)
     try:
-        print(f"{PROG}: parameters {json.dumps(core.parameters())}", flush=True)
+        print(f"{PROG}: parameters {json.dumps(setup.core.parameters())}", flush=True)
         print(f"{PROG}: ready on {options.interface} {options.channel}"
               + (" (CAN FD)" if options.fd else ""), flush=True)
         try:
@@ -251,8 +291,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus.shutdown()
     print(node.summary_line(), flush=True)
     if args.summary:
-        summary = {**node.summary(), "bus": options.to_json()}
-        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
+        args.summary.write_text(json.dumps(run_summary(node, setup, args), indent=2) + "\n")
     return 0
 
 

@@ -637,6 +637,12 @@ class EcuNode:
         """The newest turnaround samples [s] (up to the ring's size)."""
         return self._turnaround[: min(self._turnaround_n, _TURNAROUND_SAMPLES)]
 
+    @property
+    def receive_spin(self) -> float:
+        """How long the node polls the bus around each expected Sensors frame [s] (0:
+        it always blocks)."""
+        return self._spin
+
     def summary(self) -> dict[str, Any]:
         """Counts and timing of the run (JSON-ready)."""
         ta = self.turnaround

@@ -9,12 +9,9 @@ import os
 import sys
 from typing import NoReturn
 
+from can_protocol.errors import OneLineErrorParser
 
-class OneLineErrorParser(argparse.ArgumentParser):
-    """An ArgumentParser whose usage errors are one line (no 25-line usage dump), exit 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+__all__ = ["OneLineErrorParser", "debug_option", "exit_process"]
 
 
 def debug_option() -> argparse.ArgumentParser:

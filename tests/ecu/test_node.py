@@ -642,4 +642,5 @@ def test_ecu_run_refuses_a_negative_spin_in_one_line(value, capsys) -> None:
         ecu_main(["--receive-spin-us", value, "-i", "virtual", "-c", "spin-test"])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1] == f"ecu-run: error: --receive-spin-us must be >= 0 us (got {value})"
+    assert err == [f"ecu-run: error: --receive-spin-us must be >= 0 us (got {value}) "
+                   "(see ecu-run --help)"]  # one line, no usage block

@@ -25,17 +25,27 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
 import numpy as np
 import pytest
 
 import plant_fmu
 from can_protocol.bus_options import CanBusOptions
+from can_protocol.errors import CanProtocolError
 from can_protocol.trace_cli import build_parser as can_trace_parser
+from can_protocol.trace_cli import main as can_trace
 from ecu.cli import build_parser as ecu_run_parser
+from ecu.cli import main as ecu_run
+from ecu.cli import run_summary, setup_from_args
+from ecu.errors import ParameterError
+from ecu.node import EcuNode
 from hil.cli import SUBCOMMANDS
 from hil.cli import build_parser as hil_run_parser
 from hil.cli import main as hil_run
@@ -243,6 +253,115 @@ HIL_RUN = {
     "--debug": Raises(("--rate", "0"), ConfigError),
 }
 
+# --- ecu-run and can-trace: the kinds of their checks (the tests are at the end) -------
+
+@dataclass(frozen=True)
+class EcuShown:
+    """``ecu-run`` with ``argv`` (on python-can's ``virtual`` bus, in this process): the
+    option lands in the node's settings and in its ``--summary`` record at ``key`` (a path
+    of keys) as ``value``; ``effect(node, setup)`` asserts what it changes; each
+    ``(argv, words)`` of ``bad`` is refused in one line holding ``words``, exit 2.
+    ``{coefficients}``, ``{dbc}``, ``{key}`` are files made per test (:func:`_ecu_files`);
+    ``bus``: the bus options (python-can's ``virtual`` has no CAN FD, which --secoc needs)."""
+
+    argv: tuple[str, ...]
+    key: tuple[str, ...]
+    value: object
+    bad: tuple[tuple[tuple[str, ...], str], ...] = ()
+    effect: object = None
+    bus: tuple[str, ...] = ("-i", "virtual", "-c", "every-option")
+
+
+@dataclass(frozen=True)
+class ShownBy:
+    """Shown by the test function ``test`` of this file."""
+
+    test: str
+
+
+def _estimator_is_ideal(node, setup):
+    assert setup.core.parameters()["estimator"] == "ideal" and node.ideal
+
+
+def _period_is_the_tick(node, setup):
+    assert node.dt == pytest.approx(0.005, rel=1e-12)
+
+
+def _held(node, setup):
+    assert setup.config.timing.compute_delay == pytest.approx(0.0025, rel=1e-12)
+    assert not setup.config.timing.ideal
+
+
+def _coefficients_from_the_file(node, setup):
+    assert setup.core.inverse_model.to_dict()["i_max"] == 2.0  # the file's, not 3.5
+
+
+def _ids_from_the_dbc(node, setup):
+    assert setup.codec.frame_id("EcuStatus") == 0x302  # the file's, not the shipped 0x300
+
+
+def _secured(node, setup):
+    assert setup.options.fd and node.secoc is not None  # secured frames are CAN FD
+
+
+def _spins_in_real_time(node, setup):
+    # help: "default with --realtime: 15 % of the period, at most 100" us; 15 % of 1 ms
+    assert node.receive_spin == pytest.approx(100e-6, rel=1e-12)
+
+
+ECU_RUN = {
+    "--sensors": EcuShown(("--sensors", "ideal"), ("sensors",), "ideal",
+                          ((("--sensors", "true"), "invalid choice: 'true'"),),
+                          _estimator_is_ideal),
+    "--compute-delay-ms": EcuShown(("--compute-delay-ms", "2.5"),
+                                   ("timing", "compute_delay_s"), 0.0025,
+                                   ((("--compute-delay-ms", "-1"), "compute delay must be >= 0"),
+                                    (("--compute-delay-ms", "x"), "invalid float value")),
+                                   _held),
+    "--period-ms": EcuShown(("--period-ms", "5"), ("timing", "period_s"), 0.005,
+                            ((("--period-ms", "0"), "ECU period must be > 0"),),
+                            _period_is_the_tick),
+    "--vehicle": EcuShown(("--vehicle", "ms=300", "--vehicle", "ks=21000"),
+                          ("parameters", "vehicle"), {"ms": 300.0, "ks": 21000.0},
+                          ((("--vehicle", "mass=300"), "unknown vehicle parameter(s) mass"),
+                           (("--vehicle", "ms"), "give NAME=NUMBER, got 'ms'"))),
+    "--law-option": EcuShown(("--controller", "sh-add", "--law-option", "alpha=12"),
+                             ("parameters", "law_options"), {"alpha": 12.0},
+                             ((("--controller", "sh-add", "--law-option", "alpha=abc"),
+                               "give NAME=NUMBER, got 'alpha=abc'"),
+                              (("--controller", "sh-add", "--law-option", "beta=1"),
+                               "has no option 'beta'; its options: alpha"))),
+    "--failsafe-period-ms": EcuShown(("--failsafe-period-ms", "5"),
+                                     ("options", "failsafe_period_s"), 0.005,
+                                     ((("--failsafe-period-ms", "0"), "failsafe_period"),)),
+    "--coefficients": EcuShown(("--coefficients", "{coefficients}"),
+                               ("options", "coefficients"), "{coefficients}",
+                               ((("--coefficients", "{tmp}/none.json"), "cannot read"),
+                                (("--coefficients", "{coefficients}", "--no-mr-model"),
+                                 "--coefficients does not apply with --no-mr-model")),
+                               _coefficients_from_the_file),
+    "--dbc": EcuShown(("--dbc", "{dbc}"), ("options", "dbc"), "{dbc}",
+                      ((("--dbc", "/etc/hostname"), "does not parse"),),
+                      _ids_from_the_dbc),
+    "--secoc": EcuShown(("--secoc", "{key}"), ("options", "secoc_key_file"), "{key}",
+                        ((("--secoc", "{tmp}/none.key"), "cannot read the SecOC key file"),),
+                        _secured, ("-i", "udp_multicast", "-c", "239.74.163.250")),
+    "--realtime": EcuShown(("--realtime", "1"), ("options", "realtime_priority"), 1,
+                           ((("--realtime", "-1"), "SCHED_FIFO priority >= 1, or 0"),),
+                           _spins_in_real_time),
+    "--receive-spin-us": EcuShown(("--receive-spin-us", "40"), ("options", "receive_spin_s"),
+                                  40e-6, ((("--receive-spin-us", "-1"), "must be >= 0 us"),)),
+    "--debug": ShownBy("test_ecu_run_debug_raises_the_error_itself"),
+}
+
+CAN_TRACE = {
+    "--dbc": ShownBy("test_can_trace_reads_the_dbc_given_or_refuses_it_in_one_line"),
+    "--debug": ShownBy("test_can_trace_debug_raises_the_error_itself"),
+}
+
+# --- end of the ecu-run / can-trace kinds -------------------------------------------------
+
+
 #: The other commands and subcommands: "prog --flag" -> the test that shows its effect, or
 #: GAP. (The first version of the walker: these move to checks of their own here; hil-run's
 #: subcommands' own checks are :data:`OTHERS`' entries of kind :class:`Shown`, below.)
@@ -282,23 +401,15 @@ OTHERS = {
        for flag in ("--bitrate", "--data-bitrate", "--timing")},
     "ecu-run --fd": Covered("tests/hil/test_bus_options_run.py"),
     "ecu-run --controller": Covered("tests/ecu/test_node_process.py"),
-    "ecu-run --sensors": GAP,
     "ecu-run --rate": Covered("tests/ecu/test_node_process.py"),
-    "ecu-run --compute-delay-ms": GAP, "ecu-run --period-ms": GAP, "ecu-run --vehicle": GAP,
-    "ecu-run --law-option": GAP,
     "ecu-run --failsafe-current": Covered("tests/ecu/test_node_process.py"),
     "ecu-run --watchdog-ms": Covered("tests/ecu/test_node_process.py"),
-    "ecu-run --failsafe-period-ms": GAP,
-    "ecu-run --coefficients": GAP, "ecu-run --dbc": GAP,
-    "ecu-run --secoc": GAP,
     "ecu-run --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
                                                "READABLE_KEY_OPTION"),
     "ecu-run --no-mr-model": Covered("tests/ecu/test_node_process.py"),
-    "ecu-run --realtime": GAP,
-    "ecu-run --receive-spin-us": GAP,
     "ecu-run --summary": Covered("tests/ecu/test_node_process.py"),
-    "ecu-run --debug": GAP,
-    "can-trace --dbc": GAP, "can-trace --debug": GAP,
+    **{f"ecu-run {flag}": check for flag, check in ECU_RUN.items()},
+    **{f"can-trace {flag}": check for flag, check in CAN_TRACE.items()},
     "can-trace --secoc": Covered("tests/hil/test_secret_key.py"),
     "can-trace --secoc-readable-key-ok": Covered("tests/hil/test_secret_key.py",
                                                  "READABLE_KEY_OPTION"),
@@ -714,3 +825,143 @@ def test_checks_that_need_no_run_come_before_the_baseline_and_the_folder(argv, w
 @pytest.mark.parametrize("option", [o for o, c in table().items() if isinstance(c, Shown)])
 def test_a_subcommand_option_is_shown_in_its_settings_or_refused(option, tmp_path, capsys):
     table()[option].check(tmp_path, capsys)
+
+
+# --- ecu-run and can-trace: the tests of their checks (kinds above: EcuShown, ShownBy) ----
+
+#: python-can's in-process bus for the ECU node of a unit-level check (no other process)
+ECU_BUS = EcuShown.bus
+
+
+def _ecu_files(tmp: Path) -> dict[str, Path]:
+    """A coefficient file (the shipped one with i_max 2 A), a DBC (the shipped one with
+    EcuStatus at 0x302) and a SecOC key file (owner-only), for ``{coefficients}``,
+    ``{dbc}``, ``{key}``."""
+    coefficients = json.loads((REPO / "ecu/data/mr_coefficients.json").read_text())
+    files = {"coefficients": tmp / "coefficients.json", "dbc": tmp / "other.dbc",
+             "key": tmp / "secoc.key"}
+    files["coefficients"].write_text(json.dumps({**coefficients, "i_max": 2.0}))
+    dbc = (REPO / "can_protocol/suspension.dbc").read_text()
+    assert dbc.count("BO_ 768 EcuStatus:") == 1
+    files["dbc"].write_text(dbc.replace("BO_ 768 EcuStatus:", "BO_ 770 EcuStatus:")
+                            .replace(" 768 ", " 770 "))
+    files["key"].write_text("000102030405060708090A0B0C0D0E0F\n")
+    files["key"].chmod(0o600)
+    return files
+
+
+def _ecu_argv(argv, tmp: Path, bus=ECU_BUS) -> list[str]:
+    files = {k: str(v) for k, v in _ecu_files(tmp).items()}
+    return [*bus, *(a.format(tmp=tmp, **files) for a in argv)]
+
+
+def _at(record: dict, key: tuple[str, ...]):
+    for k in key:
+        record = record[k]
+    return record
+
+
+@pytest.mark.parametrize("flag", [f for f, c in ECU_RUN.items() if isinstance(c, EcuShown)])
+def test_an_ecu_run_option_lands_in_the_node_and_its_summary(flag, tmp_path):
+    check = ECU_RUN[flag]
+    args = ecu_run_parser().parse_args(_ecu_argv(check.argv, tmp_path, check.bus))
+    setup = setup_from_args(args)
+    bus = can.Bus(ECU_BUS[3], interface="virtual")  # takes the FD frames of --secoc too
+    try:
+        node = EcuNode(bus, setup.codec, setup.core, setup.config, secoc=setup.secoc)
+        summary = json.loads(json.dumps(run_summary(node, setup, args)))  # as the file has it
+    finally:
+        bus.shutdown()
+    files = {k: str(v) for k, v in _ecu_files(tmp_path).items()}
+    expected = check.value.format(**files) if isinstance(check.value, str) else check.value
+    assert _matches(_at(summary, check.key), expected), _at(summary, check.key)
+    if check.effect is not None:
+        check.effect(node, setup)
+
+
+@pytest.mark.parametrize("flag, bad", [(f, b) for f, c in ECU_RUN.items()
+                                       if isinstance(c, EcuShown) for b in c.bad])
+def test_a_bad_ecu_run_value_is_refused_in_one_line(flag, bad, tmp_path, capsys):
+    argv, words = bad
+    try:
+        code = ecu_run(_ecu_argv(argv, tmp_path, ECU_RUN[flag].bus))  # before any bus
+    except SystemExit as exc:  # a usage error of the parser
+        code = exc.code
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("ecu-run: error: "), lines
+    assert words in lines[0], lines[0]
+
+
+def test_ecu_run_writes_the_options_it_ran_with_into_its_summary(tmp_path, capsys):
+    """A whole ``ecu-run`` in this process on the virtual bus, stopped by SIGTERM as the
+    bench stops it: its --summary file holds the options given."""
+    summary_file = tmp_path / "ecu_summary.json"
+    argv = _ecu_argv(("--sensors", "ideal", "--period-ms", "4", "--compute-delay-ms", "1",
+                      "--failsafe-period-ms", "7", "--receive-spin-us", "30",
+                      "--vehicle", "ms=300", "--dbc", "{dbc}",
+                      "--summary", str(summary_file)), tmp_path)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM))
+    timer.start()
+    try:
+        assert ecu_run(argv) == 0
+    finally:
+        timer.cancel()
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    assert "ecu-run: ready on virtual every-option" in capsys.readouterr().out
+    summary = json.loads(summary_file.read_text())
+    assert summary["sensors"] == "ideal" and summary["parameters"]["vehicle"]["ms"] == 300.0
+    assert summary["timing"]["period_s"] == pytest.approx(0.004, rel=1e-12)
+    assert summary["timing"]["compute_delay_s"] == pytest.approx(0.001, rel=1e-12)
+    assert summary["options"]["failsafe_period_s"] == pytest.approx(0.007, rel=1e-12)
+    assert summary["options"]["receive_spin_s"] == 0.0  # own period: not event-driven
+    assert summary["options"]["dbc"] == str(tmp_path / "other.dbc")
+    assert summary["bus"]["interface"] == "virtual"
+
+
+def test_ecu_run_debug_raises_the_error_itself(tmp_path, capsys):
+    assert ecu_run([*ECU_BUS, "--vehicle", "mass=1"]) == 2  # without it: one line
+    assert capsys.readouterr().err.startswith("ecu-run: error: unknown vehicle parameter")
+    with pytest.raises(ParameterError):
+        ecu_run([*ECU_BUS, "--vehicle", "mass=1", "--debug"])
+
+
+def _trace(tmp: Path) -> Path:
+    """Two EcuStatus-sized frames at 0x302 10 ms apart (candump -L)."""
+    path = tmp / "trace.log"
+    path.write_text("(1.000000) can0 302#0011223344556677\n"
+                    "(1.010000) can0 302#0011223344556677\n")
+    return path
+
+
+def test_can_trace_reads_the_dbc_given_or_refuses_it_in_one_line(tmp_path, capsys):
+    log = str(_trace(tmp_path))
+    assert can_trace(["stats", log, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["302"]["name"] is None  # not in the shipped
+    dbc = str(_ecu_files(tmp_path)["dbc"])
+    assert can_trace(["--dbc", dbc, "stats", log, "--json"]) == 0
+    stats = json.loads(capsys.readouterr().out)["302"]
+    assert stats["name"] == "EcuStatus" and stats["nominal_cycle"] == pytest.approx(0.1)
+    for bad, words in (("/etc/hostname", "DBC file '/etc/hostname' does not parse"),
+                       (str(tmp_path / "none.dbc"), "none.dbc': No such file or directory")):
+        assert can_trace(["--dbc", bad, "stats", log]) == 2
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("can-trace: error: "), lines
+        assert words in lines[0], lines[0]
+
+
+def test_can_trace_debug_raises_the_error_itself(tmp_path, capsys):
+    log = str(_trace(tmp_path))
+    with pytest.raises(CanProtocolError):
+        can_trace(["--debug", "--dbc", "/etc/hostname", "stats", log])
+    with pytest.raises(SystemExit) as exc:  # a usage error: one line, with or without it
+        can_trace(["--debug", "stats"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and err[0].startswith("can-trace stats: error:")
+
+
+def test_a_check_shown_by_a_test_names_a_test_of_this_file():
+    for option, check in table().items():
+        if isinstance(check, ShownBy):
+            assert callable(globals().get(check.test)), (option, check.test)
