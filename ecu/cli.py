@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -37,6 +38,8 @@ from ecu.timing import EcuTiming
 from rt_process import prepare_realtime
 
 PROG = "ecu-run"
+#: the highest SCHED_FIFO priority (99 on Linux)
+FIFO_MAX = os.sched_get_priority_max(os.SCHED_FIFO) if hasattr(os, "SCHED_FIFO") else 99
 
 
 class _Stop(Exception):
@@ -209,9 +212,9 @@ class EcuSetup:
 def setup_from_args(args: argparse.Namespace) -> EcuSetup:
     """The node's settings, core, SecOC, bus options and codec of ``args``; raises
     EcuError, CanProtocolError, ValueError or OSError for a value it refuses."""
-    if args.realtime < 0:
-        raise ValueError(f"--realtime takes a SCHED_FIFO priority >= 1, or 0 for off "
-                         f"(got {args.realtime})")
+    if not 0 <= args.realtime <= FIFO_MAX:
+        raise ValueError(f"--realtime takes a SCHED_FIFO priority 1..{FIFO_MAX}, or 0 for "
+                         f"off (got {args.realtime})")
     if args.coefficients is not None and args.no_mr_model:
         raise ValueError("--coefficients does not apply with --no-mr-model (no MR model is "
                          "used)")
@@ -234,14 +237,17 @@ def setup_from_args(args: argparse.Namespace) -> EcuSetup:
     return EcuSetup(config, core, SecOc(key) if key is not None else None, options, codec)
 
 
-def run_summary(node: EcuNode, setup: EcuSetup, args: argparse.Namespace) -> dict:
+def run_summary(node: EcuNode, setup: EcuSetup, args: argparse.Namespace,
+                realtime_notes: Sequence[str] = ()) -> dict:
     """The ``--summary`` file: the node's counts, the bus, and the options it ran with
-    (SI units; the key file's path, never the key)."""
+    (SI units; the key file's path, never the key; with ``--realtime``, what of it was
+    applied: ``realtime_notes``)."""
     c = setup.config
     options = {
         "sensors": c.sensors, "rate_hz": c.rate, "failsafe_current_a": c.failsafe_current,
         "watchdog_s": c.watchdog, "failsafe_period_s": c.failsafe_period,
         "receive_spin_s": node.receive_spin, "realtime_priority": args.realtime,
+        "realtime_notes": list(realtime_notes),
         "dbc": None if args.dbc is None else str(args.dbc),
         "coefficients": None if args.coefficients is None else str(args.coefficients),
         "secoc_key_file": None if args.secoc is None else str(args.secoc),
@@ -275,9 +281,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     node = EcuNode(bus, setup.codec, setup.core, setup.config, secoc=setup.secoc)
-    if args.realtime > 0:
-        for note in prepare_realtime(cpu=None, priority=args.realtime):
-            print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)
+    notes = prepare_realtime(cpu=None, priority=args.realtime) if args.realtime > 0 else []
+    for note in notes:
+        print(f"{PROG}: real time: {note}", file=sys.stderr, flush=True)
     try:
         print(f"{PROG}: parameters {json.dumps(setup.core.parameters())}", flush=True)
         print(f"{PROG}: ready on {options.interface} {options.channel}"
@@ -291,7 +297,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus.shutdown()
     print(node.summary_line(), flush=True)
     if args.summary:
-        args.summary.write_text(json.dumps(run_summary(node, setup, args), indent=2) + "\n")
+        summary = run_summary(node, setup, args, notes)
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 
 

@@ -296,3 +296,41 @@ def test_an_ecu_paused_with_its_sensors_does_not_blame_them(tmp_path: Path,
     assert summary["held_up"] == 0  # nothing waited in its socket: nothing was sent
     assert summary["failsafe_entries"] == 0, summary
     assert summary["state"] == "normal"
+
+
+@pytest.mark.realtime
+def test_ecu_run_realtime_is_applied_to_the_process_and_recorded(tmp_path: Path,
+                                                                 group: tuple[str, int]) -> None:
+    """``--realtime 1``: the kernel's own record of the ECU process (sched_getscheduler of
+    its pid) agrees with what ecu-run says it applied, on stderr and in --summary."""
+    address, port = group
+    summary_file = tmp_path / "ecu_summary.json"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ecu.cli", "--interface", "udp_multicast", "--channel", address,
+         "--bus-kwargs", f"port={port}", "--controller", "passive", "--no-mr-model",
+         "--realtime", "1", "--summary", str(summary_file)],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
+    try:
+        _wait_line(lines, "ecu-run: ready on", 20.0)
+        policy = os.sched_getscheduler(proc.pid)
+        priority = os.sched_getparam(proc.pid).sched_priority
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    options = json.loads(summary_file.read_text())["options"]
+    notes = options["realtime_notes"]
+    assert options["realtime_priority"] == 1
+    assert [f"ecu-run: real time: {n}" for n in notes] == proc.stderr.read().splitlines()
+    if "SCHED_FIFO priority 1" in notes:
+        assert (policy, priority) == (os.SCHED_FIFO, 1)
+    else:  # not permitted here: it says so, and the process is not SCHED_FIFO
+        assert any(n.startswith("SCHED_FIFO not permitted") for n in notes), notes
+        assert policy != os.SCHED_FIFO
+    # the help's default with --realtime: 15 % of the 1 ms period, at most 100 us
+    assert options["receive_spin_s"] == pytest.approx(100e-6, rel=1e-12)
