@@ -50,6 +50,9 @@ class SweepResult:
     out: Path
     store_ms_per_result: float | None = None
     files: dict[str, Path] = field(default_factory=dict)
+    #: A Ctrl-C (or SIGTERM) came while the table was written: held until it was whole, then
+    #: the sweep ends as interrupted although every run in it had finished.
+    stopped_in_write_up: bool = False
 
     @property
     def runs_per_s(self) -> float | None:
@@ -118,7 +121,7 @@ def run_sweep(plan: SweepPlan, out: Path, *, workers: int | None = None,
     except KeyboardInterrupt:  # while the cluster started or stopped: what finished stays
         completed = False
     wall = time.perf_counter() - t0 if todo else 0.0
-    with deferred_interrupts(reraise=False):  # the table of what finished, whole
+    with deferred_interrupts(reraise=False) as held:  # the table of what finished, whole
         progress.finish()
         rows = build_rows(plan.runs, store.stored())
         result = SweepResult("completed" if completed else "interrupted", len(plan.runs),
@@ -126,6 +129,7 @@ def run_sweep(plan: SweepPlan, out: Path, *, workers: int | None = None,
                              sum(r["status"] == "failed" for r in rows), wall, rows, store.out,
                              1e3 * store.save_s / store.saved if store.saved else None)
         result.files = _write_outputs(result, plan, started, scheduler)
+    result.stopped_in_write_up = held.first is not None
     return result
 
 

@@ -183,6 +183,8 @@ def main(args: argparse.Namespace) -> int:
         _print_result(result)
         if result.status == "interrupted":
             return _interrupted(args, result)
+        if result.stopped_in_write_up:
+            return _interrupted(args, result, figures=True)
         figures = [] if args.no_figures or not result.rows else draw_figures(
             spec, result, heatmap, args.metric)
     except KeyboardInterrupt:
@@ -210,7 +212,7 @@ def _interrupted(args: argparse.Namespace, result: SweepResult | None,
             "the table of the last session is kept" if (args.out / "results.csv").is_file()
             else "no table yet") + ")"
     elif figures:
-        kept = "while the figures were drawn (the table is whole)"
+        kept = "after its runs (the table is whole; the figures may not all be drawn)"
     else:
         kept = f"with {len(result.rows)}/{result.total} runs in the table"
     print(f"sweep interrupted {kept}; resume with: {command}", file=sys.stderr)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -17,6 +18,8 @@ from pathlib import Path
 import pytest
 from sweep_helpers import cli, run_cli, stored, table, write
 
+import sweep.runner
+from hil.cli import main as hil_run
 from hil.record.channels import load_channels
 
 pytestmark = pytest.mark.slow
@@ -224,3 +227,23 @@ def test_ctrl_c_keeps_what_finished_and_the_same_command_resumes(tmp_path):
         "completed", len(before), 32 - len(before), 32)
     rows = table(out)
     assert len({r["run"] for r in rows}) == 32
+
+
+def test_ctrl_c_while_the_table_is_written_keeps_it_whole_and_exits_130(
+        local_sweep, small_sweep_file, tmp_path, monkeypatch, capsys):
+    """A Ctrl-C that comes while the table is written is held until the table is whole, then
+    acted on: exit 130 and the resume line, not exit 0 as if nobody had pressed it."""
+    out = tmp_path / "out"
+    shutil.copytree(local_sweep, out)  # every run done: the sweep goes straight to its table
+    real_write = sweep.runner.write_parquet
+
+    def write_after_a_ctrl_c(rows, path):
+        os.kill(os.getpid(), signal.SIGINT)  # a real signal, to the held handler
+        return real_write(rows, path)
+
+    monkeypatch.setattr(sweep.runner, "write_parquet", write_after_a_ctrl_c)
+    code = hil_run(["sweep", str(small_sweep_file), "--out", str(out), "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert "sweep interrupted after its runs (the table is whole" in err and "resume with" in err
+    assert len(table(out)) == len(table(local_sweep)) == 16
