@@ -229,6 +229,9 @@ def setup_from_args(args: argparse.Namespace) -> EcuSetup:
         receive_spin=_receive_spin(args),
     )
     core = _build_core(args)
+    if args.failsafe_current > core.params.i_max:  # CurrentCommand could not carry it
+        raise ParameterError(f"--failsafe-current {args.failsafe_current:g} A is above the "
+                             f"damper's i_max {core.params.i_max:g} A (--vehicle i_max=A)")
     key = key_of_options(args.secoc, args.secoc_readable_key_ok)
     # python-can's options and configuration; secured frames are CAN FD
     options = node_options(CanBusOptions.from_namespace(args), args.secoc is not None)
