@@ -102,11 +102,20 @@ def plan_run(config: RunConfig) -> RunPlan:
                           config.damper, start_values, config.rate_hz).warnings
     bus = None if config.offline else _bus_checks(config)
     fmu_params = plant_parameters(fmu, config.set_values)
-    build_offline_core(config, fmu_params)  # the law, its options and the MR coefficients
+    core = build_offline_core(config, fmu_params)  # the law, its options, the MR coefficients
+    _check_failsafe_current(config.failsafe_current, core.params.i_max)
     sensors = sensor_model(config.sensor_model)
     sensors.check(config.rate_hz)
     return RunPlan(config, fmu, road, 1.0 / config.rate_hz, n_ticks, Path("."), start_values,
                    fmu_params, bus, tuple(notes), sensors)
+
+
+def _check_failsafe_current(current: float, i_max: float) -> None:
+    """ConfigError unless the failsafe coil current [A] is one the damper (and so the ECU and
+    the CurrentCommand frame) can take: 0 .. i_max."""
+    if not 0.0 <= current <= i_max:
+        raise ConfigError(f"--failsafe-current {current:g} A is outside the damper's 0 .. "
+                          f"{i_max:g} A (its i_max; --set i_max=A changes it)")
 
 
 def _bus_checks(config: RunConfig) -> BusChoice:

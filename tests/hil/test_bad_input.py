@@ -99,3 +99,14 @@ def test_the_kernels_rt_throttling_is_named_in_the_setup(tmp_path, monkeypatch, 
     monkeypatch.setattr(rt_setup, "RT_SYSCTL", str(tmp_path / "sched_rt_{}_us"))
     found = rt_setup.rt_throttle()
     assert found is None if note is None else note in found
+
+
+@pytest.mark.parametrize("current, mode", [("99", []), ("-0.5", ["--offline"])])
+def test_a_failsafe_current_the_damper_cannot_take_is_refused_before_any_work(
+        tmp_path, current, mode):
+    """The ECU process refuses a failsafe above i_max (3.5 A for the embedded damper) and
+    CurrentCommand carries 0 .. 6.5535 A: the bench refuses it first, in one line, before the
+    baseline and the folder (it reported an ECU that 'did not come up within 30 s')."""
+    line = _hil(["--failsafe-current", current, "--duration", "0.5", *mode], tmp_path)
+    assert f"--failsafe-current {float(current):g} A" in line and "3.5 A" in line, line
+    assert not (tmp_path / "o").exists()
