@@ -10,7 +10,8 @@ import argparse
 from pathlib import Path
 
 from hil.cli.starting import PROG
-from hil.record.recovery import RunStillRunning, read_summary, recover
+from hil.record.recovery import RunStillRunning, recover
+from hil.record.summary import read_summary
 
 NAME = "recover"
 

@@ -26,7 +26,7 @@ from hil.config import flat_config
 from hil.errors import ConfigError
 from hil.record.channels import RAW_NAME, close_raw_channels, has_raw_channels, load_channels
 from hil.record.metrics import baseline_comparison, metrics_span, run_metrics
-from hil.record.summary import SUMMARY_NAME, write_summary
+from hil.record.summary import read_summary, write_summary
 from hil.record.trace import CANDUMP_NAME, cut_to_whole_lines, trace_from_candump
 from hil.record.verdict import Verdict, stopped
 
@@ -77,20 +77,6 @@ def run_alive(process: dict | None) -> bool | None:
     if ticks is None:
         return False
     return process.get("start_ticks") in (None, ticks)
-
-
-def read_summary(folder: Path) -> dict:
-    """``folder/summary.json``; ConfigError (one line) when it is missing or not a run's."""
-    path = Path(folder) / SUMMARY_NAME
-    try:
-        summary = json.loads(path.read_text())
-    except OSError:
-        raise ConfigError(f"{folder} is not a run folder: no readable {SUMMARY_NAME}") from None
-    except ValueError as exc:
-        raise ConfigError(f"{path} is not valid JSON ({exc})") from None
-    if not isinstance(summary, dict) or "status" not in summary:
-        raise ConfigError(f"{path} has no status; is it a hil-run summary?")
-    return summary
 
 
 def killed(summary: dict) -> bool:

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.errors import ConfigError
+
 SUMMARY_NAME = "summary.json"
 
 
@@ -34,3 +36,17 @@ def set_phase(folder: Path, summary: dict, phase: str) -> None:
     that the folder says where a run was if it is stopped or killed there."""
     summary["phase"] = phase
     write_summary(folder, summary)
+
+
+def read_summary(folder: Path) -> dict:
+    """``folder/summary.json``; ConfigError (one line) when it is missing or not a run's."""
+    path = Path(folder) / SUMMARY_NAME
+    try:
+        summary = json.loads(path.read_text())
+    except OSError:
+        raise ConfigError(f"{folder} is not a run folder: no readable {SUMMARY_NAME}") from None
+    except ValueError as exc:
+        raise ConfigError(f"{path} is not valid JSON ({exc})") from None
+    if not isinstance(summary, dict) or "status" not in summary:
+        raise ConfigError(f"{path} has no status; is it a hil-run summary?")
+    return summary

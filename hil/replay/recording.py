@@ -25,7 +25,7 @@ from hil.ecu_link.offline_ecu import vehicle_parameters
 from hil.errors import ConfigError
 from hil.plant.factory import plant_parameters
 from hil.record.mdf import TRACE_MDF_NAME
-from hil.record.summary import SUMMARY_NAME
+from hil.record.summary import SUMMARY_NAME, read_summary
 from hil.record.trace import CANDUMP_NAME
 
 PARAMETERS_LINE = "ecu-run: parameters "
@@ -87,15 +87,10 @@ def sensor_sim_times(record: list[can.Message], codec: FrameCodec, h: float) -> 
 
 
 def _summary_config(folder: Path) -> dict:
-    path = folder / SUMMARY_NAME
-    try:
-        summary = json.loads(path.read_text())
-    except OSError:
-        raise ConfigError(f"{folder} is not a run folder: no readable {SUMMARY_NAME}") from None
-    except ValueError as exc:
-        raise ConfigError(f"{path} is not valid JSON ({exc})") from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("config"), dict):
-        raise ConfigError(f"{path} has no run config; is it a hil-run summary?")
+    summary = read_summary(folder)
+    if not isinstance(summary.get("config"), dict):
+        raise ConfigError(f"{folder / SUMMARY_NAME} has no run config; is it a hil-run "
+                          "summary?")
     if summary.get("mode") == "offline":
         raise ConfigError(f"{folder} is an offline run: it has no CAN trace to replay; "
                           "replay a real-time run")

@@ -194,7 +194,8 @@ def test_experiment_writes_and_publishes_the_report(tmp_path):
         pytest.approx(results["runs"]["sim_ideal"]["bump"]["mixed"]["metrics"]["body_acc_rms"])
     md = (tmp_path / "run" / "report.md").read_text()
     ours = results["runs"]["sim_ideal"]["bump"]["passive"]["metrics"]["body_acc_rms"]
-    assert f"| Passive damper | {ours:.4f} (1.21) |" in md  # ours beside the paper's, Table 3 layout
+    # ours beside the paper's, Table 3 layout
+    assert f"| Passive damper | {ours:.4f} (1.21) |" in md
     assert "bump: RMS body acc within 1 % of 10 kHz's (the step converged) | yes |" in md
     docs = tmp_path / "docs"
     out = publish(tmp_path / "run", docs)

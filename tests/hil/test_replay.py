@@ -182,12 +182,14 @@ def test_bad_input_gives_one_line_and_exit_code_2(tmp_path):
     assert "does not exist" in res.stderr
     off = tmp_path / "off"
     off.mkdir()
-    (off / "summary.json").write_text(json.dumps({"mode": "offline", "config": {}}))
+    (off / "summary.json").write_text(json.dumps({"status": "completed", "mode": "offline",
+                                                  "config": {}}))
     res = _hil("replay", off, timeout=60)
     assert res.returncode == 2 and "offline run" in res.stderr
     rt = tmp_path / "rt"
     rt.mkdir()
-    (rt / "summary.json").write_text(json.dumps({"mode": "realtime", "config": {}}))
+    (rt / "summary.json").write_text(json.dumps({"status": "completed", "mode": "realtime",
+                                                 "config": {}}))
     (rt / "candump.log").write_text("this is not a candump log\n")
     res = _hil("replay", rt, timeout=60)
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
